@@ -1,0 +1,344 @@
+//! The TOML run config: its schema (every field with unit and default), loading
+//! with `--set key=value` overrides, and resolution into the non-dimensional
+//! [`Params`] the steppers run with (MODEL §3).
+//!
+//! Units: with `units = "reduced"` (the default) every dimensional number is
+//! non-dimensional: lengths in l0, masses in the sphere mass m0, times in t0.
+//! With `units = "si"` they are SI: lengths in m, times in s, velocities in
+//! m/s, accelerations in m/s², forces in N, stiffnesses in N/m. Field docs say
+//! "[l0 | m]" for "l0 in reduced units, metres in SI".
+
+mod resolve;
+
+pub use resolve::{resolve, BaseParams, Params, Scales, TopographyParams};
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which unit system the dimensional numbers of a config are in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum UnitSystem {
+    /// Non-dimensional: length l0, mass m0, time t0 (MODEL §3).
+    #[default]
+    Reduced,
+    /// SI units; `material` must give E, rho, l0 and t0.
+    Si,
+}
+
+/// A whole run config. See `configs/default.toml` for a commented example.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Unit system of every dimensional field. Default "reduced".
+    #[serde(default)]
+    pub units: UnitSystem,
+    pub slider: SliderCfg,
+    pub material: MaterialCfg,
+    #[serde(default)]
+    pub contact: ContactCfg,
+    #[serde(default)]
+    pub piston: PistonCfg,
+    #[serde(default)]
+    pub load: LoadCfg,
+    #[serde(default)]
+    pub base: BaseCfg,
+    #[serde(default)]
+    pub integrator: IntegratorCfg,
+    #[serde(default)]
+    pub run: RunCfg,
+}
+
+/// The slider lattice (MODEL §1).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SliderCfg {
+    /// Number of columns X (spheres along the sliding direction). Required, ≥ 2.
+    pub x: u32,
+    /// Number of rows Y. Required, ≥ 1.
+    pub y: u32,
+}
+
+/// The slider's material (MODEL §2, §3): either `k1` (reduced units) or the
+/// physical set `e`, `rho`, `l0`, `t0` (SI units).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialCfg {
+    /// Nearest-neighbour spring stiffness k1 [m0/t0²]; reduced units only.
+    pub k1: Option<f64>,
+    /// Young's modulus E [Pa]; SI only. k1 = (3/4) E l0.
+    pub e: Option<f64>,
+    /// Mass density ρ [kg/m³]; SI only. m0 = π ρ l0³ / 6.
+    pub rho: Option<f64>,
+    /// Sphere diameter (lattice spacing) l0 [m]; SI only.
+    pub l0: Option<f64>,
+    /// Time unit t0 [s]; SI only.
+    pub t0: Option<f64>,
+    /// Damping as a fraction q of critical damping of each spring,
+    /// η = 2 q √(k m) [1]. Default 0.1; 0 ≤ q ≤ 10.
+    pub q: Option<f64>,
+}
+
+/// Which slider rows interact with the base.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ContactRows {
+    /// Only row 0 touches the base (the thesis). Default.
+    #[default]
+    Bottom,
+    /// Every row is checked (for rough bases whose peaks reach row 1).
+    All,
+}
+
+/// Slider–base junction springs (MODEL §2).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactCfg {
+    /// Junction stiffness k_sb [m0/t0² | N/m]. Give this or `k_sb_over_k1`.
+    pub k_sb: Option<f64>,
+    /// Junction stiffness as a multiple of k1 [1]. Default 1.
+    pub k_sb_over_k1: Option<f64>,
+    /// Rows checked for base contacts: "bottom" (default) or "all".
+    #[serde(default)]
+    pub rows: ContactRows,
+}
+
+/// The piston and its schedule (MODEL §2, §4).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PistonCfg {
+    /// Piston spring stiffness k_p [m0/t0² | N/m]. Give this or `k_p_over_k1`.
+    pub k_p: Option<f64>,
+    /// Piston spring stiffness as a multiple of k1 [1]. Default 0.05 (soft).
+    pub k_p_over_k1: Option<f64>,
+    /// Final piston velocity v [l0/t0 | m/s]. Default 0.1 in reduced units.
+    pub v: Option<f64>,
+    /// Duration of the linear acceleration phase t_a [t0 | s]. Give this or
+    /// `a_p`. Default 20 t0 in reduced units.
+    pub t_a: Option<f64>,
+    /// Piston acceleration a_p [l0/t0² | m/s²]; then t_a = v / a_p.
+    pub a_p: Option<f64>,
+}
+
+/// The normal load (MODEL §2): gravity g (the thesis varies g), or the total
+/// load N from which g is derived, plus an optional top load [ext].
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoadCfg {
+    /// Gravitational acceleration g, negative = down [l0/t0² | m/s²].
+    /// Default −1 in reduced units. Give this or `n`.
+    pub g: Option<f64>,
+    /// Normal load from gravity N = −m X Y g [m0 l0/t0² | N]; sets g.
+    pub n: Option<f64>,
+    /// Extra downward load spread evenly over the top row [m0 l0/t0² | N].
+    /// Default 0. The total normal load is N = −m X Y g + top_force.
+    pub top_force: Option<f64>,
+}
+
+/// Shape of the base heights Z(j) (MODEL §6).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum TopographyCfg {
+    /// Z = 0 everywhere (geometric friction from the gaps only).
+    #[default]
+    Flat,
+    /// Z(j) = amplitude · sin(2π j l0 / wavelength).
+    Sine {
+        /// [l0 | m], ≥ 0.
+        amplitude: f64,
+        /// [l0 | m], > 0.
+        wavelength: f64,
+    },
+    /// Independent random heights with the given rms.
+    Random {
+        /// rms height [l0 | m], ≥ 0.
+        rms: f64,
+        /// "uniform" (default) or "gaussian".
+        #[serde(default)]
+        distribution: Distribution,
+    },
+    /// Self-affine profile by spectral synthesis, power ∝ q^−(1+2H).
+    SelfAffine {
+        /// rms height [l0 | m], ≥ 0.
+        rms: f64,
+        /// Hurst exponent H, 0 < H < 1.
+        hurst: f64,
+        /// Shortest wavelength kept [l0 | m]; default 2 l0 (the Nyquist limit).
+        min_wavelength: Option<f64>,
+    },
+    /// Heights read from a CSV file: one height per line (an optional header
+    /// line is skipped), one per base sphere from its left end.
+    File {
+        /// Path; relative paths are relative to the config file.
+        path: String,
+    },
+}
+
+/// Distribution of `random` heights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Distribution {
+    #[default]
+    Uniform,
+    Gaussian,
+}
+
+/// The rigid base chain (MODEL §1, §6).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaseCfg {
+    /// Horizontal jitter of base spheres, uniform in ±jitter·l0 [1].
+    /// Default 0.2; 0 ≤ jitter < 0.5.
+    pub jitter: Option<f64>,
+    /// Seed of the base's random numbers (jitter and heights). Default 1.
+    pub seed: Option<u64>,
+    /// Number of base spheres. Default: long enough for the whole slide plus
+    /// margins; a given length that is too short is an error saying how long.
+    pub length: Option<u32>,
+    /// Heights, default flat.
+    #[serde(default)]
+    pub topography: TopographyCfg,
+}
+
+/// Time integration scheme (MODEL §5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// The thesis stepper: v += F/m dt; r += (v_old + v_new)/2 dt.
+    #[default]
+    EulerTrapezoid,
+    /// Velocity Verlet (kick–drift–kick), damping at the half-step velocity.
+    VelocityVerlet,
+}
+
+/// Integrator settings (MODEL §5).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorCfg {
+    /// "euler-trapezoid" (default) or "velocity-verlet".
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// Time step [t0 | s]. Default: dt_safety × the stability limit. A dt
+    /// above the limit is refused.
+    pub dt: Option<f64>,
+    /// Fraction of the stability limit used when dt is not given [1].
+    /// Default 0.1; 0 < dt_safety ≤ 1.
+    pub dt_safety: Option<f64>,
+}
+
+/// How long to run and what to measure (MODEL §8).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunCfg {
+    /// Simulated time [t0 | s]. Give this or `distance`.
+    pub duration: Option<f64>,
+    /// Piston travel over the whole run [l0 | m]. Default 40 l0 in reduced units.
+    pub distance: Option<f64>,
+    /// Piston travel after the acceleration phase before data collection
+    /// starts [l0 | m]. Default 0.
+    pub settle_distance: Option<f64>,
+    /// Slid distance d of one µ_d window [l0 | m]. Default 2 l0 in reduced units.
+    pub window: Option<f64>,
+    /// Steps between samples (timeseries rows, measurement updates). Give
+    /// this or `sample_interval`. Default: 20 samples per window.
+    pub sample_every: Option<u32>,
+    /// Time between samples [t0 | s].
+    pub sample_interval: Option<f64>,
+    /// Write an extended-XYZ trajectory frame every this many steps; 0 = off
+    /// (default).
+    pub trajectory_every: Option<u64>,
+}
+
+impl Config {
+    /// Parses TOML text. `origin` names the source in error messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
+        let value: toml::Table = toml::from_str(text).map_err(|e| Error::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_table(value, origin)
+    }
+
+    /// Deserializes an already-parsed TOML table (after `--set` overrides).
+    pub fn from_table(table: toml::Table, origin: &str) -> Result<Self> {
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::Parse {
+                path: origin.to_string(),
+                message: e.to_string(),
+            })
+    }
+
+    /// Reads a config file and applies `key=value` overrides (`--set`).
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_text_with_overrides(&text, &path.display().to_string(), overrides)
+    }
+
+    /// Parses config text and applies `key=value` overrides.
+    pub fn from_text_with_overrides(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Self> {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        Self::from_table(table, origin)
+    }
+}
+
+/// Applies one `a.b.c=value` override to a TOML table. The value is parsed as
+/// TOML (number, bool, string in quotes, array); a bare word that is not valid
+/// TOML is taken as a string, so `--set integrator.scheme=velocity-verlet` works.
+pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
+    let Some((key, raw)) = assignment.split_once('=') else {
+        return Err(Error::config(
+            "--set",
+            assignment,
+            "key=value, e.g. piston.v=0.05",
+            "missing '='",
+        ));
+    };
+    let key = key.trim();
+    let raw = raw.trim();
+    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(Error::config(
+            "--set",
+            assignment,
+            "dotted keys such as piston.v",
+            "empty key part",
+        ));
+    }
+    let mut cur = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = match entry {
+            toml::Value::Table(t) => t,
+            other => {
+                return Err(Error::config(
+                    key,
+                    other.to_string(),
+                    "a table",
+                    format!("'{p}' is a value, not a table, so '{key}' cannot be set"),
+                ))
+            }
+        };
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}

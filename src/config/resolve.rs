@@ -1,0 +1,988 @@
+//! From a [`Config`] to the non-dimensional [`Params`] the steppers run with:
+//! unit conversion (MODEL §3), derived stiffnesses and damping (MODEL §2), the
+//! stability limit of the time step (MODEL §5), the run length and the base
+//! length it needs (MODEL §1), and validation of every value.
+
+use super::{Config, ContactRows, Distribution, MaterialCfg, Scheme, TopographyCfg, UnitSystem};
+use crate::error::{Error, Result};
+use serde::Serialize;
+use std::path::Path;
+
+/// Physical scales of the reduced units (MODEL §3). Present when the config
+/// was given in SI units.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Scales {
+    /// Young's modulus [Pa].
+    pub e: f64,
+    /// Density [kg/m³].
+    pub rho: f64,
+    /// Length unit = sphere diameter [m].
+    pub l0: f64,
+    /// Time unit [s].
+    pub t0: f64,
+    /// Mass unit = sphere mass π ρ l0³ / 6 [kg].
+    pub m0: f64,
+}
+
+impl Scales {
+    pub fn length(&self) -> f64 {
+        self.l0
+    }
+    pub fn time(&self) -> f64 {
+        self.t0
+    }
+    pub fn velocity(&self) -> f64 {
+        self.l0 / self.t0
+    }
+    pub fn acceleration(&self) -> f64 {
+        self.l0 / (self.t0 * self.t0)
+    }
+    pub fn force(&self) -> f64 {
+        self.m0 * self.l0 / (self.t0 * self.t0)
+    }
+    pub fn stiffness(&self) -> f64 {
+        self.m0 / (self.t0 * self.t0)
+    }
+    pub fn damping(&self) -> f64 {
+        self.m0 / self.t0
+    }
+    pub fn energy(&self) -> f64 {
+        self.force() * self.l0
+    }
+}
+
+/// Base heights, in l0, resolved from the config.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum TopographyParams {
+    Flat,
+    Sine {
+        amplitude: f64,
+        wavelength: f64,
+    },
+    Random {
+        rms: f64,
+        distribution: Distribution,
+    },
+    SelfAffine {
+        rms: f64,
+        hurst: f64,
+        min_wavelength: f64,
+    },
+    /// Heights already read from the file, in l0.
+    File {
+        path: String,
+        #[serde(skip)]
+        heights: Vec<f64>,
+    },
+}
+
+/// The base chain: sphere j (j_min ≤ j < j_min + length) sits near x = j l0.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct BaseParams {
+    pub jitter: f64,
+    pub seed: u64,
+    /// Index of the first base sphere (the base starts behind the slider).
+    pub j_min: i64,
+    /// Number of base spheres.
+    pub length: u32,
+    pub topography: TopographyParams,
+}
+
+impl BaseParams {
+    /// One past the index of the last base sphere.
+    pub fn j_end(&self) -> i64 {
+        self.j_min + self.length as i64
+    }
+}
+
+/// Every number a run needs, non-dimensional (length l0, mass m0, time t0).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Params {
+    /// Columns X and rows Y.
+    pub nx: u32,
+    pub ny: u32,
+    /// Lattice springs (MODEL §2): k1 nearest, k2 = k1/2 diagonal.
+    pub k1: f64,
+    pub k2: f64,
+    /// Damping fraction q and pair damping η = 2 q √k (m = 1).
+    pub q: f64,
+    pub eta1: f64,
+    pub eta2: f64,
+    /// Junction and piston springs.
+    pub k_sb: f64,
+    pub k_p: f64,
+    pub contact_rows: ContactRows,
+    /// Gravity (negative) and total extra top load (positive = pressing down).
+    pub g: f64,
+    pub top_force: f64,
+    /// Total normal load N = −X Y g + top_force (MODEL §2).
+    pub normal_load: f64,
+    /// Piston schedule (MODEL §4): x_p(t) = x_init + a_p t²/2 … then v.
+    pub v: f64,
+    pub t_a: f64,
+    pub a_p: f64,
+    pub x_p_init: f64,
+    /// Range of the piston spring x_p0 = l0.
+    pub x_p0: f64,
+    pub scheme: Scheme,
+    pub dt: f64,
+    /// Stability limit of dt for these stiffnesses and this scheme.
+    pub dt_max: f64,
+    /// ω_max and γ_max used for the limit.
+    pub omega_max: f64,
+    pub gamma_max: f64,
+    pub steps: u64,
+    pub total_time: f64,
+    /// Piston travel over the run.
+    pub travel: f64,
+    pub settle_distance: f64,
+    /// Time at which data collection starts: t_a + settle_distance / v.
+    pub collect_from: f64,
+    pub window: f64,
+    pub sample_every: u32,
+    pub trajectory_every: u64,
+    pub base: BaseParams,
+    /// Present when the config was in SI units.
+    pub scales: Option<Scales>,
+    /// Things that are allowed but probably not what the user wants.
+    pub warnings: Vec<String>,
+}
+
+impl Params {
+    pub fn n_particles(&self) -> u64 {
+        self.nx as u64 * self.ny as u64
+    }
+    pub fn particle_steps(&self) -> u64 {
+        self.n_particles() * self.steps
+    }
+    /// Piston position at time t (MODEL §4).
+    pub fn piston_position(&self, t: f64) -> f64 {
+        crate::model::piston_position(self, t)
+    }
+}
+
+struct Conv {
+    units: UnitSystem,
+    scales: Option<Scales>,
+}
+
+impl Conv {
+    fn si(&self) -> bool {
+        self.units == UnitSystem::Si
+    }
+    /// Converts an optional dimensional value; `default` (reduced units) is
+    /// allowed only in reduced units.
+    fn get(
+        &self,
+        key: &str,
+        v: Option<f64>,
+        default: Option<f64>,
+        scale: fn(&Scales) -> f64,
+    ) -> Result<Option<f64>> {
+        match v {
+            Some(x) => {
+                if !x.is_finite() {
+                    return Err(Error::config(key, x, "a finite number", "not finite"));
+                }
+                Ok(Some(match &self.scales {
+                    Some(s) => x / scale(s),
+                    None => x,
+                }))
+            }
+            None if self.si() => Ok(None),
+            None => Ok(default),
+        }
+    }
+}
+
+fn require(key: &str, v: Option<f64>, conv: &Conv) -> Result<f64> {
+    v.ok_or_else(|| {
+        Error::config(
+            key,
+            "(missing)",
+            "a value in SI units",
+            if conv.si() {
+                "required when units = \"si\" (reduced-unit defaults do not apply)"
+            } else {
+                "required"
+            },
+        )
+    })
+}
+
+fn check_range(key: &str, v: f64, lo: f64, hi: f64, lo_open: bool, why: &str) -> Result<()> {
+    let ok_lo = if lo_open { v > lo } else { v >= lo };
+    if !(v.is_finite() && ok_lo && v <= hi) {
+        let allowed = format!(
+            "{}{lo}, {hi}]",
+            if lo_open { "(" } else { "[" },
+            hi = if hi.is_infinite() {
+                "∞".to_string()
+            } else {
+                hi.to_string()
+            }
+        );
+        return Err(Error::config(key, v, allowed, why));
+    }
+    Ok(())
+}
+
+fn one_of(
+    key_a: &str,
+    a: Option<f64>,
+    key_b: &str,
+    b: Option<f64>,
+) -> Result<(Option<f64>, Option<f64>)> {
+    if a.is_some() && b.is_some() {
+        return Err(Error::config(
+            format!("{key_a} / {key_b}"),
+            format!("{} and {}", a.unwrap_or_default(), b.unwrap_or_default()),
+            "exactly one of the two",
+            "both are given; remove one",
+        ));
+    }
+    Ok((a, b))
+}
+
+fn material(m: &MaterialCfg, units: UnitSystem) -> Result<(f64, Option<Scales>)> {
+    match units {
+        UnitSystem::Reduced => {
+            for (key, v) in [
+                ("material.e", m.e),
+                ("material.rho", m.rho),
+                ("material.l0", m.l0),
+                ("material.t0", m.t0),
+            ] {
+                if let Some(v) = v {
+                    return Err(Error::config(
+                        key,
+                        v,
+                        "absent with units = \"reduced\"",
+                        "physical material values need units = \"si\" (then give e, rho, l0, t0 and no k1)",
+                    ));
+                }
+            }
+            let k1 = m.k1.ok_or_else(|| {
+                Error::config(
+                    "material.k1",
+                    "(missing)",
+                    "(0, ∞)",
+                    "reduced units need the stiffness k1 (or set units = \"si\" and give e, rho, l0, t0)",
+                )
+            })?;
+            check_range(
+                "material.k1",
+                k1,
+                0.0,
+                f64::INFINITY,
+                true,
+                "the lattice stiffness must be positive",
+            )?;
+            Ok((k1, None))
+        }
+        UnitSystem::Si => {
+            if let Some(k1) = m.k1 {
+                return Err(Error::config(
+                    "material.k1",
+                    k1,
+                    "absent with units = \"si\"",
+                    "in SI units k1 follows from E: k1 = 3 E l0 / 4; remove k1",
+                ));
+            }
+            let get = |key: &str, v: Option<f64>| -> Result<f64> {
+                let v = v.ok_or_else(|| {
+                    Error::config(
+                        key,
+                        "(missing)",
+                        "(0, ∞)",
+                        "units = \"si\" needs e [Pa], rho [kg/m³], l0 [m] and t0 [s]",
+                    )
+                })?;
+                check_range(key, v, 0.0, f64::INFINITY, true, "must be positive")?;
+                Ok(v)
+            };
+            let e = get("material.e", m.e)?;
+            let rho = get("material.rho", m.rho)?;
+            let l0 = get("material.l0", m.l0)?;
+            let t0 = get("material.t0", m.t0)?;
+            let m0 = std::f64::consts::PI * rho * l0.powi(3) / 6.0;
+            let scales = Scales { e, rho, l0, t0, m0 };
+            // MODEL §2–3: k1 = (3/4) E l0, k1' = k1 t0² / m0 = (9/(2π)) E t0² / (ρ l0²).
+            let k1 = 0.75 * e * l0 / scales.stiffness();
+            Ok((k1, Some(scales)))
+        }
+    }
+}
+
+/// Stability limit of the time step (MODEL §5). ω_max² = 4 k1 + 4 k2 +
+/// n_c k_sb + k_p is the zone-boundary mode of the lattice (neighbouring columns moving
+/// against each other) plus the springs a bottom sphere can have on top of it;
+/// γ_max = 4 η1 + 8 η2 the damping rate of that mode. For the explicit schemes
+/// a mode with rate γ is stable while ω² dt² + 2 γ dt < 4; euler-trapezoid in
+/// addition grows energy unless dt ≤ 2 γ / ω² (its determinant is
+/// 1 − γ dt + ω² dt² / 2), which damped lattice modes satisfy at the same
+/// ratio.
+fn stability(p: &Params) -> (f64, f64, f64) {
+    let n_c = match p.contact_rows {
+        ContactRows::Bottom => 2.0,
+        ContactRows::All => 3.0,
+    };
+    let w2 = 4.0 * p.k1 + 4.0 * p.k2 + n_c * p.k_sb + p.k_p;
+    let gamma = 4.0 * p.eta1 + 8.0 * p.eta2;
+    let crit = (-gamma + (gamma * gamma + 4.0 * w2).sqrt()) / w2;
+    let dt_max = match p.scheme {
+        Scheme::VelocityVerlet => crit,
+        Scheme::EulerTrapezoid if gamma > 0.0 => crit.min(2.0 * gamma / w2),
+        Scheme::EulerTrapezoid => crit,
+    };
+    (dt_max, w2.sqrt(), gamma)
+}
+
+fn piston_travel(v: f64, t_a: f64, t: f64) -> f64 {
+    if t < t_a {
+        0.5 * (v / t_a) * t * t
+    } else {
+        0.5 * v * t_a + v * (t - t_a)
+    }
+}
+
+/// Validates a config and derives the reduced parameter set. `config_dir` is
+/// where relative file paths (topography files) are looked up.
+pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
+    let mut warnings = Vec::new();
+    let (nx, ny) = (cfg.slider.x, cfg.slider.y);
+    if nx < 1 {
+        return Err(Error::config(
+            "slider.x",
+            nx,
+            "[1, 16777216]",
+            "the slider needs at least one column",
+        ));
+    }
+    if ny < 1 {
+        return Err(Error::config(
+            "slider.y",
+            ny,
+            "[1, 16777216]",
+            "the slider needs at least one row",
+        ));
+    }
+    if nx > 1 << 24 || ny > 1 << 24 || (nx as u64) * (ny as u64) > 1 << 28 {
+        return Err(Error::config(
+            "slider.x × slider.y",
+            format!("{nx} × {ny}"),
+            "at most 2^24 per side and 2^28 spheres",
+            "too large for f32 lattice indices and one device buffer",
+        ));
+    }
+    let (k1, scales) = material(&cfg.material, cfg.units)?;
+    let conv = Conv {
+        units: cfg.units,
+        scales,
+    };
+    let q = cfg.material.q.unwrap_or(0.1);
+    check_range(
+        "material.q",
+        q,
+        0.0,
+        10.0,
+        false,
+        "fraction of critical damping",
+    )?;
+    let k2 = 0.5 * k1;
+    // MODEL §2: η_ij = q · 2 √(k_ij m), m = 1.
+    let eta1 = 2.0 * q * k1.sqrt();
+    let eta2 = 2.0 * q * k2.sqrt();
+
+    let stiff = |key_abs: &str,
+                 abs: Option<f64>,
+                 key_rel: &str,
+                 rel: Option<f64>,
+                 default_rel: f64|
+     -> Result<f64> {
+        let (abs, rel) = one_of(key_abs, abs, key_rel, rel)?;
+        let k = match (conv.get(key_abs, abs, None, Scales::stiffness)?, rel) {
+            (Some(k), _) => {
+                check_range(
+                    key_abs,
+                    k,
+                    0.0,
+                    f64::INFINITY,
+                    true,
+                    "a spring stiffness must be positive",
+                )?;
+                k
+            }
+            (None, Some(r)) => {
+                check_range(
+                    key_rel,
+                    r,
+                    0.0,
+                    f64::INFINITY,
+                    true,
+                    "a spring stiffness must be positive",
+                )?;
+                r * k1
+            }
+            (None, None) => default_rel * k1,
+        };
+        Ok(k)
+    };
+    let k_sb = stiff(
+        "contact.k_sb",
+        cfg.contact.k_sb,
+        "contact.k_sb_over_k1",
+        cfg.contact.k_sb_over_k1,
+        1.0,
+    )?;
+    let k_p = stiff(
+        "piston.k_p",
+        cfg.piston.k_p,
+        "piston.k_p_over_k1",
+        cfg.piston.k_p_over_k1,
+        0.05,
+    )?;
+    if k_p > 0.5 * k1 {
+        warnings.push(format!(
+            "piston.k_p = {:.3} k1 is not soft (MODEL §2 wants k_p ≪ k1): the piston will dictate the slider's motion",
+            k_p / k1
+        ));
+    }
+
+    // Piston schedule (MODEL §4).
+    let v = require(
+        "piston.v",
+        conv.get("piston.v", cfg.piston.v, Some(0.1), Scales::velocity)?,
+        &conv,
+    )?;
+    check_range(
+        "piston.v",
+        v,
+        0.0,
+        f64::INFINITY,
+        true,
+        "the piston must move forward",
+    )?;
+    let (t_a_cfg, a_p_cfg) = one_of("piston.t_a", cfg.piston.t_a, "piston.a_p", cfg.piston.a_p)?;
+    let t_a = match (
+        conv.get("piston.t_a", t_a_cfg, None, Scales::time)?,
+        conv.get("piston.a_p", a_p_cfg, None, Scales::acceleration)?,
+    ) {
+        (Some(t), _) => {
+            check_range(
+                "piston.t_a",
+                t,
+                0.0,
+                f64::INFINITY,
+                false,
+                "an acceleration time cannot be negative",
+            )?;
+            t
+        }
+        (None, Some(a)) => {
+            check_range(
+                "piston.a_p",
+                a,
+                0.0,
+                f64::INFINITY,
+                true,
+                "the piston must accelerate forward",
+            )?;
+            v / a
+        }
+        (None, None) if conv.si() => {
+            return Err(Error::config(
+                "piston.t_a",
+                "(missing)",
+                "[0, ∞) s",
+                "units = \"si\" needs piston.t_a or piston.a_p",
+            ))
+        }
+        (None, None) => 20.0,
+    };
+    let a_p = if t_a > 0.0 { v / t_a } else { f64::INFINITY };
+
+    // Load (MODEL §2): N = −m X Y g + F_app.
+    let n_spheres = nx as f64 * ny as f64;
+    let (g_cfg, n_cfg) = one_of("load.g", cfg.load.g, "load.n", cfg.load.n)?;
+    let g = match (
+        conv.get("load.g", g_cfg, None, Scales::acceleration)?,
+        conv.get("load.n", n_cfg, None, Scales::force)?,
+    ) {
+        (Some(g), _) => {
+            check_range(
+                "load.g",
+                -g,
+                0.0,
+                f64::INFINITY,
+                false,
+                "gravity points down (g ≤ 0)",
+            )?;
+            g
+        }
+        (None, Some(n)) => {
+            check_range(
+                "load.n",
+                n,
+                0.0,
+                f64::INFINITY,
+                true,
+                "a normal load must press the slider down",
+            )?;
+            -n / n_spheres
+        }
+        (None, None) if conv.si() => {
+            return Err(Error::config(
+                "load.g",
+                "(missing)",
+                "(−∞, 0] m/s²",
+                "units = \"si\" needs load.g or load.n",
+            ))
+        }
+        (None, None) => -1.0,
+    };
+    let top_force = conv
+        .get(
+            "load.top_force",
+            cfg.load.top_force,
+            Some(0.0),
+            Scales::force,
+        )?
+        .unwrap_or(0.0);
+    check_range(
+        "load.top_force",
+        top_force,
+        0.0,
+        f64::INFINITY,
+        false,
+        "the top load presses down (≥ 0)",
+    )?;
+    let normal_load = -n_spheres * g + top_force;
+    if normal_load <= 0.0 {
+        return Err(Error::config(
+            "load.g",
+            g,
+            "g < 0 or load.top_force > 0",
+            "the normal load N = −X Y g + top_force is zero, so µ = F/N is undefined",
+        ));
+    }
+
+    // Base (MODEL §1, §6).
+    let jitter = cfg.base.jitter.unwrap_or(0.2);
+    if !(jitter.is_finite() && (0.0..0.5).contains(&jitter)) {
+        return Err(Error::config(
+            "base.jitter",
+            jitter,
+            "[0, 0.5)",
+            "base spheres would overlap or swap order",
+        ));
+    }
+    let seed = cfg.base.seed.unwrap_or(1);
+    let len = |key: &str, v: f64| -> Result<f64> {
+        Ok(conv.get(key, Some(v), None, Scales::length)?.unwrap_or(v))
+    };
+    let topography = match &cfg.base.topography {
+        TopographyCfg::Flat => TopographyParams::Flat,
+        TopographyCfg::Sine {
+            amplitude,
+            wavelength,
+        } => {
+            let amplitude = len("base.topography.amplitude", *amplitude)?;
+            let wavelength = len("base.topography.wavelength", *wavelength)?;
+            check_range(
+                "base.topography.amplitude",
+                amplitude,
+                0.0,
+                f64::INFINITY,
+                false,
+                "an amplitude is ≥ 0 (in l0)",
+            )?;
+            check_range(
+                "base.topography.wavelength",
+                wavelength,
+                0.0,
+                f64::INFINITY,
+                true,
+                "a wavelength is > 0 (in l0)",
+            )?;
+            if wavelength < 2.0 {
+                warnings.push(format!(
+                    "base.topography.wavelength = {wavelength} l0 is below 2 l0: the base spheres alias it"
+                ));
+            }
+            TopographyParams::Sine {
+                amplitude,
+                wavelength,
+            }
+        }
+        TopographyCfg::Random { rms, distribution } => {
+            let rms = len("base.topography.rms", *rms)?;
+            check_range(
+                "base.topography.rms",
+                rms,
+                0.0,
+                f64::INFINITY,
+                false,
+                "an rms height is ≥ 0",
+            )?;
+            TopographyParams::Random {
+                rms,
+                distribution: *distribution,
+            }
+        }
+        TopographyCfg::SelfAffine {
+            rms,
+            hurst,
+            min_wavelength,
+        } => {
+            let rms = len("base.topography.rms", *rms)?;
+            check_range(
+                "base.topography.rms",
+                rms,
+                0.0,
+                f64::INFINITY,
+                false,
+                "an rms height is ≥ 0",
+            )?;
+            if !(hurst.is_finite() && *hurst > 0.0 && *hurst < 1.0) {
+                return Err(Error::config(
+                    "base.topography.hurst",
+                    hurst,
+                    "(0, 1)",
+                    "a self-affine surface has 0 < H < 1",
+                ));
+            }
+            let min_wavelength = match min_wavelength {
+                Some(w) => len("base.topography.min_wavelength", *w)?,
+                None => 2.0,
+            };
+            check_range(
+                "base.topography.min_wavelength",
+                min_wavelength,
+                2.0,
+                f64::INFINITY,
+                false,
+                "wavelengths below 2 l0 cannot be resolved by spheres l0 apart",
+            )?;
+            TopographyParams::SelfAffine {
+                rms,
+                hurst: *hurst,
+                min_wavelength,
+            }
+        }
+        TopographyCfg::File { path } => {
+            let full = match config_dir {
+                Some(d) if Path::new(path).is_relative() => d.join(path),
+                _ => Path::new(path).to_path_buf(),
+            };
+            let heights = crate::model::read_heights(&full)?
+                .into_iter()
+                .map(|h| match &conv.scales {
+                    Some(s) => h / s.l0,
+                    None => h,
+                })
+                .collect();
+            TopographyParams::File {
+                path: full.display().to_string(),
+                heights,
+            }
+        }
+    };
+
+    let scheme = cfg.integrator.scheme;
+    let mut p = Params {
+        nx,
+        ny,
+        k1,
+        k2,
+        q,
+        eta1,
+        eta2,
+        k_sb,
+        k_p,
+        contact_rows: cfg.contact.rows,
+        g,
+        top_force,
+        normal_load,
+        v,
+        t_a,
+        a_p,
+        x_p_init: -1.0,
+        x_p0: 1.0,
+        scheme,
+        dt: 0.0,
+        dt_max: 0.0,
+        omega_max: 0.0,
+        gamma_max: 0.0,
+        steps: 0,
+        total_time: 0.0,
+        travel: 0.0,
+        settle_distance: 0.0,
+        collect_from: 0.0,
+        window: 0.0,
+        sample_every: 1,
+        trajectory_every: 0,
+        base: BaseParams {
+            jitter,
+            seed,
+            j_min: -8,
+            length: 0,
+            topography,
+        },
+        scales,
+        warnings: Vec::new(),
+    };
+
+    // Time step (MODEL §5).
+    let (dt_max, w, gamma) = stability(&p);
+    p.dt_max = dt_max;
+    p.omega_max = w;
+    p.gamma_max = gamma;
+    let safety = cfg.integrator.dt_safety.unwrap_or(0.1);
+    check_range(
+        "integrator.dt_safety",
+        safety,
+        0.0,
+        1.0,
+        true,
+        "the fraction of the stability limit used",
+    )?;
+    let dt = match conv.get("integrator.dt", cfg.integrator.dt, None, Scales::time)? {
+        Some(dt) => {
+            if dt <= 0.0 || dt.is_nan() {
+                return Err(Error::config(
+                    "integrator.dt",
+                    cfg.integrator.dt.unwrap_or(dt),
+                    "(0, dt_max]",
+                    "a time step must be positive",
+                ));
+            }
+            if dt > dt_max {
+                let unit = if conv.si() { " s" } else { " t0" };
+                let f = conv.scales.map(|s| s.t0).unwrap_or(1.0);
+                return Err(Error::config(
+                    "integrator.dt",
+                    format!("{}{unit}", dt * f),
+                    format!("(0, {:.4e}{unit}]", dt_max * f),
+                    format!(
+                        "unstable for k1 = {k1:.4}, k_sb = {k_sb:.4}, k_p = {k_p:.4}, q = {q} with {:?} (ω_max = {w:.4}, γ_max = {gamma:.4}): needs dt < {dt_max:.4e} (MODEL §5); use a smaller dt or leave it out to get dt_safety × the limit",
+                        scheme
+                    ),
+                ));
+            }
+            dt
+        }
+        None => safety * dt_max,
+    };
+    p.dt = dt;
+    if scheme == Scheme::EulerTrapezoid && q == 0.0 {
+        warnings.push(
+            "euler-trapezoid with q = 0 is not energy-stable: each step multiplies an undamped mode's energy by ≈ 1 + ω²dt²/2 (MODEL §5); use q > 0 or velocity-verlet".to_string(),
+        );
+    }
+
+    // Run length: time or piston travel (MODEL §4).
+    let (dur, dist) = one_of(
+        "run.duration",
+        cfg.run.duration,
+        "run.distance",
+        cfg.run.distance,
+    )?;
+    let dur = conv.get("run.duration", dur, None, Scales::time)?;
+    let dist = match (dur, conv.get("run.distance", dist, None, Scales::length)?) {
+        (None, None) if !conv.si() => Some(40.0),
+        (_, d) => d,
+    };
+    let total_time = match (dur, dist) {
+        (Some(t), _) => {
+            check_range(
+                "run.duration",
+                t,
+                0.0,
+                f64::INFINITY,
+                true,
+                "a run lasts a positive time",
+            )?;
+            t
+        }
+        (None, Some(d)) => {
+            check_range(
+                "run.distance",
+                d,
+                0.0,
+                f64::INFINITY,
+                true,
+                "the piston must travel a positive distance",
+            )?;
+            if d <= 0.5 * v * t_a {
+                (2.0 * d * t_a / v).sqrt()
+            } else {
+                t_a + (d - 0.5 * v * t_a) / v
+            }
+        }
+        (None, None) => {
+            return Err(Error::config(
+                "run.distance",
+                "(missing)",
+                "(0, ∞) m",
+                "units = \"si\" needs run.distance or run.duration",
+            ))
+        }
+    };
+    let steps_f = (total_time / dt).ceil();
+    if steps_f > 1e15 {
+        return Err(Error::config(
+            "run.duration",
+            total_time,
+            "at most 1e15 steps",
+            "far too many steps for this dt",
+        ));
+    }
+    p.steps = steps_f as u64;
+    p.total_time = p.steps as f64 * dt;
+    p.travel = piston_travel(v, t_a, p.total_time);
+
+    let settle = conv
+        .get(
+            "run.settle_distance",
+            cfg.run.settle_distance,
+            Some(0.0),
+            Scales::length,
+        )?
+        .unwrap_or(0.0);
+    check_range(
+        "run.settle_distance",
+        settle,
+        0.0,
+        f64::INFINITY,
+        false,
+        "a distance ≥ 0",
+    )?;
+    p.settle_distance = settle;
+    p.collect_from = t_a + settle / v;
+    let window = require(
+        "run.window",
+        conv.get("run.window", cfg.run.window, Some(2.0), Scales::length)?,
+        &conv,
+    )?;
+    check_range(
+        "run.window",
+        window,
+        0.0,
+        f64::INFINITY,
+        true,
+        "a µ_d window is a positive slid distance",
+    )?;
+    p.window = window;
+    if p.collect_from >= p.total_time {
+        return Err(Error::config(
+            "run.distance",
+            format!("{:.4} l0 of piston travel", p.travel),
+            format!("more than {:.4} l0", piston_travel(v, t_a, p.collect_from)),
+            format!(
+                "data collection starts at t = {:.4} (t_a + settle_distance / v), after the run ends at t = {:.4}",
+                p.collect_from, p.total_time
+            ),
+        ));
+    }
+    let collected = v * (p.total_time - p.collect_from);
+    if collected < 2.0 * window {
+        warnings.push(format!(
+            "only {:.2} µ_d windows of d = {window} l0 fit in the data-collection phase ({collected:.3} l0): the standard error needs ≥ 2",
+            collected / window
+        ));
+    }
+
+    let (se, si) = (cfg.run.sample_every, cfg.run.sample_interval);
+    if let (Some(a), Some(b)) = (se, si) {
+        return Err(Error::config(
+            "run.sample_every / run.sample_interval",
+            format!("{a} and {b}"),
+            "exactly one of the two",
+            "both are given; remove one",
+        ));
+    }
+    p.sample_every = match (se, conv.get("run.sample_interval", si, None, Scales::time)?) {
+        (Some(0), _) => {
+            return Err(Error::config(
+                "run.sample_every",
+                0,
+                "[1, 2^32)",
+                "a sample every 0 steps",
+            ))
+        }
+        (Some(n), _) => n,
+        (None, Some(t)) => {
+            check_range(
+                "run.sample_interval",
+                t,
+                dt,
+                f64::INFINITY,
+                false,
+                "at least one step between samples",
+            )?;
+            (t / dt).round().clamp(1.0, u32::MAX as f64) as u32
+        }
+        (None, None) => (window / (20.0 * v) / dt)
+            .round()
+            .clamp(1.0, u32::MAX as f64) as u32,
+    };
+    p.trajectory_every = cfg.run.trajectory_every.unwrap_or(0);
+
+    // Base long enough for the whole slide (MODEL §1): from 8 l0 behind the
+    // trailing edge to 8 l0 beyond where the leading edge can get.
+    let needed_end = (nx as f64 + p.travel + 8.0).ceil() as i64;
+    let needed = (needed_end - p.base.j_min) as u64;
+    let length = match cfg.base.length {
+        Some(l) => {
+            if (l as u64) < needed {
+                return Err(Error::config(
+                    "base.length",
+                    l,
+                    format!("≥ {needed}"),
+                    format!(
+                        "the slider's leading edge travels to x ≈ {:.1} l0; the base must reach {needed_end} l0 from its start at {} l0",
+                        nx as f64 + p.travel,
+                        p.base.j_min
+                    ),
+                ));
+            }
+            l
+        }
+        None => {
+            let l = needed + 16;
+            if l > u32::MAX as u64 {
+                return Err(Error::config(
+                    "run.distance",
+                    p.travel,
+                    "a slide shorter than 4e9 l0",
+                    "the base would not fit in memory",
+                ));
+            }
+            l as u32
+        }
+    };
+    p.base.length = length;
+    if let TopographyParams::File { path, heights } = &p.base.topography {
+        if heights.len() < length as usize {
+            return Err(Error::config(
+                "base.topography.path",
+                path,
+                format!("a file with ≥ {length} heights"),
+                format!(
+                    "it has {} heights, but this run needs {length} base spheres",
+                    heights.len()
+                ),
+            ));
+        }
+    }
+    if p.particle_steps() > 1_000_000_000_000 {
+        warnings.push(format!(
+            "{:.3e} particle-steps: this run will take a long time",
+            p.particle_steps() as f64
+        ));
+    }
+    p.warnings = warnings;
+    Ok(p)
+}

@@ -1,0 +1,194 @@
+//! The CPU reference stepper: simple, obviously correct code that every GPU
+//! stage is checked against (STYLE.md). Generic over f32 (the shaders' twin)
+//! and f64 (the accurate answer). One file per GPU stage:
+//! `laws.rs` ↔ shaders/common.wgsl, `step.rs` ↔ shaders/step.wgsl.
+
+pub mod laws;
+mod real;
+pub mod step;
+
+pub use real::Real;
+pub use step::{step_particle, Coeffs, ParticleStep};
+
+use crate::error::Result;
+use crate::model::{ParticleState, System};
+use crate::stepper::{Flush, Observation, Sample, Stepper};
+
+/// The reference stepper, single-threaded.
+pub struct CpuStepper<T: Real> {
+    c: Coeffs<T>,
+    base: Vec<[T; 2]>,
+    /// Index into `base` of j_rel = 0, i.e. frame − j_min.
+    base_origin: i64,
+    frame: i64,
+    cur: Vec<[T; 4]>,
+    next: Vec<[T; 4]>,
+    acc: Vec<[T; 4]>,
+    /// Per row of column 0: [max, min] of x − wall since the last flush.
+    trail: Vec<[T; 2]>,
+    /// Per sphere, the three sample vectors of the last sampled step.
+    obs: Vec<[[T; 4]; 3]>,
+}
+
+impl<T: Real> CpuStepper<T> {
+    /// A stepper at the given state (`[ux, y, vx, vy]` per sphere, frame 0).
+    pub fn new(system: &System, state: &[ParticleState]) -> Self {
+        Self::with_frame(system, state, 0)
+    }
+
+    /// A stepper whose state is given relative to frame `frame`
+    /// (x = frame + col + ux).
+    pub fn with_frame(system: &System, state: &[ParticleState], frame: i64) -> Self {
+        let p = &system.params;
+        let n = p.n_particles() as usize;
+        assert_eq!(state.len(), n, "state has one entry per sphere");
+        let cast = |s: &ParticleState| [T::of(s[0]), T::of(s[1]), T::of(s[2]), T::of(s[3])];
+        let cur: Vec<[T; 4]> = state.iter().map(cast).collect();
+        CpuStepper {
+            c: Coeffs::from_params(p),
+            base: system
+                .base
+                .dx
+                .iter()
+                .zip(&system.base.z)
+                .map(|(&dx, &z)| [T::of(dx), T::of(z)])
+                .collect(),
+            base_origin: frame - system.base.j_min,
+            frame,
+            next: cur.clone(),
+            cur,
+            acc: vec![[T::zero(); 4]; n],
+            trail: vec![[T::neg_infinity(), T::infinity()]; p.ny as usize],
+            obs: vec![[[T::zero(); 4]; 3]; n],
+        }
+    }
+
+    /// One step of every sphere. Shared by [`Stepper::advance`] and tests.
+    pub fn step_once(&mut self, wall: f64, sample: bool) {
+        let wall = T::of(wall);
+        let (nx, ny) = (self.c.nx, self.c.ny);
+        for row in 0..ny {
+            for col in 0..nx {
+                let i = row * nx + col;
+                let r = step_particle(
+                    &self.c,
+                    &self.base,
+                    self.base_origin,
+                    &self.cur,
+                    col,
+                    row,
+                    wall,
+                    sample,
+                );
+                self.next[i] = r.state;
+                let a = &mut self.acc[i];
+                for (ak, rk) in a.iter_mut().zip(r.acc) {
+                    *ak = *ak + rk;
+                }
+                if col == 0 {
+                    let t = &mut self.trail[row];
+                    t[0] = t[0].max(r.trail);
+                    t[1] = t[1].min(r.trail);
+                }
+                if sample {
+                    self.obs[i] = r.obs;
+                }
+            }
+        }
+        std::mem::swap(&mut self.cur, &mut self.next);
+    }
+
+    /// The state in the stepper's own precision.
+    pub fn state_raw(&self) -> &[[T; 4]] {
+        &self.cur
+    }
+
+    /// The per-sphere sample vectors of the last sampled step.
+    pub fn obs_raw(&self) -> &[[[T; 4]; 3]] {
+        &self.obs
+    }
+
+    /// The per-sphere accumulators since the last observation.
+    pub fn acc_raw(&self) -> &[[T; 4]] {
+        &self.acc
+    }
+}
+
+impl<T: Real> Stepper for CpuStepper<T> {
+    fn describe(&self) -> String {
+        format!("cpu ({} reference)", T::NAME)
+    }
+
+    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
+        for (k, &w) in walls.iter().enumerate() {
+            self.step_once(w, sample && k == 0);
+        }
+        Ok(())
+    }
+
+    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
+        let nx = self.c.nx;
+        let sample = with_sample.then(|| {
+            let mut s = Sample::default();
+            for o in &self.obs {
+                s.base_fx += o[0][0].to64();
+                s.base_fy += o[0][1].to64();
+                s.piston_f += o[0][2].to64();
+                s.junctions += o[0][3].to64();
+                s.kinetic += o[1][0].to64();
+                s.lattice += o[1][1].to64();
+                s.contact += o[1][2].to64();
+                s.gravity += o[1][3].to64();
+                s.sum_ux += o[2][0].to64();
+                s.sum_vx += o[2][1].to64();
+                s.bottom_in_contact += o[2][2].to64();
+            }
+            s
+        });
+        let mut f = Flush {
+            bottom_work: Vec::with_capacity(nx),
+            bottom_dx: Vec::with_capacity(nx),
+            trail_max: f64::NEG_INFINITY,
+            trail_min: f64::INFINITY,
+            ..Flush::default()
+        };
+        for (i, a) in self.acc.iter_mut().enumerate() {
+            f.piston_work += a[0].to64();
+            f.dissipation += a[1].to64();
+            if i < nx {
+                f.bottom_work.push(a[2].to64());
+                f.bottom_dx.push(a[3].to64());
+            }
+            *a = [T::zero(); 4];
+        }
+        for t in self.trail.iter_mut() {
+            f.trail_max = f.trail_max.max(t[0].to64());
+            f.trail_min = f.trail_min.min(t[1].to64());
+            *t = [T::neg_infinity(), T::infinity()];
+        }
+        Ok(Observation { sample, flush: f })
+    }
+
+    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
+        Ok(self
+            .cur
+            .iter()
+            .map(|s| [s[0].to64(), s[1].to64(), s[2].to64(), s[3].to64()])
+            .collect())
+    }
+
+    fn rebase(&mut self, shift: i64) -> Result<()> {
+        // Mirrors shaders/rebase.wgsl: ux -= shift.
+        let s = T::of(shift as f64);
+        for p in self.cur.iter_mut() {
+            p[0] = p[0] - s;
+        }
+        self.frame += shift;
+        self.base_origin += shift;
+        Ok(())
+    }
+
+    fn frame(&self) -> i64 {
+        self.frame
+    }
+}

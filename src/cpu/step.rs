@@ -1,0 +1,228 @@
+//! One time step of one slider sphere, gather style (STYLE.md): all forces on
+//! sphere i from the previous state, then its integration (MODEL §2, §5) and
+//! its per-step measurement terms (MODEL §8).
+//! Mirrors shaders/step.wgsl line for line.
+
+use super::laws::{contact_force, pair_damping, piston_force, spring_force};
+use super::Real;
+use crate::config::{ContactRows, Params, Scheme};
+
+/// Non-dimensional coefficients, computed once on the host (MODEL §3).
+#[derive(Debug, Clone, Copy)]
+pub struct Coeffs<T> {
+    pub nx: usize,
+    pub ny: usize,
+    pub k1: T,
+    pub k2: T,
+    pub d2: T,
+    pub eta1: T,
+    pub eta2: T,
+    pub k_sb: T,
+    pub k_p: T,
+    pub g: T,
+    /// Vertical force on each top-row sphere from the top load (≤ 0).
+    pub top_f: T,
+    pub dt: T,
+    pub half_dt: T,
+    pub all_rows: bool,
+    pub verlet: bool,
+}
+
+impl<T: Real> Coeffs<T> {
+    pub fn from_params(p: &Params) -> Self {
+        Coeffs {
+            nx: p.nx as usize,
+            ny: p.ny as usize,
+            k1: T::of(p.k1),
+            k2: T::of(p.k2),
+            d2: T::of(std::f64::consts::SQRT_2),
+            eta1: T::of(p.eta1),
+            eta2: T::of(p.eta2),
+            k_sb: T::of(p.k_sb),
+            k_p: T::of(p.k_p),
+            g: T::of(p.g),
+            top_f: T::of(-p.top_force / p.nx as f64),
+            dt: T::of(p.dt),
+            half_dt: T::of(0.5 * p.dt),
+            all_rows: p.contact_rows == ContactRows::All,
+            verlet: p.scheme == Scheme::VelocityVerlet,
+        }
+    }
+}
+
+/// What one sphere's step produces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParticleStep<T> {
+    /// New state [ux, y, vx, vy].
+    pub state: [T; 4],
+    /// Increments of the accumulators: piston work F_p w_x, dissipation
+    /// −F_d·w, base work F_bx w_x, displacement w_x, with w the displacement
+    /// the step's force acts over (see the integration).
+    pub acc: [T; 4],
+    /// Sample terms: [F_bx, F_by, F_p, junctions], [kinetic, lattice/2 per
+    /// bond, contact, gravity], [ux, vx, bottom-in-contact, 0].
+    pub obs: [[T; 4]; 3],
+    /// x_i − wall, for the trailing-edge gap ε (meaningful in column 0).
+    pub trail: T,
+}
+
+/// Advances sphere (col, row) by one step from the previous state `cur`.
+/// The energy terms of `obs` are computed only when `sample` is set.
+/// `base[b] = [δx, z]` of base sphere j = b − base_origin + frame, i.e.
+/// j_rel = j − frame = b − base_origin; `wall` = x_p + x_p0 − frame.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn step_particle<T: Real>(
+    c: &Coeffs<T>,
+    base: &[[T; 2]],
+    base_origin: i64,
+    cur: &[[T; 4]],
+    col: usize,
+    row: usize,
+    wall: T,
+    sample: bool,
+) -> ParticleStep<T> {
+    let [ux, y, vx, vy] = cur[row * c.nx + col];
+    let x = T::of(col as f64) + ux;
+    let zero = T::zero();
+    let half = T::of(0.5);
+    let quarter = T::of(0.25);
+
+    // Lattice springs and pair damping (MODEL §2). Gather order (dcol, drow):
+    // (1,0) (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1); diagonals k2.
+    let left = col > 0;
+    let right = col + 1 < c.nx;
+    let down = row > 0;
+    let up = row + 1 < c.ny;
+    let i = row * c.nx + col;
+    // Sums over the bonds: [spring x, spring y, damping x, damping y].
+    let mut f4 = [zero; 4];
+    let mut pe_lat = zero;
+    let mut bond = |dc: i32, dr: i32, diag: bool| {
+        let inside =
+            (dc >= 0 || left) && (dc <= 0 || right) && (dr >= 0 || down) && (dr <= 0 || up);
+        if !inside {
+            return;
+        }
+        let j = (i as isize + dc as isize + dr as isize * c.nx as isize) as usize;
+        let nb = cur[j];
+        // State of j relative to i: [Δux, Δy, Δvx, Δvy].
+        let rel = [nb[0] - ux, nb[1] - y, nb[2] - vx, nb[3] - vy];
+        let (k, d, eta) = if diag {
+            (c.k2, c.d2, c.eta2)
+        } else {
+            (c.k1, T::one(), c.eta1)
+        };
+        let s = spring_force(T::of(dc as f64) + rel[0], rel[1], k, d);
+        let (dpx, dpy) = pair_damping(eta, rel[2], rel[3]);
+        let f = [s.fx, s.fy, dpx, dpy];
+        for (a, b) in f4.iter_mut().zip(f) {
+            *a = *a + b;
+        }
+        if sample {
+            pe_lat = pe_lat + quarter * k * s.ext * s.ext;
+        }
+    };
+    // Written out so that each bond is straight-line code.
+    bond(1, 0, false);
+    bond(1, 1, true);
+    bond(0, 1, false);
+    bond(-1, 1, true);
+    bond(-1, 0, false);
+    bond(-1, -1, true);
+    bond(0, -1, false);
+    bond(1, -1, true);
+    let [fsx, fsy, fdx, fdy] = f4;
+
+    // Base junctions (MODEL §2): candidates j_rel = ⌊x⌋ − 1 … ⌊x⌋ + 2 cover
+    // every base sphere within l0 because |δx| < 0.5.
+    let (mut fbx, mut fby) = (zero, zero);
+    let mut n_contacts = zero;
+    let mut pe_con = zero;
+    if row == 0 || c.all_rows {
+        let j0 = x.floor_i64() - 1;
+        for m in 0..4 {
+            let j_rel = j0 + m;
+            let b = j_rel + base_origin;
+            if b < 0 || b >= base.len() as i64 {
+                continue;
+            }
+            let [bdx, bz] = base[b as usize];
+            let dx = (T::of(j_rel as f64) + bdx) - x;
+            let dy = bz - y;
+            if let Some(s) = contact_force(dx, dy, c.k_sb) {
+                fbx = fbx + s.fx;
+                fby = fby + s.fy;
+                n_contacts = n_contacts + T::one();
+                if sample {
+                    pe_con = pe_con + half * c.k_sb * s.ext * s.ext;
+                }
+            }
+        }
+    }
+
+    let fp = piston_force(c.k_p, wall, x);
+
+    // Total force, as a chain of single additions (WGPU-NOTES: llvmpipe may
+    // re-associate anything else).
+    let mut fx = fsx + fdx;
+    fx = fx + fbx;
+    fx = fx + fp;
+    let mut fy = fsy + fdy;
+    fy = fy + fby;
+    fy = fy + c.g;
+    let top = row + 1 == c.ny;
+    if top {
+        fy = fy + c.top_f;
+    }
+
+    // MODEL §5, m = 1.
+    // euler-trapezoid: v' = v + F dt; r' = r + (v + v')/2 dt.
+    // velocity-verlet (leapfrog form): v(t+dt/2) = v(t−dt/2) + F dt; r' = r + v(t+dt/2) dt.
+    // (wx, wy) is the displacement the force F(t) acts over, so that Σ F·w
+    // matches the kinetic energy change to the scheme's order: the step
+    // itself for euler-trapezoid (exactly), v(t) dt centred on t for Verlet.
+    let nvx = vx + fx * c.dt;
+    let nvy = vy + fy * c.dt;
+    let (sx, sy, svx, svy, wx, wy) = if c.verlet {
+        let svx = half * (vx + nvx);
+        let svy = half * (vy + nvy);
+        (nvx * c.dt, nvy * c.dt, svx, svy, svx * c.dt, svy * c.dt)
+    } else {
+        let sx = (vx + nvx) * c.half_dt;
+        let sy = (vy + nvy) * c.half_dt;
+        (sx, sy, vx, vy, sx, sy)
+    };
+    let state = [ux + sx, y + sy, nvx, nvy];
+
+    // MODEL §8: work of the piston, of damping and of the base's horizontal force.
+    let mut diss = zero - fdx * wx;
+    diss = diss - fdy * wy;
+    let acc = [fp * wx, diss, fbx * wx, wx];
+
+    let obs = if sample {
+        let ke = half * (svx * svx + svy * svy);
+        let mut pe_grav = zero - c.g * y;
+        if top {
+            pe_grav = pe_grav - c.top_f * y;
+        }
+        let bottom_contact = if row == 0 && n_contacts > zero {
+            T::one()
+        } else {
+            zero
+        };
+        [
+            [fbx, fby, fp, n_contacts],
+            [ke, pe_lat, pe_con, pe_grav],
+            [ux, svx, bottom_contact, zero],
+        ]
+    } else {
+        [[zero; 4]; 3]
+    };
+    ParticleStep {
+        state,
+        acc,
+        obs,
+        trail: x - wall,
+    }
+}

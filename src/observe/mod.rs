@@ -1,0 +1,264 @@
+//! The measurements of MODEL §8, fed by the backend's samples and
+//! accumulator flushes: µ(t) three ways, µ_d over slid-distance windows,
+//! ε, v_cm, A_r and the energy balance.
+
+mod stats;
+
+pub use stats::{MeanStd, Stats};
+
+use crate::config::Params;
+use crate::stepper::{Flush, Sample};
+use serde::Serialize;
+
+/// One row of `timeseries.csv` (reduced units).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Row {
+    /// Time t.
+    pub t: f64,
+    /// Piston position x_p(t).
+    pub x_p: f64,
+    /// µ = −F_x^base / N with N the applied normal load.
+    pub mu_load: f64,
+    /// µ = −F_x^base / F_y^base, the instantaneous normal force.
+    pub mu_normal: f64,
+    /// µ = F_piston / N.
+    pub mu_piston: f64,
+    pub f_piston: f64,
+    pub f_base_x: f64,
+    pub f_base_y: f64,
+    /// Centre-of-mass position and velocity.
+    pub x_cm: f64,
+    pub v_cm: f64,
+    /// Number of junctions and fraction of the bottom row in contact (A_r).
+    pub junctions: f64,
+    pub contact_fraction: f64,
+    pub e_kinetic: f64,
+    pub e_lattice: f64,
+    pub e_contact: f64,
+    pub e_gravity: f64,
+    pub e_total: f64,
+    /// Work of the piston on the slider and damping dissipation since t = 0.
+    pub w_piston: f64,
+    pub dissipation: f64,
+    /// Whether the row lies in the data-collection phase.
+    pub collecting: bool,
+}
+
+/// Accumulates the measurements of one run.
+#[derive(Debug, Clone)]
+pub struct Measurements {
+    nx: usize,
+    n: f64,
+    normal_load: f64,
+    window: f64,
+    collect_from: f64,
+    /// Σ of lattice columns over all spheres, to turn Σ ux into x_cm.
+    sum_col: f64,
+    w_cum: f64,
+    d_cum: f64,
+    e0: Option<f64>,
+    collecting: bool,
+    window_start: f64,
+    win_work: Vec<f64>,
+    win_dx: Vec<f64>,
+    /// µ_d of each closed window.
+    pub mu_d: Vec<f64>,
+    trail_max: f64,
+    trail_min: f64,
+    pub mu_load: Stats,
+    pub mu_normal: Stats,
+    pub mu_piston: Stats,
+    pub v_cm: Stats,
+    pub junctions: Stats,
+    pub contact_fraction: Stats,
+    pub last: Option<Row>,
+}
+
+/// The run's summary numbers (MODEL §8), reduced units.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Results {
+    /// µ_d windows: mean, standard deviation, standard error, count, values.
+    pub mu_d: MeanStd,
+    pub mu_d_windows: Vec<f64>,
+    /// Means over the data-collection phase of the three µ(t).
+    pub mu_load: MeanStd,
+    pub mu_normal: MeanStd,
+    pub mu_piston: MeanStd,
+    /// Peak displacement of the piston–slider interface and ε / v.
+    pub epsilon: Option<f64>,
+    pub epsilon_over_v: Option<f64>,
+    pub v_cm: MeanStd,
+    pub junctions: MeanStd,
+    pub contact_fraction: MeanStd,
+    pub energy: EnergyBalance,
+}
+
+/// Energy terms from the first to the last sample.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct EnergyBalance {
+    pub initial: Option<f64>,
+    #[serde(rename = "final")]
+    pub last: Option<f64>,
+    pub piston_work: f64,
+    pub dissipation: f64,
+    /// |ΔE − W_piston + D| / W_piston.
+    pub balance_error: Option<f64>,
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+impl Measurements {
+    pub fn new(p: &Params) -> Self {
+        let nx = p.nx as usize;
+        Measurements {
+            nx,
+            n: p.n_particles() as f64,
+            normal_load: p.normal_load,
+            window: p.window,
+            collect_from: p.collect_from,
+            sum_col: p.ny as f64 * (nx as f64 * (nx as f64 - 1.0) / 2.0),
+            w_cum: 0.0,
+            d_cum: 0.0,
+            e0: None,
+            collecting: false,
+            window_start: 0.0,
+            win_work: vec![0.0; nx],
+            win_dx: vec![0.0; nx],
+            mu_d: Vec::new(),
+            trail_max: f64::NEG_INFINITY,
+            trail_min: f64::INFINITY,
+            mu_load: Stats::default(),
+            mu_normal: Stats::default(),
+            mu_piston: Stats::default(),
+            v_cm: Stats::default(),
+            junctions: Stats::default(),
+            contact_fraction: Stats::default(),
+            last: None,
+        }
+    }
+
+    /// Centre-of-mass x of a sample in frame `frame`.
+    pub fn x_cm(&self, frame: i64, s: &Sample) -> f64 {
+        frame as f64 + (self.sum_col + s.sum_ux) / self.n
+    }
+
+    /// Records the sample taken at time t (before this batch's flush is
+    /// absorbed, so the cumulative work is that up to t).
+    pub fn record(&mut self, t: f64, x_p: f64, frame: i64, s: &Sample) -> Row {
+        let x_cm = self.x_cm(frame, s);
+        let e_total = s.kinetic + s.lattice + s.contact + s.gravity;
+        self.e0.get_or_insert(e_total);
+        if !self.collecting && t >= self.collect_from {
+            self.collecting = true;
+            self.window_start = x_cm;
+            self.win_work.iter_mut().for_each(|w| *w = 0.0);
+            self.win_dx.iter_mut().for_each(|w| *w = 0.0);
+        } else if self.collecting && x_cm - self.window_start >= self.window {
+            self.close_window();
+            self.window_start = x_cm;
+        }
+        let mu_normal = if s.base_fy > 0.0 {
+            -s.base_fx / s.base_fy
+        } else {
+            0.0
+        };
+        let row = Row {
+            t,
+            x_p,
+            mu_load: -s.base_fx / self.normal_load,
+            mu_normal,
+            mu_piston: s.piston_f / self.normal_load,
+            f_piston: s.piston_f,
+            f_base_x: s.base_fx,
+            f_base_y: s.base_fy,
+            x_cm,
+            v_cm: s.sum_vx / self.n,
+            junctions: s.junctions,
+            contact_fraction: s.bottom_in_contact / self.nx as f64,
+            e_kinetic: s.kinetic,
+            e_lattice: s.lattice,
+            e_contact: s.contact,
+            e_gravity: s.gravity,
+            e_total,
+            w_piston: self.w_cum,
+            dissipation: self.d_cum,
+            collecting: self.collecting,
+        };
+        if self.collecting {
+            self.mu_load.push(row.mu_load);
+            if s.base_fy > 0.0 {
+                self.mu_normal.push(row.mu_normal);
+            }
+            self.mu_piston.push(row.mu_piston);
+            self.v_cm.push(row.v_cm);
+            self.junctions.push(row.junctions);
+            self.contact_fraction.push(row.contact_fraction);
+        }
+        self.last = Some(row);
+        row
+    }
+
+    /// MODEL §8: µ_d = Σ_i (−W_i / D_i) / N over the bottom row. Spheres that
+    /// did not move (|D_i| below 1e-9 of the window) are left out of the sum
+    /// rather than dividing by zero.
+    fn close_window(&mut self) {
+        let mut f = 0.0;
+        for (w, d) in self.win_work.iter().zip(&self.win_dx) {
+            if d.abs() > 1e-9 * self.window {
+                f += -w / d;
+            }
+        }
+        self.mu_d.push(f / self.normal_load);
+        self.win_work.iter_mut().for_each(|w| *w = 0.0);
+        self.win_dx.iter_mut().for_each(|w| *w = 0.0);
+    }
+
+    /// Adds the accumulators of the batch that followed the last sample.
+    pub fn absorb(&mut self, f: &Flush) {
+        self.w_cum += f.piston_work;
+        self.d_cum += f.dissipation;
+        if self.collecting {
+            for (w, x) in self.win_work.iter_mut().zip(&f.bottom_work) {
+                *w += x;
+            }
+            for (w, x) in self.win_dx.iter_mut().zip(&f.bottom_dx) {
+                *w += x;
+            }
+            self.trail_max = self.trail_max.max(f.trail_max);
+            self.trail_min = self.trail_min.min(f.trail_min);
+        }
+    }
+
+    /// The summary numbers so far.
+    pub fn results(&self, v: f64) -> Results {
+        let epsilon = finite(self.trail_max - self.trail_min);
+        let last = self.last.map(|r| r.e_total);
+        let balance_error = match (self.e0, last) {
+            (Some(e0), Some(e1)) if self.w_cum > 0.0 => {
+                finite(((e1 - e0) - self.w_cum + self.d_cum).abs() / self.w_cum)
+            }
+            _ => None,
+        };
+        Results {
+            mu_d: MeanStd::of(&self.mu_d),
+            mu_d_windows: self.mu_d.clone(),
+            mu_load: self.mu_load.summary(),
+            mu_normal: self.mu_normal.summary(),
+            mu_piston: self.mu_piston.summary(),
+            epsilon,
+            epsilon_over_v: epsilon.map(|e| e / v),
+            v_cm: self.v_cm.summary(),
+            junctions: self.junctions.summary(),
+            contact_fraction: self.contact_fraction.summary(),
+            energy: EnergyBalance {
+                initial: self.e0,
+                last,
+                piston_work: self.w_cum,
+                dissipation: self.d_cum,
+                balance_error,
+            },
+        }
+    }
+}

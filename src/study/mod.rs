@@ -1,0 +1,5 @@
+//! Runs (and, later, sweeps and ensembles) on top of any [`crate::Stepper`].
+
+mod run;
+
+pub use run::{run, start_state, Progress, RunOptions, RunOutcome, Status};

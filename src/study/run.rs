@@ -1,0 +1,390 @@
+//! The run driver: advances a stepper in batches between samples, feeds the
+//! measurements, writes the outputs as it goes, and stops cleanly on Ctrl-C.
+
+use crate::config::{Config, Params, Scheme};
+use crate::cpu::{step_particle, Coeffs};
+use crate::error::{Error, Result};
+use crate::model::{ParticleState, System};
+use crate::observe::{Measurements, Results, Row};
+use crate::output::{write_json, TimeseriesWriter, XyzWriter};
+use crate::stepper::Stepper;
+use serde::Serialize;
+use serde_json::json;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// How a run reports progress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// A progress bar with ETA (for a terminal).
+    Bar,
+    /// A plain log line every 10 % (for logs and pipes).
+    Log,
+    Quiet,
+}
+
+/// Options of one run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Where to write `summary.json`, `timeseries.csv`, `trajectory.xyz`.
+    pub out_dir: Option<PathBuf>,
+    pub progress: Progress,
+    /// Set (e.g. by Ctrl-C) to stop the run after the current batch.
+    pub interrupt: Option<Arc<AtomicBool>>,
+    /// The config as given, recorded in the summary.
+    pub config: Option<Config>,
+    /// Keep every row in memory (tests, plots).
+    pub keep_rows: bool,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            out_dir: None,
+            progress: Progress::Quiet,
+            interrupt: None,
+            config: None,
+            keep_rows: true,
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Status {
+    Completed,
+    Interrupted,
+    Failed,
+}
+
+/// What a run returns.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    pub status: Status,
+    pub results: Results,
+    pub rows: Vec<Row>,
+    pub steps_done: u64,
+    pub wall_time: f64,
+    /// The whole `summary.json`.
+    pub summary: serde_json::Value,
+}
+
+/// The state a stepper starts from: at rest (MODEL §1). For velocity Verlet
+/// the stored velocity is v(−dt/2) = v(0) − F(0) dt / 2 (leapfrog form).
+pub fn start_state(system: &System) -> Vec<ParticleState> {
+    let mut s = system.initial_state();
+    if system.params.scheme == Scheme::VelocityVerlet {
+        let c = Coeffs::<f64>::from_params(&system.params);
+        let base: Vec<[f64; 2]> = system
+            .base
+            .dx
+            .iter()
+            .zip(&system.base.z)
+            .map(|(&a, &b)| [a, b])
+            .collect();
+        let wall = system.schedule.position(0.0) + system.params.x_p0;
+        let prev = s.clone();
+        let nx = system.params.nx as usize;
+        for (i, p) in s.iter_mut().enumerate() {
+            let r = step_particle(
+                &c,
+                &base,
+                -system.base.j_min,
+                &prev,
+                i % nx,
+                i / nx,
+                wall,
+                false,
+            );
+            // r.state[2] = v + F dt  ⇒  v − F dt / 2 = (3 v − v') / 2.
+            p[2] = prev[i][2] - 0.5 * (r.state[2] - prev[i][2]);
+            p[3] = prev[i][3] - 0.5 * (r.state[3] - prev[i][3]);
+        }
+    }
+    s
+}
+
+struct Reporter {
+    mode: Progress,
+    bar: Option<indicatif::ProgressBar>,
+    next_log: u64,
+    total: u64,
+    started: Instant,
+}
+
+impl Reporter {
+    fn new(mode: Progress, total: u64) -> Self {
+        let bar = (mode == Progress::Bar).then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps  ETA {eta}  {msg}",
+            ) {
+                b.set_style(style);
+            }
+            b
+        });
+        Reporter {
+            mode,
+            bar,
+            next_log: total / 10,
+            total,
+            started: Instant::now(),
+        }
+    }
+
+    fn update(&mut self, k: u64, row: Option<&Row>) {
+        if let Some(b) = &self.bar {
+            b.set_position(k);
+            if let Some(r) = row {
+                b.set_message(format!("t = {:.2}  µ = {:.4}", r.t, r.mu_load));
+            }
+        } else if self.mode == Progress::Log && k >= self.next_log && k < self.total {
+            let el = self.started.elapsed().as_secs_f64();
+            let frac = k as f64 / self.total as f64;
+            eprintln!(
+                "  {:5.1} %  step {k}/{}  elapsed {:.1} s  ETA {:.1} s",
+                100.0 * frac,
+                self.total,
+                el,
+                el * (1.0 - frac) / frac.max(1e-12)
+            );
+            self.next_log = k + self.total / 10;
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+fn check_row(p: &Params, row: &Row, step: u64, j_min: i64, j_end: i64) -> Result<()> {
+    let vals = [
+        row.f_base_x,
+        row.f_base_y,
+        row.f_piston,
+        row.x_cm,
+        row.v_cm,
+        row.e_total,
+    ];
+    if vals.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Unstable {
+            t: row.t,
+            step,
+            reason: "a force, position or energy is not finite".into(),
+        });
+    }
+    let n = p.n_particles() as f64;
+    let scale = 1.0 + p.v * p.v + p.g.abs() * p.ny as f64;
+    if row.e_kinetic / n > 1e4 * scale {
+        return Err(Error::Unstable {
+            t: row.t,
+            step,
+            reason: format!(
+                "kinetic energy per sphere {:.3e} is far beyond what load and piston supply",
+                row.e_kinetic / n
+            ),
+        });
+    }
+    let half = (p.nx as f64 - 1.0) / 2.0;
+    let lead = row.x_cm + half;
+    if lead + 3.0 >= j_end as f64 || row.x_cm - half - 3.0 <= j_min as f64 {
+        return Err(Error::BaseOverrun {
+            t: row.t,
+            x: lead,
+            end: j_end,
+        });
+    }
+    Ok(())
+}
+
+/// Runs the whole schedule of `system` on `stepper`, which must start at
+/// [`start_state`] in frame 0.
+pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Result<RunOutcome> {
+    let p = &system.params;
+    let started = Instant::now();
+    let mut meas = Measurements::new(p);
+    let mut rows = Vec::new();
+    if let Some(d) = &opts.out_dir {
+        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
+    let mut ts = match &opts.out_dir {
+        Some(d) => Some(TimeseriesWriter::create(&d.join("timeseries.csv"))?),
+        None => None,
+    };
+    let mut xyz = match (&opts.out_dir, p.trajectory_every) {
+        (Some(d), te) if te > 0 => {
+            Some(XyzWriter::create(&d.join("trajectory.xyz"), p.nx as usize)?)
+        }
+        _ => None,
+    };
+    let se = p.sample_every as u64;
+    let te = p.trajectory_every;
+    let n = p.n_particles() as f64;
+    let mut reporter = Reporter::new(opts.progress, p.steps);
+    let mut k: u64 = 0;
+    let mut status = Status::Completed;
+    let mut failure: Option<Error> = None;
+
+    let result: Result<()> = (|| {
+        loop {
+            let last = k >= p.steps;
+            let is_sample = last || k % se == 0;
+            if let Some(w) = xyz.as_mut() {
+                if k % te == 0 {
+                    let st = stepper.read_state()?;
+                    w.frame(k as f64 * p.dt, stepper.frame(), &st)?;
+                }
+            }
+            let mut len = if last { 1 } else { se - k % se };
+            if te > 0 && !last {
+                len = len.min(te - k % te);
+            }
+            if !last {
+                len = len.min(p.steps - k);
+            }
+            let frame = stepper.frame() as f64;
+            let walls: Vec<f64> = (0..len)
+                .map(|m| system.schedule.position((k + m) as f64 * p.dt) - frame + p.x_p0)
+                .collect();
+            stepper.advance(&walls, is_sample)?;
+            let obs = stepper.observe(is_sample)?;
+            let mut row = None;
+            if let Some(s) = obs.sample {
+                let t = k as f64 * p.dt;
+                let r = meas.record(t, system.schedule.position(t), stepper.frame(), &s);
+                check_row(p, &r, k, system.base.j_min, system.base.j_end())?;
+                if let Some(w) = ts.as_mut() {
+                    w.write(&r)?;
+                }
+                if opts.keep_rows {
+                    rows.push(r);
+                }
+                let mean_ux = s.sum_ux / n;
+                if mean_ux.abs() >= 1.0 {
+                    stepper.rebase(mean_ux.round() as i64)?;
+                }
+                row = Some(r);
+            }
+            if last {
+                break;
+            }
+            meas.absorb(&obs.flush);
+            k += len;
+            reporter.update(k, row.as_ref());
+            if opts
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
+                status = Status::Interrupted;
+                break;
+            }
+        }
+        Ok(())
+    })();
+    reporter.finish();
+    if let Err(e) = result {
+        status = Status::Failed;
+        failure = Some(e);
+    }
+    let wall_time = started.elapsed().as_secs_f64();
+    let results = meas.results(p.v);
+    let summary = summary_json(
+        system,
+        stepper,
+        opts,
+        status,
+        failure.as_ref(),
+        &results,
+        k,
+        wall_time,
+    );
+    if let Some(d) = &opts.out_dir {
+        write_json(&d.join("summary.json"), &summary)?;
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    Ok(RunOutcome {
+        status,
+        results,
+        rows,
+        steps_done: k,
+        wall_time,
+        summary,
+    })
+}
+
+/// The parameters in SI units, when the config gave physical scales.
+pub fn physical_params(p: &Params) -> serde_json::Value {
+    let Some(s) = p.scales else {
+        return serde_json::Value::Null;
+    };
+    json!({
+        "l0_m": s.l0, "t0_s": s.t0, "m0_kg": s.m0, "e_pa": s.e, "rho_kg_m3": s.rho,
+        "k1_n_m": p.k1 * s.stiffness(), "k2_n_m": p.k2 * s.stiffness(),
+        "eta1_kg_s": p.eta1 * s.damping(), "eta2_kg_s": p.eta2 * s.damping(),
+        "k_sb_n_m": p.k_sb * s.stiffness(), "k_p_n_m": p.k_p * s.stiffness(),
+        "g_m_s2": p.g * s.acceleration(), "top_force_n": p.top_force * s.force(),
+        "normal_load_n": p.normal_load * s.force(),
+        "v_m_s": p.v * s.velocity(), "t_a_s": p.t_a * s.time(),
+        "dt_s": p.dt * s.time(), "dt_max_s": p.dt_max * s.time(),
+        "total_time_s": p.total_time * s.time(), "travel_m": p.travel * s.length(),
+        "window_m": p.window * s.length(),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summary_json(
+    system: &System,
+    stepper: &dyn Stepper,
+    opts: &RunOptions,
+    status: Status,
+    failure: Option<&Error>,
+    r: &Results,
+    steps_done: u64,
+    wall_time: f64,
+) -> serde_json::Value {
+    let p = &system.params;
+    let ps = p.n_particles() as f64 * steps_done as f64;
+    let physical_results = p.scales.map(|s| {
+        json!({
+            "epsilon_m": r.epsilon.map(|e| e * s.length()),
+            "epsilon_over_v_s": r.epsilon_over_v.map(|e| e * s.time()),
+            "v_cm_mean_m_s": r.v_cm.mean.map(|v| v * s.velocity()),
+            "piston_work_j": r.energy.piston_work * s.energy(),
+            "dissipation_j": r.energy.dissipation * s.energy(),
+        })
+    });
+    json!({
+        "program": "slidefric-gpu",
+        "version": env!("CARGO_PKG_VERSION"),
+        "backend": stepper.describe(),
+        "status": status,
+        "error": failure.map(|e| e.to_string()),
+        "config": opts.config,
+        "params": p,
+        "physical_params": physical_params(p),
+        "derived": {
+            "n_particles": p.n_particles(),
+            "normal_load": p.normal_load,
+            "steps": p.steps,
+            "particle_steps": p.particle_steps(),
+            "base_length": system.base.len(),
+        },
+        "results": r,
+        "physical_results": physical_results,
+        "steps_done": steps_done,
+        "simulated_time": steps_done as f64 * p.dt,
+        "timing": {
+            "wall_time_s": wall_time,
+            "particle_steps_per_s": if wall_time > 0.0 { ps / wall_time } else { 0.0 },
+        },
+        "warnings": p.warnings,
+    })
+}

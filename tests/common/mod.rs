@@ -1,0 +1,46 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use slidefric_gpu::config::{resolve, Config, Params};
+use slidefric_gpu::cpu::CpuStepper;
+use slidefric_gpu::model::ParticleState;
+use slidefric_gpu::System;
+
+/// Resolves a config given as TOML text.
+pub fn params(toml: &str) -> Params {
+    let cfg = Config::from_toml_str(toml, "test").expect("test config parses");
+    resolve(&cfg, None).expect("test config resolves")
+}
+
+/// The resolve error of a config given as TOML text plus overrides.
+pub fn error_of(toml: &str, sets: &[&str]) -> String {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match Config::from_text_with_overrides(toml, "test", &sets).and_then(|c| resolve(&c, None)) {
+        Ok(_) => panic!("expected an error for {sets:?}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// A small valid base config; tests override what they need.
+pub const SMALL: &str = r#"
+[slider]
+x = 16
+y = 4
+[material]
+k1 = 1000.0
+q = 0.1
+[piston]
+v = 0.2
+t_a = 5.0
+[run]
+distance = 6.0
+window = 1.0
+"#;
+
+/// An f64 stepper at a given state of a system built from params.
+pub fn stepper(p: Params, state: Option<Vec<ParticleState>>) -> (System, CpuStepper<f64>) {
+    let sys = System::new(p).expect("system builds");
+    let st = state.unwrap_or_else(|| sys.initial_state());
+    let s = CpuStepper::<f64>::new(&sys, &st);
+    (sys, s)
+}
