@@ -1,10 +1,13 @@
 //! The CPU reference stepper: simple, obviously correct code that every GPU
 //! stage is checked against (STYLE.md). Generic over f32 (the shaders' twin)
 //! and f64 (the accurate answer). One file per GPU stage:
-//! `laws.rs` ↔ shaders/common.wgsl, `step.rs` ↔ shaders/step.wgsl.
+//! `laws.rs` ↔ shaders/common.wgsl, `step.rs` ↔ shaders/step.wgsl and
+//! step_loop.wgsl, `reduce.rs` ↔ reduce.wgsl, `rebase.rs` ↔ rebase.wgsl.
 
 pub mod laws;
 mod real;
+pub mod rebase;
+pub mod reduce;
 pub mod step;
 
 pub use real::Real;
@@ -178,11 +181,7 @@ impl<T: Real> Stepper for CpuStepper<T> {
     }
 
     fn rebase(&mut self, shift: i64) -> Result<()> {
-        // Mirrors shaders/rebase.wgsl: ux -= shift.
-        let s = T::of(shift as f64);
-        for p in self.cur.iter_mut() {
-            p[0] = p[0] - s;
-        }
+        rebase::rebase_state(&mut self.cur, shift);
         self.frame += shift;
         self.base_origin += shift;
         Ok(())

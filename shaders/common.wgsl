@@ -1,0 +1,224 @@
+// common.wgsl — the parameter struct, the force laws (MODEL §2) and the
+// per-sphere step (MODEL §5, §8) shared by step.wgsl and step_loop.wgsl.
+// Mirrors src/cpu/laws.rs and src/cpu/step.rs: the same operations in the
+// same grouping, sums as chains of single additions, no fma, so that f32
+// results match the CPU twin bit for bit on llvmpipe.
+//
+// Bindings declared here (both step kernels):
+//   @binding(0) P     uniform StepParams
+//   @binding(1) base  storage, read  array<vec2<f32>>  (δx, z) per base sphere
+
+// Keep in sync with StepParams in src/gpu/layout.rs.
+struct StepParams {
+    nx: u32,
+    ny: u32,
+    n: u32,
+    base_len: u32,
+    base_origin: i32,
+    all_rows: u32,
+    verlet: u32,
+    n_steps: u32,
+    sample: u32,
+    grid_x: u32,
+    pad0: u32,
+    pad1: u32,
+    k1: f32,
+    k2: f32,
+    d2: f32,
+    eta1: f32,
+    eta2: f32,
+    k_sb: f32,
+    k_p: f32,
+    g: f32,
+    top_f: f32,
+    dt: f32,
+    half_dt: f32,
+    pad2: f32,
+}
+
+@group(0) @binding(0) var<uniform> P: StepParams;
+@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
+
+struct Spring {
+    f: vec2<f32>,
+    ext: f32,
+}
+
+// MODEL §2: F_i = k (|r_ij| − d) r̂_ij, r = r_j − r_i = (dx, dy).
+fn spring_force(dx: f32, dy: f32, k: f32, d: f32) -> Spring {
+    let len = sqrt(dx * dx + dy * dy);
+    let ext = len - d;
+    let s = k * ext / len;
+    return Spring(vec2<f32>(s * dx, s * dy), ext);
+}
+
+// MODEL §2: F_i = η (v_j − v_i), dv = v_j − v_i.
+fn pair_damping(eta: f32, dv: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(eta * dv.x, eta * dv.y);
+}
+
+struct Contact {
+    on: bool,
+    f: vec2<f32>,
+    ext: f32,
+}
+
+// MODEL §2: junction spring k_sb (|r| − 1) r̂ while |r|² < 1 (compressed).
+fn contact_force(dx: f32, dy: f32, k_sb: f32) -> Contact {
+    let r2 = dx * dx + dy * dy;
+    if (r2 < 1.0) {
+        let len = sqrt(r2);
+        let ext = len - 1.0;
+        let s = k_sb * ext / len;
+        return Contact(true, vec2<f32>(s * dx, s * dy), ext);
+    }
+    return Contact(false, vec2<f32>(0.0, 0.0), 0.0);
+}
+
+// MODEL §2: the piston pushes, never pulls: k_p max(wall − x, 0).
+fn piston_force(k_p: f32, wall: f32, x: f32) -> f32 {
+    let c = wall - x;
+    if (c > 0.0) {
+        return k_p * c;
+    }
+    return 0.0;
+}
+
+// Running sums over a sphere's bonds: (spring x, spring y, damping x,
+// damping y) and the lattice energy (a quarter of k ext² per bond end).
+struct Bonds {
+    f: vec4<f32>,
+    pe: f32,
+}
+
+// One lattice bond of sphere `me` to neighbour `nb` at column offset dc.
+fn add_bond(acc: Bonds, me: vec4<f32>, nb: vec4<f32>, dc: f32, diag: bool, sample: bool) -> Bonds {
+    let rel = vec4<f32>(nb.x - me.x, nb.y - me.y, nb.z - me.z, nb.w - me.w);
+    var k = P.k1;
+    var d = 1.0;
+    var eta = P.eta1;
+    if (diag) {
+        k = P.k2;
+        d = P.d2;
+        eta = P.eta2;
+    }
+    let s = spring_force(dc + rel.x, rel.y, k, d);
+    let dp = pair_damping(eta, rel.zw);
+    var out = acc;
+    out.f = vec4<f32>(acc.f.x + s.f.x, acc.f.y + s.f.y, acc.f.z + dp.x, acc.f.w + dp.y);
+    if (sample) {
+        out.pe = acc.pe + 0.25 * k * s.ext * s.ext;
+    }
+    return out;
+}
+
+struct Step {
+    state: vec4<f32>,
+    acc: vec4<f32>,
+    obs0: vec4<f32>,
+    obs1: vec4<f32>,
+    obs2: vec4<f32>,
+    trail: f32,
+}
+
+// Base contacts, piston, gravity, integration and measurement terms of sphere
+// (col, row) whose bond sums are `b`. Mirrors the second half of
+// step_particle in src/cpu/step.rs.
+fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) -> Step {
+    let ux = me.x;
+    let y = me.y;
+    let vx = me.z;
+    let vy = me.w;
+    let x = f32(col) + ux;
+
+    // Base junctions: candidates ⌊x⌋ − 1 … ⌊x⌋ + 2 (|δx| < 0.5).
+    var fbx = 0.0;
+    var fby = 0.0;
+    var n_contacts = 0.0;
+    var pe_con = 0.0;
+    if (row == 0u || P.all_rows != 0u) {
+        let j0 = i32(floor(x)) - 1;
+        for (var m = 0; m < 4; m++) {
+            let j_rel = j0 + m;
+            let bi = j_rel + P.base_origin;
+            if (bi < 0 || bi >= i32(P.base_len)) {
+                continue;
+            }
+            let bs = base[bi];
+            let dx = (f32(j_rel) + bs.x) - x;
+            let dy = bs.y - y;
+            let c = contact_force(dx, dy, P.k_sb);
+            if (c.on) {
+                fbx = fbx + c.f.x;
+                fby = fby + c.f.y;
+                n_contacts = n_contacts + 1.0;
+                if (sample) {
+                    pe_con = pe_con + 0.5 * P.k_sb * c.ext * c.ext;
+                }
+            }
+        }
+    }
+
+    let fp = piston_force(P.k_p, wall, x);
+
+    var fx = b.f.x + b.f.z;
+    fx = fx + fbx;
+    fx = fx + fp;
+    var fy = b.f.y + b.f.w;
+    fy = fy + fby;
+    fy = fy + P.g;
+    let top = row + 1u == P.ny;
+    if (top) {
+        fy = fy + P.top_f;
+    }
+
+    // MODEL §5 (m = 1); (wx, wy) is the displacement the force acts over.
+    let nvx = vx + fx * P.dt;
+    let nvy = vy + fy * P.dt;
+    var sx: f32;
+    var sy: f32;
+    var svx: f32;
+    var svy: f32;
+    var wx: f32;
+    var wy: f32;
+    if (P.verlet != 0u) {
+        svx = 0.5 * (vx + nvx);
+        svy = 0.5 * (vy + nvy);
+        sx = nvx * P.dt;
+        sy = nvy * P.dt;
+        wx = svx * P.dt;
+        wy = svy * P.dt;
+    } else {
+        sx = (vx + nvx) * P.half_dt;
+        sy = (vy + nvy) * P.half_dt;
+        svx = vx;
+        svy = vy;
+        wx = sx;
+        wy = sy;
+    }
+
+    var out: Step;
+    out.state = vec4<f32>(ux + sx, y + sy, nvx, nvy);
+    var diss = 0.0 - b.f.z * wx;
+    diss = diss - b.f.w * wy;
+    out.acc = vec4<f32>(fp * wx, diss, fbx * wx, wx);
+    out.obs0 = vec4<f32>(0.0);
+    out.obs1 = vec4<f32>(0.0);
+    out.obs2 = vec4<f32>(0.0);
+    if (sample) {
+        let ke = 0.5 * (svx * svx + svy * svy);
+        var pe_grav = 0.0 - P.g * y;
+        if (top) {
+            pe_grav = pe_grav - P.top_f * y;
+        }
+        var bottom = 0.0;
+        if (row == 0u && n_contacts > 0.0) {
+            bottom = 1.0;
+        }
+        out.obs0 = vec4<f32>(fbx, fby, fp, n_contacts);
+        out.obs1 = vec4<f32>(ke, b.pe, pe_con, pe_grav);
+        out.obs2 = vec4<f32>(ux, svx, bottom, 0.0);
+    }
+    out.trail = x - wall;
+    return out;
+}

@@ -1,0 +1,96 @@
+// step_loop.wgsl — the whole step loop of a small slider inside one
+// workgroup (WGPU-NOTES: ~3× faster than a dispatch per step): the state
+// lives in workgroup memory, each step is gather → barrier → write →
+// barrier. Same per-sphere arithmetic as step.wgsl (common.wgsl), so the
+// results are bit-identical to it and to the CPU twin on llvmpipe.
+// Dispatch: one workgroup of WG ≥ n invocations (WG is a pipeline override,
+// n ≤ 1024), P.n_steps steps per dispatch.
+// Mirrors src/cpu/step.rs (step_particle) and CpuStepper::step_once.
+//
+//   @binding(0) P          uniform StepParams (n_steps, sample)  (common.wgsl)
+//   @binding(1) base       storage read                         (common.wgsl)
+//   @binding(2) state_in   storage read  vec4 per sphere
+//   @binding(3) state_out  storage rw    vec4 per sphere
+//   @binding(4) acc        storage rw    vec4 accumulators per sphere
+//   @binding(5–7) obs0–2   storage rw    vec4 sample terms (first step)
+//   @binding(8) trail      storage rw    vec2 per row
+//   @binding(9) W          uniform       piston walls of the batch
+//   @binding(10)           (the step kernel's index; unused here)
+
+override WG: u32 = 256u;
+
+struct Walls {
+    w: array<vec4<f32>, 256>,
+}
+
+@group(0) @binding(2) var<storage, read> state_in: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> state_out: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> acc: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> obs0: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> obs1: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> obs2: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read_write> trail: array<vec2<f32>>;
+@group(0) @binding(9) var<uniform> W: Walls;
+
+var<workgroup> cur: array<vec4<f32>, 1024>;
+
+@compute @workgroup_size(WG)
+fn step_loop(@builtin(local_invocation_index) i: u32) {
+    let live = i < P.n;
+    let nx = P.nx;
+    let col = i % nx;
+    let row = i / nx;
+    let left = col > 0u;
+    let right = col + 1u < nx;
+    let down = row > 0u;
+    let up = row + 1u < P.ny;
+    var a = vec4<f32>(0.0);
+    var t = vec2<f32>(0.0);
+    if (live) {
+        cur[i] = state_in[i];
+        a = acc[i];
+        if (col == 0u) {
+            t = trail[row];
+        }
+    }
+    workgroupBarrier();
+    for (var k = 0u; k < P.n_steps; k++) {
+        let sample = P.sample != 0u && k == 0u;
+        var next = vec4<f32>(0.0);
+        if (live) {
+            let me = cur[i];
+            var b = Bonds(vec4<f32>(0.0), 0.0);
+            if (right) { b = add_bond(b, me, cur[i + 1u], 1.0, false, sample); }
+            if (right && up) { b = add_bond(b, me, cur[i + 1u + nx], 1.0, true, sample); }
+            if (up) { b = add_bond(b, me, cur[i + nx], 0.0, false, sample); }
+            if (left && up) { b = add_bond(b, me, cur[i - 1u + nx], -1.0, true, sample); }
+            if (left) { b = add_bond(b, me, cur[i - 1u], -1.0, false, sample); }
+            if (left && down) { b = add_bond(b, me, cur[i - 1u - nx], -1.0, true, sample); }
+            if (down) { b = add_bond(b, me, cur[i - nx], 0.0, false, sample); }
+            if (right && down) { b = add_bond(b, me, cur[i + 1u - nx], 1.0, true, sample); }
+            let o = finish_particle(col, row, me, b, W.w[k / 4u][k % 4u], sample);
+            next = o.state;
+            a = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
+            if (col == 0u) {
+                t = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
+            }
+            if (sample) {
+                obs0[i] = o.obs0;
+                obs1[i] = o.obs1;
+                obs2[i] = o.obs2;
+            }
+        }
+        workgroupBarrier();
+        if (live) {
+            cur[i] = next;
+        }
+        workgroupBarrier();
+    }
+    if (live) {
+        state_out[i] = cur[i];
+        acc[i] = a;
+        if (col == 0u) {
+            trail[row] = t;
+        }
+    }
+}

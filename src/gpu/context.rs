@@ -1,0 +1,175 @@
+//! The wgpu instance, adapter choice, device and the limits that matter.
+
+use crate::error::{Error, Result};
+use serde::Serialize;
+
+/// Which graphics API to look for adapters on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Api {
+    /// Every API; the best hardware adapter, then a software one.
+    Any,
+    Vulkan,
+    Metal,
+    Dx12,
+    Gl,
+}
+
+impl Api {
+    fn backends(self) -> wgpu::Backends {
+        match self {
+            Api::Any => wgpu::Backends::all(),
+            Api::Vulkan => wgpu::Backends::VULKAN,
+            Api::Metal => wgpu::Backends::METAL,
+            Api::Dx12 => wgpu::Backends::DX12,
+            Api::Gl => wgpu::Backends::GL,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Api::Any => "any",
+            Api::Vulkan => "Vulkan",
+            Api::Metal => "Metal",
+            Api::Dx12 => "DX12",
+            Api::Gl => "GL",
+        }
+    }
+}
+
+/// What `slidefric-gpu adapters` prints about one adapter.
+#[derive(Debug, Clone, Serialize)]
+pub struct AdapterReport {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub driver_info: String,
+    pub max_invocations_per_workgroup: u32,
+    pub max_workgroup_storage_bytes: u32,
+    pub max_workgroups_per_dimension: u32,
+    pub max_storage_binding_bytes: u64,
+    pub max_buffer_bytes: u64,
+    pub max_storage_buffers_per_stage: u32,
+    pub shader_f64: bool,
+}
+
+fn report(a: &wgpu::Adapter) -> AdapterReport {
+    let i = a.get_info();
+    let l = a.limits();
+    AdapterReport {
+        name: i.name,
+        backend: format!("{:?}", i.backend),
+        device_type: format!("{:?}", i.device_type),
+        driver: i.driver,
+        driver_info: i.driver_info,
+        max_invocations_per_workgroup: l.max_compute_invocations_per_workgroup,
+        max_workgroup_storage_bytes: l.max_compute_workgroup_storage_size,
+        max_workgroups_per_dimension: l.max_compute_workgroups_per_dimension,
+        max_storage_binding_bytes: l.max_storage_buffer_binding_size as u64,
+        max_buffer_bytes: l.max_buffer_size,
+        max_storage_buffers_per_stage: l.max_storage_buffers_per_shader_stage,
+        shader_f64: a.features().contains(wgpu::Features::SHADER_F64),
+    }
+}
+
+fn instance(api: Api) -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    desc.backends = api.backends();
+    wgpu::Instance::new(desc)
+}
+
+fn adapters(api: Api) -> (wgpu::Instance, Vec<wgpu::Adapter>) {
+    let inst = instance(api);
+    let list = pollster::block_on(inst.enumerate_adapters(api.backends()));
+    (inst, list)
+}
+
+/// Every adapter wgpu can see, on every API.
+pub fn list_adapters() -> Vec<AdapterReport> {
+    adapters(Api::Any).1.iter().map(report).collect()
+}
+
+/// Preference order for `auto`: discrete, integrated, virtual, other, then
+/// software (CPU) adapters; native APIs before GL.
+fn rank(a: &wgpu::Adapter) -> (u8, u8) {
+    let i = a.get_info();
+    let t = match i.device_type {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    };
+    let b = if i.backend == wgpu::Backend::Gl { 1 } else { 0 };
+    (t, b)
+}
+
+/// The hint printed when no adapter is found.
+pub const NO_ADAPTER_HINT: &str =
+    "for software Vulkan on Debian/Ubuntu: apt-get install mesa-vulkan-drivers \
+(lavapipe); on other systems install your GPU's Vulkan driver, or use --backend cpu";
+
+/// A device ready for the steppers.
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+}
+
+impl GpuContext {
+    /// Picks an adapter on `api` (optionally by a case-insensitive substring
+    /// of its name) and opens a device with the adapter's own limits.
+    pub fn new(api: Api, name: Option<&str>) -> Result<Self> {
+        let (_inst, mut list) = adapters(api);
+        if let Some(n) = name {
+            let all: Vec<String> = list.iter().map(|a| a.get_info().name).collect();
+            list.retain(|a| a.get_info().name.to_lowercase().contains(&n.to_lowercase()));
+            if list.is_empty() {
+                return Err(Error::Gpu(format!(
+                    "--adapter {n:?}: no {} adapter has that in its name (found: {}); see `slidefric-gpu adapters`",
+                    api.name(),
+                    if all.is_empty() { "none".into() } else { all.join(", ") }
+                )));
+            }
+        }
+        list.sort_by_key(rank);
+        let Some(adapter) = list.into_iter().next() else {
+            return Err(Error::Gpu(format!(
+                "no {} GPU adapter found; {NO_ADAPTER_HINT}",
+                api.name()
+            )));
+        };
+        let limits = adapter.limits();
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("slidefric-gpu device"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::default(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| Error::Gpu(format!("{}: requesting a device failed: {e}", info.name)))?;
+        Ok(GpuContext {
+            device,
+            queue,
+            info,
+            limits,
+        })
+    }
+
+    /// "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)".
+    pub fn describe(&self) -> String {
+        format!(
+            "{} ({:?}, {:?})",
+            self.info.name, self.info.backend, self.info.device_type
+        )
+    }
+
+    /// Whether this is Mesa's software rasterizer, where f32 arithmetic
+    /// matches the CPU twin bit for bit (WGPU-NOTES).
+    pub fn is_llvmpipe(&self) -> bool {
+        self.info.name.contains("llvmpipe") || self.info.driver.contains("llvmpipe")
+    }
+}

@@ -1,0 +1,118 @@
+//! Structs shared with the shaders, one layout each (`#[repr(C)]` + Pod,
+//! explicit padding, size asserted). Keep in sync with the WGSL structs named
+//! in each doc comment; tests/shaders.rs checks the sizes through naga.
+
+use crate::config::{ContactRows, Params, Scheme};
+use bytemuck::{Pod, Zeroable};
+
+/// `StepParams` in shaders/common.wgsl: every coefficient of the step,
+/// non-dimensional, computed once on the host (MODEL §3).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct StepParams {
+    pub nx: u32,
+    pub ny: u32,
+    pub n: u32,
+    pub base_len: u32,
+    /// Index into the base of j_rel = 0 (frame − j_min).
+    pub base_origin: i32,
+    pub all_rows: u32,
+    pub verlet: u32,
+    /// Steps of one step_loop dispatch.
+    pub n_steps: u32,
+    /// Keep the sample terms of the batch's first step.
+    pub sample: u32,
+    /// Workgroups along x of a 2-D dispatch.
+    pub grid_x: u32,
+    pub pad0: u32,
+    pub pad1: u32,
+    pub k1: f32,
+    pub k2: f32,
+    pub d2: f32,
+    pub eta1: f32,
+    pub eta2: f32,
+    pub k_sb: f32,
+    pub k_p: f32,
+    pub g: f32,
+    pub top_f: f32,
+    pub dt: f32,
+    pub half_dt: f32,
+    pub pad2: f32,
+}
+const _: () = assert!(std::mem::size_of::<StepParams>() == 96);
+
+impl StepParams {
+    /// The same f64 → f32 roundings as `cpu::Coeffs::<f32>::from_params`.
+    pub fn from_params(p: &Params, base_len: u32, base_origin: i32) -> Self {
+        StepParams {
+            nx: p.nx,
+            ny: p.ny,
+            n: p.nx * p.ny,
+            base_len,
+            base_origin,
+            all_rows: (p.contact_rows == ContactRows::All) as u32,
+            verlet: (p.scheme == Scheme::VelocityVerlet) as u32,
+            n_steps: 0,
+            sample: 0,
+            grid_x: 1,
+            pad0: 0,
+            pad1: 0,
+            k1: p.k1 as f32,
+            k2: p.k2 as f32,
+            d2: std::f64::consts::SQRT_2 as f32,
+            eta1: p.eta1 as f32,
+            eta2: p.eta2 as f32,
+            k_sb: p.k_sb as f32,
+            k_p: p.k_p as f32,
+            g: p.g as f32,
+            top_f: (-p.top_force / p.nx as f64) as f32,
+            dt: p.dt as f32,
+            half_dt: (0.5 * p.dt) as f32,
+            pad2: 0.0,
+        }
+    }
+}
+
+/// `Walls` in step.wgsl / step_loop.wgsl: the piston wall x_p + x_p0 of each
+/// step of a batch (relative to the frame), four to a vec4.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct Walls {
+    pub w: [f32; MAX_BATCH],
+}
+/// Steps per submitted batch (the size of `Walls`).
+pub const MAX_BATCH: usize = 1024;
+const _: () = assert!(std::mem::size_of::<Walls>() == 4096);
+
+/// `StepIndex` in step.wgsl, one per step at the dynamic-offset stride.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct StepIndex {
+    pub k: u32,
+    pub sample: u32,
+    pub pad0: u32,
+    pub pad1: u32,
+}
+const _: () = assert!(std::mem::size_of::<StepIndex>() == 16);
+
+/// `ReduceParams` in reduce.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct ReduceParams {
+    pub count: u32,
+    pub in_offset: u32,
+    pub out_offset: u32,
+    pub grid_x: u32,
+}
+const _: () = assert!(std::mem::size_of::<ReduceParams>() == 16);
+
+/// `RebaseParams` in rebase.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct RebaseParams {
+    pub n: u32,
+    pub grid_x: u32,
+    pub shift: f32,
+    pub pad: u32,
+}
+const _: () = assert!(std::mem::size_of::<RebaseParams>() == 16);

@@ -1,0 +1,780 @@
+//! `GpuStepper`: long-lived buffers, pipelines and bind groups created once;
+//! per batch only a parameter write and the dispatches; only small
+//! observables are read back (STYLE.md, wgpu habits).
+
+use super::context::GpuContext;
+use super::layout::{RebaseParams, ReduceParams, StepIndex, StepParams, Walls, MAX_BATCH};
+use super::shaders;
+use crate::error::{Error, Result};
+use crate::model::{ParticleState, System};
+use crate::stepper::{Flush, Observation, Sample, Stepper};
+use std::sync::Arc;
+use wgpu::util::DeviceExt;
+
+/// How the step loop runs on the device.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The whole batch inside one workgroup (sliders of ≤ 1024 spheres).
+    Loop { workgroup: u32 },
+    /// One dispatch per step, one invocation per sphere.
+    PerStep,
+}
+
+/// Options of the GPU stepper.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GpuOptions {
+    /// Use a dispatch per step even where the slider fits one workgroup.
+    pub force_per_step: bool,
+}
+
+/// Where the final value of one reduction lands.
+#[derive(Debug, Clone, Copy)]
+struct ReduceStep {
+    bind_group: usize,
+    param_entry: u32,
+    groups: (u32, u32),
+}
+
+struct ReducePlan {
+    steps: Vec<ReduceStep>,
+    /// (scratch buffer, element) of each segment's sum.
+    finals: Vec<(usize, u32)>,
+}
+
+const LOOP_MAX: u32 = 1024;
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn uniform_entry(binding: u32, dynamic: Option<u64>) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: dynamic.is_some(),
+            min_binding_size: dynamic.and_then(wgpu::BufferSize::new),
+        },
+        count: None,
+    }
+}
+
+fn whole(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: buf.as_entire_binding(),
+    }
+}
+
+fn sized(binding: u32, buf: &wgpu::Buffer, size: u64) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: buf,
+            offset: 0,
+            size: wgpu::BufferSize::new(size),
+        }),
+    }
+}
+
+/// Workgroups for `invocations` at `wg` per group: 1-D up to the limit,
+/// then 2-D (x = the limit).
+fn grid(invocations: u64, wg: u64, max_dim: u32, what: &str) -> Result<(u32, u32)> {
+    let groups = invocations.div_ceil(wg).max(1);
+    if groups <= max_dim as u64 {
+        return Ok((groups as u32, 1));
+    }
+    let y = groups.div_ceil(max_dim as u64);
+    if y > max_dim as u64 {
+        return Err(Error::Gpu(format!(
+            "{what}: {groups} workgroups exceed max_compute_workgroups_per_dimension² = {}²",
+            max_dim
+        )));
+    }
+    Ok((max_dim, y as u32))
+}
+
+/// The GPU stepper (f32).
+pub struct GpuStepper {
+    ctx: Arc<GpuContext>,
+    p: StepParams,
+    mode: Mode,
+    frame: i64,
+    cur: usize,
+    step_grid: (u32, u32),
+    index_stride: u64,
+    params_buf: wgpu::Buffer,
+    walls_buf: wgpu::Buffer,
+    state: [wgpu::Buffer; 2],
+    acc: wgpu::Buffer,
+    trail: wgpu::Buffer,
+    trail_init: wgpu::Buffer,
+    scratch: [wgpu::Buffer; 2],
+    staging: wgpu::Buffer,
+    state_staging: wgpu::Buffer,
+    rebase_buf: wgpu::Buffer,
+    step_pipe: wgpu::ComputePipeline,
+    step_bg: [wgpu::BindGroup; 2],
+    reduce_pipe: wgpu::ComputePipeline,
+    reduce_bgs: Vec<wgpu::BindGroup>,
+    reduce_stride: u64,
+    plan_full: ReducePlan,
+    plan_acc: ReducePlan,
+    rebase_pipe: wgpu::ComputePipeline,
+    rebase_bg: [wgpu::BindGroup; 2],
+    rebase_grid: (u32, u32),
+}
+
+impl GpuStepper {
+    /// Uploads a system at a given state (frame 0) and builds every pipeline.
+    /// Fails with a message naming the device limit when the system does not fit.
+    pub fn new(
+        ctx: Arc<GpuContext>,
+        system: &System,
+        state: &[ParticleState],
+        opts: GpuOptions,
+    ) -> Result<Self> {
+        let p_host = &system.params;
+        let n = p_host.n_particles();
+        let (nx, ny) = (p_host.nx as u64, p_host.ny as u64);
+        let lim = &ctx.limits;
+        let dev = &ctx.device;
+        let bytes_state = n * 16;
+        let base_len = system.base.len() as u64;
+        for (what, bytes) in [
+            ("state (16 B per sphere)", bytes_state),
+            ("base (8 B per base sphere)", base_len * 8),
+        ] {
+            if bytes > lim.max_storage_buffer_binding_size as u64 || bytes > lim.max_buffer_size {
+                return Err(Error::Gpu(format!(
+                    "{} on {}: the {what} needs {bytes} bytes, above max_storage_buffer_binding_size = {} (max_buffer_size = {}); use a smaller slider or --backend cpu",
+                    format_args!("{} × {} slider", nx, ny),
+                    ctx.info.name,
+                    lim.max_storage_buffer_binding_size,
+                    lim.max_buffer_size
+                )));
+            }
+        }
+        if lim.max_storage_buffers_per_shader_stage < 8 {
+            return Err(Error::Gpu(format!(
+                "{}: max_storage_buffers_per_shader_stage = {} < 8 needed by the step kernel",
+                ctx.info.name, lim.max_storage_buffers_per_shader_stage
+            )));
+        }
+        let max_dim = lim.max_compute_workgroups_per_dimension;
+        let step_grid = grid(n, 64, max_dim, "step kernel")?;
+        let mode = if !opts.force_per_step
+            && n <= LOOP_MAX as u64
+            && n <= lim.max_compute_invocations_per_workgroup as u64
+            && lim.max_compute_workgroup_storage_size >= 16 * LOOP_MAX
+        {
+            let wg = (n as u32).next_power_of_two().clamp(32, LOOP_MAX);
+            if wg <= lim.max_compute_workgroup_size_x
+                && wg <= lim.max_compute_invocations_per_workgroup
+            {
+                Mode::Loop { workgroup: wg }
+            } else {
+                Mode::PerStep
+            }
+        } else {
+            Mode::PerStep
+        };
+
+        let base_origin = -system.base.j_min;
+        let mut p = StepParams::from_params(p_host, base_len as u32, base_origin as i32);
+        p.grid_x = step_grid.0;
+
+        let usage_state = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let st32: Vec<[f32; 4]> = state
+            .iter()
+            .map(|s| [s[0] as f32, s[1] as f32, s[2] as f32, s[3] as f32])
+            .collect();
+        let mk = |label: &str, contents: &[u8], usage| {
+            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage,
+            })
+        };
+        let state_bufs = [
+            mk("state A", bytemuck::cast_slice(&st32), usage_state),
+            mk("state B", bytemuck::cast_slice(&st32), usage_state),
+        ];
+        let base32: Vec<[f32; 2]> = system
+            .base
+            .dx
+            .iter()
+            .zip(&system.base.z)
+            .map(|(&a, &b)| [a as f32, b as f32])
+            .collect();
+        let base_buf = mk(
+            "base",
+            bytemuck::cast_slice(&base32),
+            wgpu::BufferUsages::STORAGE,
+        );
+        let zeros = vec![[0f32; 4]; n as usize];
+        let acc = mk("accumulators", bytemuck::cast_slice(&zeros), usage_state);
+        let obs: Vec<wgpu::Buffer> = (0..3)
+            .map(|k| {
+                mk(
+                    &format!("sample terms {k}"),
+                    bytemuck::cast_slice(&zeros),
+                    wgpu::BufferUsages::STORAGE,
+                )
+            })
+            .collect();
+        drop(zeros);
+        let trail_vals = vec![[f32::NEG_INFINITY, f32::INFINITY]; ny as usize];
+        let trail = mk(
+            "trail extremes",
+            bytemuck::cast_slice(&trail_vals),
+            usage_state,
+        );
+        let trail_init = mk(
+            "trail reset",
+            bytemuck::cast_slice(&trail_vals),
+            wgpu::BufferUsages::COPY_SRC,
+        );
+        let params_buf = mk(
+            "step params",
+            bytemuck::bytes_of(&p),
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
+        let walls_buf = mk(
+            "piston walls",
+            bytemuck::bytes_of(&Walls {
+                w: [0.0; MAX_BATCH],
+            }),
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
+        let align = lim.min_uniform_buffer_offset_alignment.max(16) as u64;
+        let mut index_bytes = vec![0u8; (align * (MAX_BATCH as u64 + 1)) as usize];
+        for k in 0..=MAX_BATCH {
+            let e = if k == MAX_BATCH {
+                StepIndex {
+                    k: 0,
+                    sample: 1,
+                    pad0: 0,
+                    pad1: 0,
+                }
+            } else {
+                StepIndex {
+                    k: k as u32,
+                    sample: 0,
+                    pad0: 0,
+                    pad1: 0,
+                }
+            };
+            let o = k * align as usize;
+            index_bytes[o..o + 16].copy_from_slice(bytemuck::bytes_of(&e));
+        }
+        let index_buf = mk("step index", &index_bytes, wgpu::BufferUsages::UNIFORM);
+
+        // Step kernels: one layout for both (step_loop leaves binding 10 alone).
+        let step_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("step layout"),
+            entries: &[
+                uniform_entry(0, None),
+                storage_entry(1, true),
+                storage_entry(2, true),
+                storage_entry(3, false),
+                storage_entry(4, false),
+                storage_entry(5, false),
+                storage_entry(6, false),
+                storage_entry(7, false),
+                storage_entry(8, false),
+                uniform_entry(9, None),
+                uniform_entry(10, Some(16)),
+            ],
+        });
+        let step_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("step pipeline layout"),
+            bind_group_layouts: &[Some(&step_layout)],
+            immediate_size: 0,
+        });
+        let step_bg = [0usize, 1].map(|c| {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(if c == 0 { "step A→B" } else { "step B→A" }),
+                layout: &step_layout,
+                entries: &[
+                    whole(0, &params_buf),
+                    whole(1, &base_buf),
+                    whole(2, &state_bufs[c]),
+                    whole(3, &state_bufs[1 - c]),
+                    whole(4, &acc),
+                    whole(5, &obs[0]),
+                    whole(6, &obs[1]),
+                    whole(7, &obs[2]),
+                    whole(8, &trail),
+                    whole(9, &walls_buf),
+                    sized(10, &index_buf, 16),
+                ],
+            })
+        });
+        let step_pipe = match mode {
+            Mode::Loop { workgroup } => {
+                let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("step_loop.wgsl"),
+                    source: wgpu::ShaderSource::Wgsl(shaders::step_loop().into()),
+                });
+                dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some("step_loop"),
+                    layout: Some(&step_pl),
+                    module: &module,
+                    entry_point: Some("step_loop"),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &[("WG", workgroup as f64)],
+                        ..Default::default()
+                    },
+                    cache: None,
+                })
+            }
+            Mode::PerStep => {
+                let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some("step.wgsl"),
+                    source: wgpu::ShaderSource::Wgsl(shaders::step().into()),
+                });
+                dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some("step"),
+                    layout: Some(&step_pl),
+                    module: &module,
+                    entry_point: Some("step"),
+                    compilation_options: Default::default(),
+                    cache: None,
+                })
+            }
+        };
+
+        // Reductions: segments obs0, obs1, obs2, acc; ping-pong scratch.
+        let p1 = n.div_ceil(256).max(1);
+        let scratch = [0, 1].map(|k| {
+            dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(if k == 0 {
+                    "reduce scratch 0"
+                } else {
+                    "reduce scratch 1"
+                }),
+                size: 4 * p1 * 16,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        });
+        let reduce_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("reduce layout"),
+            entries: &[
+                uniform_entry(0, Some(16)),
+                storage_entry(1, true),
+                storage_entry(2, false),
+            ],
+        });
+        let mut params_list: Vec<ReduceParams> = Vec::new();
+        // Bind groups: 0..3 = obs0..2 → scratch0, 4 = acc → scratch0,
+        // 5 = scratch0 → scratch1, 6 = scratch1 → scratch0.
+        let mut plan = |segments: &[usize]| -> Result<ReducePlan> {
+            let mut steps = Vec::new();
+            let mut finals = Vec::new();
+            for (slot, &seg) in segments.iter().enumerate() {
+                let mut count = n;
+                let mut src_bg = seg;
+                let mut in_off = 0u64;
+                let mut level = 0;
+                loop {
+                    let out_buf = level % 2;
+                    let groups = count.div_ceil(256).max(1);
+                    let out_off = slot as u64 * p1;
+                    let g = grid(count, 256, max_dim, "reduce kernel")?;
+                    params_list.push(ReduceParams {
+                        count: count as u32,
+                        in_offset: in_off as u32,
+                        out_offset: out_off as u32,
+                        grid_x: g.0,
+                    });
+                    steps.push(ReduceStep {
+                        bind_group: src_bg,
+                        param_entry: params_list.len() as u32 - 1,
+                        groups: g,
+                    });
+                    if groups == 1 {
+                        finals.push((out_buf, out_off as u32));
+                        break;
+                    }
+                    count = groups;
+                    in_off = out_off;
+                    src_bg = if out_buf == 0 { 5 } else { 6 };
+                    level += 1;
+                }
+            }
+            Ok(ReducePlan { steps, finals })
+        };
+        let plan_full = plan(&[0, 1, 2, 4])?;
+        let plan_acc = plan(&[4])?;
+        let mut reduce_bytes = vec![0u8; (align as usize) * params_list.len().max(1)];
+        for (k, rp) in params_list.iter().enumerate() {
+            let o = k * align as usize;
+            reduce_bytes[o..o + 16].copy_from_slice(bytemuck::bytes_of(rp));
+        }
+        let reduce_params = mk("reduce params", &reduce_bytes, wgpu::BufferUsages::UNIFORM);
+        let pairs: [(&wgpu::Buffer, &wgpu::Buffer); 7] = [
+            (&obs[0], &scratch[0]),
+            (&obs[1], &scratch[0]),
+            (&obs[2], &scratch[0]),
+            (&obs[0], &scratch[0]),
+            (&acc, &scratch[0]),
+            (&scratch[0], &scratch[1]),
+            (&scratch[1], &scratch[0]),
+        ];
+        let reduce_bgs = pairs
+            .iter()
+            .map(|(src, dst)| {
+                dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("reduce bind group"),
+                    layout: &reduce_layout,
+                    entries: &[sized(0, &reduce_params, 16), whole(1, src), whole(2, dst)],
+                })
+            })
+            .collect();
+        let reduce_module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("reduce.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shaders::REDUCE.into()),
+        });
+        let reduce_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("reduce pipeline layout"),
+            bind_group_layouts: &[Some(&reduce_layout)],
+            immediate_size: 0,
+        });
+        let reduce_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("reduce"),
+            layout: Some(&reduce_pl),
+            module: &reduce_module,
+            entry_point: Some("reduce"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+
+        // Rebase.
+        let rebase_grid = grid(n, 64, max_dim, "rebase kernel")?;
+        let rebase_buf = mk(
+            "rebase params",
+            bytemuck::bytes_of(&RebaseParams {
+                n: n as u32,
+                grid_x: rebase_grid.0,
+                shift: 0.0,
+                pad: 0,
+            }),
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        );
+        let rebase_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("rebase layout"),
+            entries: &[uniform_entry(0, None), storage_entry(1, false)],
+        });
+        let rebase_bg = [0usize, 1].map(|c| {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("rebase bind group"),
+                layout: &rebase_layout,
+                entries: &[whole(0, &rebase_buf), whole(1, &state_bufs[c])],
+            })
+        });
+        let rebase_module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("rebase.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shaders::REBASE.into()),
+        });
+        let rebase_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("rebase pipeline layout"),
+            bind_group_layouts: &[Some(&rebase_layout)],
+            immediate_size: 0,
+        });
+        let rebase_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("rebase"),
+            layout: Some(&rebase_pl),
+            module: &rebase_module,
+            entry_point: Some("rebase"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+
+        let staging_size = 64 + nx * 16 + ny * 8;
+        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("observables staging"),
+            size: staging_size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let state_staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("state staging"),
+            size: bytes_state,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+
+        Ok(GpuStepper {
+            p,
+            mode,
+            frame: 0,
+            cur: 0,
+            step_grid,
+            index_stride: align,
+            params_buf,
+            walls_buf,
+            state: state_bufs,
+            acc,
+            trail,
+            trail_init,
+            scratch,
+            staging,
+            state_staging,
+            rebase_buf,
+            step_pipe,
+            step_bg,
+            reduce_pipe,
+            reduce_bgs,
+            reduce_stride: align,
+            plan_full,
+            plan_acc,
+            rebase_pipe,
+            rebase_bg,
+            rebase_grid,
+            ctx,
+        })
+    }
+
+    /// Loop or per-step.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The device this stepper runs on.
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// Maps `buf` (first `size` bytes), copies it out and unmaps.
+    fn read_mapped(&self, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let slice = buf.slice(..size);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        rx.recv()
+            .map_err(|e| Error::Gpu(format!("buffer map callback lost: {e}")))?
+            .map_err(|e| Error::Gpu(format!("mapping a buffer failed: {e}")))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Gpu(format!("reading a mapped buffer failed: {e}")))?
+            .to_vec();
+        buf.unmap();
+        Ok(data)
+    }
+
+    /// The raw f32 state.
+    pub fn state_f32(&mut self) -> Result<Vec<[f32; 4]>> {
+        let size = self.p.n as u64 * 16;
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("read state"),
+            });
+        enc.copy_buffer_to_buffer(&self.state[self.cur], 0, &self.state_staging, 0, size);
+        self.ctx.queue.submit([enc.finish()]);
+        let bytes = self.read_mapped(&self.state_staging, size)?;
+        Ok(bytemuck::cast_slice(&bytes).to_vec())
+    }
+}
+
+impl Stepper for GpuStepper {
+    fn describe(&self) -> String {
+        format!(
+            "gpu: {} [{}]",
+            self.ctx.describe(),
+            match self.mode {
+                Mode::Loop { workgroup } => format!("one-workgroup loop, {workgroup} invocations"),
+                Mode::PerStep => "a dispatch per step".into(),
+            }
+        )
+    }
+
+    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
+        for (c, chunk) in walls.chunks(MAX_BATCH).enumerate() {
+            let first_sample = sample && c == 0;
+            let mut w = Walls {
+                w: [0.0; MAX_BATCH],
+            };
+            for (d, s) in w.w.iter_mut().zip(chunk) {
+                *d = *s as f32;
+            }
+            self.ctx
+                .queue
+                .write_buffer(&self.walls_buf, 0, bytemuck::bytes_of(&w));
+            self.p.n_steps = chunk.len() as u32;
+            self.p.sample = first_sample as u32;
+            self.ctx
+                .queue
+                .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.p));
+            let mut enc = self
+                .ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("steps"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("steps"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.step_pipe);
+                match self.mode {
+                    Mode::Loop { .. } => {
+                        pass.set_bind_group(0, &self.step_bg[self.cur], &[0]);
+                        pass.dispatch_workgroups(1, 1, 1);
+                        self.cur ^= 1;
+                    }
+                    Mode::PerStep => {
+                        for k in 0..chunk.len() {
+                            let entry = if first_sample && k == 0 { MAX_BATCH } else { k };
+                            let off = (entry as u64 * self.index_stride) as u32;
+                            pass.set_bind_group(0, &self.step_bg[self.cur], &[off]);
+                            pass.dispatch_workgroups(self.step_grid.0, self.step_grid.1, 1);
+                            self.cur ^= 1;
+                        }
+                    }
+                }
+            }
+            self.ctx.queue.submit([enc.finish()]);
+        }
+        Ok(())
+    }
+
+    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
+        let plan = if with_sample {
+            &self.plan_full
+        } else {
+            &self.plan_acc
+        };
+        let (nx, ny) = (self.p.nx as u64, self.p.ny as u64);
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("observe"),
+            });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("reduce"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.reduce_pipe);
+            for s in &plan.steps {
+                let off = (s.param_entry as u64 * self.reduce_stride) as u32;
+                pass.set_bind_group(0, &self.reduce_bgs[s.bind_group], &[off]);
+                pass.dispatch_workgroups(s.groups.0, s.groups.1, 1);
+            }
+        }
+        for (slot, &(buf, el)) in plan.finals.iter().enumerate() {
+            enc.copy_buffer_to_buffer(
+                &self.scratch[buf],
+                el as u64 * 16,
+                &self.staging,
+                slot as u64 * 16,
+                16,
+            );
+        }
+        enc.copy_buffer_to_buffer(&self.acc, 0, &self.staging, 64, nx * 16);
+        enc.copy_buffer_to_buffer(&self.trail, 0, &self.staging, 64 + nx * 16, ny * 8);
+        enc.clear_buffer(&self.acc, 0, None);
+        enc.copy_buffer_to_buffer(&self.trail_init, 0, &self.trail, 0, ny * 8);
+        self.ctx.queue.submit([enc.finish()]);
+        let bytes = self.read_mapped(&self.staging, 64 + nx * 16 + ny * 8)?;
+        let f: &[f32] = bytemuck::cast_slice(&bytes);
+        let v = |slot: usize, c: usize| f[slot * 4 + c] as f64;
+        let acc_slot = if with_sample { 3 } else { 0 };
+        let sample = with_sample.then(|| Sample {
+            base_fx: v(0, 0),
+            base_fy: v(0, 1),
+            piston_f: v(0, 2),
+            junctions: v(0, 3),
+            kinetic: v(1, 0),
+            lattice: v(1, 1),
+            contact: v(1, 2),
+            gravity: v(1, 3),
+            sum_ux: v(2, 0),
+            sum_vx: v(2, 1),
+            bottom_in_contact: v(2, 2),
+        });
+        let row0 = &f[16..16 + 4 * nx as usize];
+        let tr = &f[16 + 4 * nx as usize..];
+        let flush = Flush {
+            piston_work: v(acc_slot, 0),
+            dissipation: v(acc_slot, 1),
+            bottom_work: row0.chunks(4).map(|a| a[2] as f64).collect(),
+            bottom_dx: row0.chunks(4).map(|a| a[3] as f64).collect(),
+            trail_max: tr
+                .chunks(2)
+                .map(|t| t[0] as f64)
+                .fold(f64::NEG_INFINITY, f64::max),
+            trail_min: tr
+                .chunks(2)
+                .map(|t| t[1] as f64)
+                .fold(f64::INFINITY, f64::min),
+        };
+        Ok(Observation { sample, flush })
+    }
+
+    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
+        Ok(self
+            .state_f32()?
+            .iter()
+            .map(|s| [s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64])
+            .collect())
+    }
+
+    fn rebase(&mut self, shift: i64) -> Result<()> {
+        let rp = RebaseParams {
+            n: self.p.n,
+            grid_x: self.rebase_grid.0,
+            shift: shift as f32,
+            pad: 0,
+        };
+        self.ctx
+            .queue
+            .write_buffer(&self.rebase_buf, 0, bytemuck::bytes_of(&rp));
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("rebase"),
+            });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("rebase"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.rebase_pipe);
+            pass.set_bind_group(0, &self.rebase_bg[self.cur], &[]);
+            pass.dispatch_workgroups(self.rebase_grid.0, self.rebase_grid.1, 1);
+        }
+        self.ctx.queue.submit([enc.finish()]);
+        self.frame += shift;
+        self.p.base_origin += shift as i32;
+        Ok(())
+    }
+
+    fn frame(&self) -> i64 {
+        self.frame
+    }
+}
