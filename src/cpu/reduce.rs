@@ -17,8 +17,9 @@ pub fn reduce_tree(v: &[[f32; 4]]) -> [f32; 4] {
             let mut stride = 128;
             while stride > 0 {
                 for t in 0..stride {
-                    for c in 0..4 {
-                        part[t][c] += part[t + stride][c];
+                    let other = part[t + stride];
+                    for (a, b) in part[t].iter_mut().zip(other) {
+                        *a += b;
                     }
                 }
                 stride /= 2;

@@ -155,7 +155,7 @@ impl GpuStepper {
             ("state (16 B per sphere)", bytes_state),
             ("base (8 B per base sphere)", base_len * 8),
         ] {
-            if bytes > lim.max_storage_buffer_binding_size as u64 || bytes > lim.max_buffer_size {
+            if bytes > lim.max_storage_buffer_binding_size || bytes > lim.max_buffer_size {
                 return Err(Error::Gpu(format!(
                     "{} on {}: the {what} needs {bytes} bytes, above max_storage_buffer_binding_size = {} (max_buffer_size = {}); use a smaller slider or --backend cpu",
                     format_args!("{} × {} slider", nx, ny),

@@ -1,6 +1,8 @@
 //! Writers for the run outputs: `timeseries.csv`, `summary.json`, and an
 //! extended-XYZ trajectory (readable by OVITO and ASE).
 
+pub mod plot;
+
 use crate::error::{Error, Result};
 use crate::model::ParticleState;
 use crate::observe::Row;

@@ -1,5 +1,6 @@
 //! Runs (and, later, sweeps and ensembles) on top of any [`crate::Stepper`].
 
+pub mod fit;
 mod run;
 
 pub use run::{run, start_state, Progress, RunOptions, RunOutcome, Status};

@@ -1,0 +1,1 @@
+//! Plots (issue 4): placeholder, filled in by the plotting work.

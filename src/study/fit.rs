@@ -1,0 +1,1 @@
+//! Fits for the studies (issue 4): placeholder, filled in by the fits work.
