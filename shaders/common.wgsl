@@ -19,7 +19,7 @@ struct StepParams {
     verlet: u32,
     n_steps: u32,
     sample: u32,
-    grid_x: u32,
+    pad3: u32,
     pad0: u32,
     pad1: u32,
     k1: f32,

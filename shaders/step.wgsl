@@ -1,8 +1,8 @@
 // step.wgsl — one time step of every sphere (MODEL §2, §5, §8): gather the
 // lattice bonds from the previous state, then finish_particle (common.wgsl).
-// Dispatch: one invocation per sphere, workgroup 64, 2-D grid beyond 65535
-// workgroups (i = gid.x + gid.y · grid_x · 64). One dispatch per step; the
-// step index comes through a dynamic uniform offset.
+// Dispatch: one invocation per sphere on a 2-D grid, x = column (workgroups
+// of 64 along a row), y = row, so no invocation divides by nx. One dispatch
+// per step; the step index comes through a dynamic uniform offset.
 // Mirrors src/cpu/step.rs (step_particle) and CpuStepper::step_once.
 //
 //   @binding(0) P          uniform StepParams            (common.wgsl)
@@ -38,13 +38,13 @@ struct StepIndex {
 
 @compute @workgroup_size(64)
 fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x + gid.y * P.grid_x * 64u;
-    if (i >= P.n) {
+    let nx = P.nx;
+    let col = gid.x;
+    let row = gid.y;
+    if (col >= nx || row >= P.ny) {
         return;
     }
-    let nx = P.nx;
-    let col = i % nx;
-    let row = i / nx;
+    let i = row * nx + col;
     let me = state_in[i];
     let sample = S.sample != 0u;
     let left = col > 0u;

@@ -5,6 +5,8 @@ use anyhow::{bail, Context};
 use clap::{Parser, Subcommand, ValueEnum};
 use slidefric_gpu::config::{resolve, Config, Params};
 use slidefric_gpu::cpu::CpuStepper;
+use slidefric_gpu::gpu::{list_adapters, Api, GpuContext, GpuOptions, GpuStepper, NO_ADAPTER_HINT};
+use slidefric_gpu::model::ParticleState;
 use slidefric_gpu::study::{self, Progress, RunOptions, Status};
 use slidefric_gpu::{Stepper, System};
 use std::io::IsTerminal;
@@ -25,13 +27,80 @@ struct Cli {
     cmd: Cmd,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum, Debug)]
 enum Backend {
+    /// The best hardware GPU, else a software one, else the CPU reference.
+    Auto,
     /// The CPU reference stepper.
     Cpu,
+    Vulkan,
+    Metal,
+    Dx12,
+    Gl,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+impl Backend {
+    fn api(self) -> Option<Api> {
+        match self {
+            Backend::Auto => Some(Api::Any),
+            Backend::Cpu => None,
+            Backend::Vulkan => Some(Api::Vulkan),
+            Backend::Metal => Some(Api::Metal),
+            Backend::Dx12 => Some(Api::Dx12),
+            Backend::Gl => Some(Api::Gl),
+        }
+    }
+}
+
+#[derive(clap::Args)]
+struct DeviceArgs {
+    /// Where to run: auto, cpu, vulkan, metal, dx12, gl.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: Backend,
+    /// Pick the GPU adapter whose name contains this (see `adapters`).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Float precision of the CPU reference.
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: Precision,
+}
+
+/// The device a run uses: a GPU context, or the CPU reference.
+enum Device {
+    Gpu(Arc<GpuContext>),
+    Cpu(Precision),
+}
+
+impl Device {
+    fn open(d: &DeviceArgs) -> anyhow::Result<Self> {
+        let Some(api) = d.backend.api() else {
+            return Ok(Device::Cpu(d.precision));
+        };
+        match GpuContext::new(api, d.adapter.as_deref()) {
+            Ok(c) => Ok(Device::Gpu(Arc::new(c))),
+            Err(e) if d.backend == Backend::Auto && d.adapter.is_none() => {
+                eprintln!("backend auto: {e}\nbackend auto: using the CPU reference");
+                Ok(Device::Cpu(d.precision))
+            }
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    fn stepper(
+        &self,
+        system: &System,
+        state: &[ParticleState],
+        opts: GpuOptions,
+    ) -> anyhow::Result<Box<dyn Stepper>> {
+        Ok(match self {
+            Device::Gpu(c) => Box::new(GpuStepper::new(c.clone(), system, state, opts)?),
+            Device::Cpu(Precision::F64) => Box::new(CpuStepper::<f64>::new(system, state)),
+            Device::Cpu(Precision::F32) => Box::new(CpuStepper::<f32>::new(system, state)),
+        })
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum, Debug)]
 enum Precision {
     F32,
     F64,
@@ -50,11 +119,8 @@ enum Cmd {
     Run {
         /// Config file (TOML). Default: configs/default.toml.
         config: Option<PathBuf>,
-        #[arg(long, value_enum, default_value = "cpu")]
-        backend: Backend,
-        /// Float precision of the CPU reference.
-        #[arg(long, value_enum, default_value = "f64")]
-        precision: Precision,
+        #[command(flatten)]
+        device: DeviceArgs,
         /// Output folder. Default: out/<config name>.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -69,6 +135,29 @@ enum Cmd {
         config: PathBuf,
         #[command(flatten)]
         cfg: ConfigArgs,
+    },
+    /// List every GPU adapter wgpu can see, with the limits that matter.
+    Adapters,
+    /// Measure particle-steps per second of the CPU reference and a GPU.
+    Bench {
+        #[command(flatten)]
+        device: DeviceArgs,
+        /// Slider sizes, e.g. 32x8,128x32,512x128,2048x512.
+        #[arg(
+            long,
+            default_value = "32x8,128x32,512x128,2048x512",
+            value_delimiter = ','
+        )]
+        sizes: Vec<String>,
+        /// Minimum seconds per measurement.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+        /// Steps between observations (device round trips).
+        #[arg(long, default_value_t = 1000)]
+        batch: usize,
+        /// Skip the CPU reference column.
+        #[arg(long)]
+        no_cpu: bool,
     },
 }
 
@@ -152,8 +241,7 @@ fn print_check(p: &Params) {
 
 fn run_cmd(
     config: Option<PathBuf>,
-    backend: Backend,
-    precision: Precision,
+    device: &DeviceArgs,
     out: Option<PathBuf>,
     set: &[String],
     quiet: bool,
@@ -183,10 +271,7 @@ fn run_cmd(
     });
     let system = System::new(params)?;
     let state = study::start_state(&system);
-    let mut stepper: Box<dyn Stepper> = match (backend, precision) {
-        (Backend::Cpu, Precision::F64) => Box::new(CpuStepper::<f64>::new(&system, &state)),
-        (Backend::Cpu, Precision::F32) => Box::new(CpuStepper::<f32>::new(&system, &state)),
-    };
+    let mut stepper = Device::open(device)?.stepper(&system, &state, GpuOptions::default())?;
     let interrupt = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupt.clone();
@@ -279,17 +364,106 @@ fn run_cmd(
     Ok(())
 }
 
+fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let (a, b) = s
+        .split_once(['x', 'X', '×'])
+        .with_context(|| format!("--sizes: {s:?} is not XxY (e.g. 128x32)"))?;
+    Ok((
+        a.trim()
+            .parse()
+            .with_context(|| format!("--sizes: bad X in {s:?}"))?,
+        b.trim()
+            .parse()
+            .with_context(|| format!("--sizes: bad Y in {s:?}"))?,
+    ))
+}
+
+fn bench_cmd(
+    device: &DeviceArgs,
+    sizes: &[String],
+    seconds: f64,
+    batch: usize,
+    no_cpu: bool,
+) -> anyhow::Result<()> {
+    if seconds.is_nan() || seconds <= 0.0 || batch == 0 {
+        bail!("--seconds must be > 0 and --batch ≥ 1 (got {seconds}, {batch})");
+    }
+    let dev = Device::open(device)?;
+    let min = std::time::Duration::from_secs_f64(seconds);
+    let label = match &dev {
+        Device::Gpu(c) => c.describe(),
+        Device::Cpu(p) => format!("cpu {p:?}"),
+    };
+    println!(
+        "slidefric-gpu {} bench: default config, junctions on, {batch} steps per observation",
+        env!("CARGO_PKG_VERSION")
+    );
+    println!("device: {label}");
+    println!();
+    println!("| slider | spheres | CPU reference f64, 1 thread | {label} | GPU mode | GPU / CPU |");
+    println!("|---|---|---|---|---|---|");
+    for s in sizes {
+        let (nx, ny) = parse_size(s)?;
+        let sys = study::bench::bench_system(nx, ny)?;
+        let st = study::start_state(&sys);
+        let cpu = if no_cpu {
+            None
+        } else {
+            let mut c = CpuStepper::<f64>::new(&sys, &st);
+            Some(study::bench::throughput(&sys, &mut c, batch, min)?)
+        };
+        let mut g = dev.stepper(&sys, &st, GpuOptions::default())?;
+        let mode = g.describe();
+        let gpu = study::bench::throughput(&sys, g.as_mut(), batch, min)?;
+        let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "–".into());
+        println!(
+            "| {nx}×{ny} | {} | {} | {:.3e} | {} | {} |",
+            nx * ny,
+            fmt(cpu),
+            gpu,
+            mode.rsplit('[').next().unwrap_or("").trim_end_matches(']'),
+            cpu.map(|c| format!("{:.2}", gpu / c))
+                .unwrap_or_else(|| "–".into())
+        );
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Run {
             config,
-            backend,
-            precision,
+            device,
             out,
             cfg,
             quiet,
-        } => run_cmd(config, backend, precision, out, &cfg.set, quiet),
+        } => run_cmd(config, &device, out, &cfg.set, quiet),
+        Cmd::Adapters => {
+            let list = list_adapters();
+            if list.is_empty() {
+                println!("no GPU adapter found; {NO_ADAPTER_HINT}");
+            }
+            for a in list {
+                println!(
+                    "{} — {} {}, driver {} {}",
+                    a.name, a.backend, a.device_type, a.driver, a.driver_info
+                );
+                println!(
+                    "    workgroup ≤ {} invocations, {} B workgroup memory, {} workgroups per dimension, storage binding ≤ {} B, buffer ≤ {} B, {} storage buffers per stage, f64 {}",
+                    a.max_invocations_per_workgroup, a.max_workgroup_storage_bytes, a.max_workgroups_per_dimension,
+                    a.max_storage_binding_bytes, a.max_buffer_bytes, a.max_storage_buffers_per_stage, if a.shader_f64 { "yes" } else { "no" }
+                );
+            }
+            Ok(())
+        }
+        Cmd::Bench {
+            device,
+            sizes,
+            seconds,
+            batch,
+            no_cpu,
+        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu),
         Cmd::Check { config, cfg } => {
             let (_, p) = load(&config, &cfg.set)?;
             print_check(&p);

@@ -4,29 +4,15 @@
 //! tolerance applies (real GPUs fuse a*b+c into FMA).
 
 mod common;
+mod gpu_common;
+
+use gpu_common::gpu;
 
 use slidefric_gpu::config::Params;
 use slidefric_gpu::cpu::CpuStepper;
-use slidefric_gpu::gpu::{Api, GpuContext, GpuOptions, GpuStepper, Mode};
+use slidefric_gpu::gpu::{GpuContext, GpuOptions, GpuStepper, Mode};
 use slidefric_gpu::{study, Stepper, System};
-use std::sync::{Arc, OnceLock};
-
-/// The shared device, or None (with a loud message) when no adapter exists.
-/// With SLIDEFRIC_REQUIRE_GPU=1 a missing adapter fails the test instead.
-fn gpu() -> Option<Arc<GpuContext>> {
-    static CTX: OnceLock<Option<Arc<GpuContext>>> = OnceLock::new();
-    CTX.get_or_init(|| match GpuContext::new(Api::Any, None) {
-        Ok(c) => Some(Arc::new(c)),
-        Err(e) => {
-            if std::env::var("SLIDEFRIC_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-                panic!("SLIDEFRIC_REQUIRE_GPU=1 but no GPU adapter: {e}");
-            }
-            eprintln!("\n*** SKIPPING GPU TEST: no GPU adapter ({e}) ***\n");
-            None
-        }
-    })
-    .clone()
-}
+use std::sync::Arc;
 
 /// Relative tolerance: 0 on llvmpipe (bit-exact), else FMA-sized.
 fn tol(ctx: &GpuContext, steps: usize) -> f32 {
@@ -166,5 +152,142 @@ fn thousand_step_trajectories_match_on_jittered_and_sine_bases() {
             }
             compare(&format!("1000 steps ({extra:?}, per-step {force_per_step})"), cpu.state_raw(), &gpu.state_f32().unwrap(), tol(&ctx, 1000), 10.0);
         }
+    }
+}
+
+fn run_gpu(ctx: &Arc<GpuContext>, p: Params, out: Option<std::path::PathBuf>) -> study::RunOutcome {
+    let sys = System::new(p).unwrap();
+    let st = study::start_state(&sys);
+    let mut g = GpuStepper::new(ctx.clone(), &sys, &st, GpuOptions::default()).unwrap();
+    let opts = study::RunOptions {
+        out_dir: out,
+        ..Default::default()
+    };
+    study::run(&sys, &mut g, &opts).unwrap()
+}
+
+fn default_params(sets: &[&str]) -> Params {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml"))
+            .unwrap();
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let cfg = slidefric_gpu::Config::from_text_with_overrides(&text, "default", &sets).unwrap();
+    slidefric_gpu::config::resolve(&cfg, None).unwrap()
+}
+
+#[test]
+fn long_run_mu_d_agrees_with_the_cpu_reference_within_standard_errors() {
+    let Some(ctx) = gpu() else { return };
+    let p = default_params(&["run.distance=30"]);
+    let g = run_gpu(&ctx, p.clone(), None);
+    let sys = System::new(p).unwrap();
+    let mut c = CpuStepper::<f64>::new(&sys, &study::start_state(&sys));
+    let c = study::run(&sys, &mut c, &Default::default()).unwrap();
+    let (mg, mc) = (g.results.mu_d, c.results.mu_d);
+    assert!(
+        mg.n >= 10 && mc.n >= 10,
+        "enough windows: {} {}",
+        mg.n,
+        mc.n
+    );
+    let diff = (mg.mean.unwrap() - mc.mean.unwrap()).abs();
+    let se = (mg.sem.unwrap().powi(2) + mc.sem.unwrap().powi(2)).sqrt();
+    assert!(
+        diff < 2.0 * se,
+        "µ_d gpu {:?} vs cpu {:?}: |Δ| = {diff} > 2 × {se}",
+        mg.mean,
+        mc.mean
+    );
+    // The frame followed the slider on the GPU too (rebase kernel).
+    assert!(g.rows.last().unwrap().x_cm > 30.0);
+}
+
+#[test]
+fn two_gpu_runs_are_bit_identical_and_write_the_cpu_files() {
+    let Some(ctx) = gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let p = default_params(&["run.distance=12", "run.trajectory_every=5000"]);
+    let a = run_gpu(&ctx, p.clone(), Some(dir.path().to_path_buf()));
+    let b = run_gpu(&ctx, p, None);
+    let strip = |o: &study::RunOutcome| {
+        let mut v = o.summary.clone();
+        v.as_object_mut().unwrap().remove("timing");
+        v
+    };
+    assert_eq!(strip(&a), strip(&b));
+    assert_eq!(a.rows, b.rows);
+    for f in ["summary.json", "timeseries.csv", "trajectory.xyz"] {
+        assert!(dir.path().join(f).exists(), "{f} written");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    let backend = s["backend"].as_str().unwrap();
+    assert!(
+        backend.starts_with("gpu: ") && backend.contains(&ctx.info.name),
+        "{backend}"
+    );
+}
+
+#[test]
+fn a_4096_by_1024_slider_steps_and_rebases_like_the_cpu_twin() {
+    let Some(ctx) = gpu() else { return };
+    let p = common::params(&common::SMALL.replace("x = 16\ny = 4", "x = 4096\ny = 1024"));
+    let (sys, mut cpu, mut gpu) = pair(p, &ctx, GpuOptions::default(), true);
+    assert_eq!(gpu.mode(), Mode::PerStep);
+    let w = walls(&sys, 0, 2);
+    cpu.advance(&w, true).unwrap();
+    gpu.advance(&w, true).unwrap();
+    // 4096 × 1024 / 64 = 65536 rebase workgroups: the 2-D dispatch path.
+    cpu.rebase(1).unwrap();
+    gpu.rebase(1).unwrap();
+    compare(
+        "4096 × 1024, 2 steps + rebase",
+        cpu.state_raw(),
+        &gpu.state_f32().unwrap(),
+        tol(&ctx, 2),
+        10.0,
+    );
+    let (oc, og) = (cpu.observe(true).unwrap(), gpu.observe(true).unwrap());
+    let (sc, sg) = (oc.sample.unwrap(), og.sample.unwrap());
+    assert_eq!(sc.junctions, sg.junctions);
+    assert!((sc.kinetic - sg.kinetic).abs() < 1e-4 * sc.kinetic);
+}
+
+#[test]
+fn reduction_matches_its_cpu_twin_bit_for_bit() {
+    let Some(ctx) = gpu() else { return };
+    // Sums of the sample terms for 70 000 spheres: three reduction levels.
+    let p = common::params(&common::SMALL.replace("x = 16\ny = 4", "x = 700\ny = 100"));
+    let (sys, _, mut gpu) = pair(p.clone(), &ctx, GpuOptions::default(), true);
+    let mut cpu = CpuStepper::<f32>::new(&sys, &{
+        let mut st = study::start_state(&sys);
+        for (i, s) in st.iter_mut().enumerate() {
+            let a = i as f64;
+            s[0] += 0.02 * (a * 0.7).sin();
+            s[1] -= 0.05 + 0.02 * (a * 1.3).cos();
+            s[2] = 0.1 * (a * 0.3).sin();
+            s[3] = 0.1 * (a * 0.9).cos();
+        }
+        st
+    });
+    let w = walls(&sys, 0, 1);
+    cpu.advance(&w, true).unwrap();
+    gpu.advance(&w, true).unwrap();
+    let tree: Vec<[f32; 4]> = (0..3)
+        .map(|k| {
+            slidefric_gpu::cpu::reduce::reduce_tree(
+                &cpu.obs_raw().iter().map(|o| o[k]).collect::<Vec<_>>(),
+            )
+        })
+        .collect();
+    let s = gpu.observe(true).unwrap().sample.unwrap();
+    if ctx.is_llvmpipe() {
+        assert_eq!(s.base_fx, tree[0][0] as f64);
+        assert_eq!(s.kinetic, tree[1][0] as f64);
+        assert_eq!(s.lattice, tree[1][1] as f64);
+        assert_eq!(s.sum_ux, tree[2][0] as f64);
+    } else {
+        assert!((s.kinetic - tree[1][0] as f64).abs() < 1e-4 * s.kinetic.abs());
     }
 }

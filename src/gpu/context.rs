@@ -72,15 +72,16 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
     }
 }
 
-fn instance(api: Api) -> wgpu::Instance {
-    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-    desc.backends = api.backends();
-    wgpu::Instance::new(desc)
-}
-
+/// An instance for `api`. With `Api::Any` the WGPU_BACKEND environment
+/// variable (e.g. `vulkan`) still narrows the search.
 fn adapters(api: Api) -> (wgpu::Instance, Vec<wgpu::Adapter>) {
-    let inst = instance(api);
-    let list = pollster::block_on(inst.enumerate_adapters(api.backends()));
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    if api != Api::Any {
+        desc.backends = api.backends();
+    }
+    let backends = desc.backends;
+    let inst = wgpu::Instance::new(desc);
+    let list = pollster::block_on(inst.enumerate_adapters(backends));
     (inst, list)
 }
 

@@ -22,8 +22,7 @@ pub struct StepParams {
     pub n_steps: u32,
     /// Keep the sample terms of the batch's first step.
     pub sample: u32,
-    /// Workgroups along x of a 2-D dispatch.
-    pub grid_x: u32,
+    pub pad3: u32,
     pub pad0: u32,
     pub pad1: u32,
     pub k1: f32,
@@ -54,7 +53,7 @@ impl StepParams {
             verlet: (p.scheme == Scheme::VelocityVerlet) as u32,
             n_steps: 0,
             sample: 0,
-            grid_x: 1,
+            pad3: 0,
             pad0: 0,
             pad1: 0,
             k1: p.k1 as f32,

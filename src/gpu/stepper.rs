@@ -172,7 +172,14 @@ impl GpuStepper {
             )));
         }
         let max_dim = lim.max_compute_workgroups_per_dimension;
-        let step_grid = grid(n, 64, max_dim, "step kernel")?;
+        // step.wgsl: x = column in workgroups of 64, y = row.
+        let step_grid = (nx.div_ceil(64) as u32, ny as u32);
+        if step_grid.0 > max_dim || step_grid.1 > max_dim {
+            return Err(Error::Gpu(format!(
+                "{} × {} slider on {}: the step kernel needs {} × {} workgroups, above max_compute_workgroups_per_dimension = {max_dim}",
+                nx, ny, ctx.info.name, step_grid.0, step_grid.1
+            )));
+        }
         let mode = if !opts.force_per_step
             && n <= LOOP_MAX as u64
             && n <= lim.max_compute_invocations_per_workgroup as u64
@@ -191,8 +198,7 @@ impl GpuStepper {
         };
 
         let base_origin = -system.base.j_min;
-        let mut p = StepParams::from_params(p_host, base_len as u32, base_origin as i32);
-        p.grid_x = step_grid.0;
+        let p = StepParams::from_params(p_host, base_len as u32, base_origin as i32);
 
         let usage_state = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC

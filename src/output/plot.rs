@@ -1,1 +1,847 @@
-//! Plots (issue 4): placeholder, filled in by the plotting work.
+//! Plots of runs and studies (MODEL §8–9), drawn with `plotters`.
+//!
+//! Every plot is written twice, as `<stem>.png` (1000 × 700 pixels, or
+//! 1600 × 650 for the two-panel load plot) and `<stem>.svg`; the extensions are
+//! appended to `stem`, so a stem such as `out/mu_v_0.1` keeps its dot. Text uses
+//! the DejaVu Sans font embedded from `assets/DejaVuSans.ttf` (plotters is built
+//! without system fonts), registered once as `sans-serif`.
+//!
+//! Axis titles and the plot title come from a [`Labels`] so that the caller can
+//! give the units the run was reported in; the `Labels::MU_T`, … constants
+//! carry the non-dimensional units of MODEL §3 (l0, the unit of length
+//! itself, in metres).
+//!
+//! Error bars are drawn from [`ErrPoint::lo`] to [`ErrPoint::hi`], meant to be
+//! the 95% interval (e.g. [`crate::study::fit::MeanCi::ci95`]).
+//!
+//! Degenerate input: no data is an [`Error::Output`] naming the stem; a single
+//! point, or values that are all equal, still draw, with the axis range padded
+//! around them. Log axes span at least a decade, and their ticks (1, 2, 5 ×
+//! 10^k or finer, by the number of decades) are drawn here rather than by
+//! plotters, which labels nothing below the first power of ten in the range.
+
+use crate::error::{Error, Result};
+use crate::study::fit::{AmontonsFit, LinearFit, RateFit};
+use plotters::coord::combinators::LogCoord;
+use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+const FONT_BYTES: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/DejaVuSans.ttf"
+));
+const FAMILY: &str = "sans-serif";
+const SIZE: (u32, u32) = (1000, 700);
+const SIZE_TWO_PANELS: (u32, u32) = (1600, 650);
+/// Above this many samples a µ(t) series is reduced to the minimum and
+/// maximum of each of `MAX_SAMPLES / 2` time buckets: the drawn envelope is
+/// unchanged at the plot's resolution and the SVG stays small.
+const MAX_SAMPLES: usize = 4000;
+
+/// The tab10 colours: distinct, and readable on white.
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+const FIT_COLOR: RGBColor = RGBColor(214, 39, 40);
+const GREY: RGBColor = RGBColor(90, 90, 90);
+const LIGHT_GRID: RGBColor = RGBColor(235, 235, 235);
+const BOLD_GRID: RGBColor = RGBColor(205, 205, 205);
+
+/// Consecutive (x, y) points joined by a line.
+type Polyline = Vec<(f64, f64)>;
+
+/// A measured point with the ends of its error bar (absolute values of y,
+/// normally the 95% confidence interval).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrPoint {
+    pub x: f64,
+    pub y: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// The title and axis titles of a plot; axis titles should carry the unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Labels<'a> {
+    pub title: &'a str,
+    pub x: &'a str,
+    pub y: &'a str,
+}
+
+impl<'a> Labels<'a> {
+    pub const fn new(title: &'a str, x: &'a str, y: &'a str) -> Self {
+        Labels { title, x, y }
+    }
+}
+
+impl Labels<'static> {
+    /// µ(t) of one run, non-dimensional units (MODEL §3).
+    pub const MU_T: Labels<'static> = Labels::new("Friction coefficient µ(t)", "t [t0]", "µ [-]");
+    /// µ against piston velocity.
+    pub const MU_V: Labels<'static> =
+        Labels::new("Friction against velocity", "v [l0/t0]", "µ_d [-]");
+    /// Friction force against normal load (the area panel's y title is
+    /// [`AREA_LABEL`]).
+    pub const LOAD: Labels<'static> =
+        Labels::new("Friction against load", "N [m0 l0/t0²]", "F [m0 l0/t0²]");
+    /// µ against resolution.
+    pub const MU_L0: Labels<'static> =
+        Labels::new("Friction against resolution", "l0 [m]", "µ_d [-]");
+}
+
+/// The y title of the contact-area panel of [`plot_load`], non-dimensional.
+pub const AREA_LABEL: &str = "A_r [fraction of bottom row in contact]";
+
+/// µ(t) of one run: one line per µ definition in `series` (name, values at the
+/// times `t`), and a dashed vertical line at `collect_from`, where data
+/// collection starts.
+///
+/// Non-finite values (µ with a zero normal force) break their line instead
+/// of failing. Errors when there are no series, no times, a series whose
+/// length differs from `t`, no finite point at all, or a file that cannot be
+/// written.
+pub fn plot_mu_t(
+    stem: &Path,
+    labels: &Labels,
+    t: &[f64],
+    series: &[(&str, &[f64])],
+    collect_from: Option<f64>,
+) -> Result<()> {
+    if t.is_empty() || series.is_empty() {
+        return Err(input_error(stem, "µ(t): no data (empty t or no series)"));
+    }
+    for (name, values) in series {
+        if values.len() != t.len() {
+            return Err(input_error(
+                stem,
+                format!(
+                    "µ(t): series \"{name}\" has {} values for {} times",
+                    values.len(),
+                    t.len()
+                ),
+            ));
+        }
+    }
+    let lines: Vec<(&str, Vec<Polyline>)> = series
+        .iter()
+        .map(|(name, values)| (*name, finite_runs(t, values)))
+        .collect();
+    let all = lines
+        .iter()
+        .flat_map(|(_, runs)| runs.iter().flatten().copied());
+    let (xs, ys): (Vec<f64>, Vec<f64>) = all.unzip();
+    if xs.is_empty() {
+        return Err(input_error(stem, "µ(t): no finite (t, µ) point"));
+    }
+    let marker = collect_from.filter(|c| c.is_finite());
+    let x_range = lin_range(xs.iter().copied().chain(marker));
+    let entries = lines.len() + usize::from(marker.is_some());
+    let y_range = with_legend_room(lin_range(ys.iter().copied()), entries);
+    let fig = MuT {
+        labels,
+        lines,
+        marker,
+        x_range,
+        y_range,
+    };
+    save(stem, SIZE, &fig)
+}
+
+/// µ against velocity on a logarithmic v axis, with error bars, and the fit
+/// `µ0 + (a − b) ln(v / v0)` (seed eq. 2.8) with `a − b ± se` in the legend.
+///
+/// Errors for no points, a non-finite value, `lo > hi`, `v ≤ 0`, or a file
+/// that cannot be written.
+pub fn plot_mu_v(
+    stem: &Path,
+    labels: &Labels,
+    points: &[ErrPoint],
+    fit: Option<&RateFit>,
+) -> Result<()> {
+    check_points(stem, "µ(v)", points, true)?;
+    let x_range = log_range(points.iter().map(|p| p.x));
+    let line = fit.map(|f| {
+        let curve = log_samples(x_range)
+            .map(|v| (v, f.mu0 + f.a_minus_b * (v / f.v0).ln()))
+            .collect::<Vec<_>>();
+        let legend = format!(
+            "fit: µ0 + (a − b) ln(v/v0), a − b = {} ± {} (se), µ0 = {}, v0 = {}",
+            fmt_num(f.a_minus_b),
+            fmt_num(f.a_minus_b_se),
+            fmt_num(f.mu0),
+            fmt_num(f.v0)
+        );
+        (curve, legend)
+    });
+    let y_range = lin_range(
+        err_extent(points).chain(
+            line.iter()
+                .flat_map(|(c, _)| c.iter().map(|p| p.1))
+                .filter(|y| y.is_finite()),
+        ),
+    );
+    let fig = ErrFigure {
+        labels,
+        panels: vec![Panel {
+            caption: None,
+            y_label: labels.y,
+            points,
+            points_label: "mean ± 95% CI",
+            line,
+            x_range,
+            y_range,
+        }],
+        log_x: true,
+    };
+    save(stem, SIZE, &fig)
+}
+
+/// Friction force against normal load with the Amontons fit `F = µ N + F0`,
+/// and the real contact area A_r(N) with its linear fit, as two panels side
+/// by side in one file (`<stem>.png`, `<stem>.svg`); `labels.y` titles the
+/// force axis and `area_label` (e.g. [`AREA_LABEL`]) the area axis. With an
+/// empty `area` only the force panel is drawn.
+///
+/// Errors for no friction points, a non-finite value, `lo > hi`, or a file
+/// that cannot be written.
+pub fn plot_load(
+    stem: &Path,
+    labels: &Labels,
+    area_label: &str,
+    friction: &[ErrPoint],
+    area: &[ErrPoint],
+    fit: Option<&AmontonsFit>,
+) -> Result<()> {
+    check_points(stem, "F(N)", friction, false)?;
+    if !area.is_empty() {
+        check_points(stem, "A_r(N)", area, false)?;
+    }
+    let x_range = lin_range(friction.iter().chain(area).map(|p| p.x));
+    let fit_line = |f: &LinearFit, legend: String| {
+        let curve: Vec<(f64, f64)> = [x_range.0, x_range.1]
+            .iter()
+            .map(|&n| (n, f.intercept + f.slope * n))
+            .collect();
+        (curve, legend)
+    };
+    let f_line = fit.map(|a| {
+        let f = &a.friction;
+        fit_line(
+            f,
+            format!(
+                "fit F = µN + F0: µ = {} ± {}, F0 = {} ± {} (se)",
+                fmt_num(f.slope),
+                fmt_num(f.slope_se),
+                fmt_num(f.intercept),
+                fmt_num(f.intercept_se)
+            ),
+        )
+    });
+    let a_line = fit.and_then(|a| a.area.as_ref()).map(|f| {
+        fit_line(
+            f,
+            format!(
+                "linear fit: slope = {} ± {}, intercept = {} ± {} (se)",
+                fmt_num(f.slope),
+                fmt_num(f.slope_se),
+                fmt_num(f.intercept),
+                fmt_num(f.intercept_se)
+            ),
+        )
+    });
+    let panel = |caption, y_label, points, line: Option<(Vec<(f64, f64)>, String)>| {
+        let y_range = lin_range(
+            err_extent(points).chain(line.iter().flat_map(|(c, _)| c.iter().map(|p| p.1))),
+        );
+        Panel {
+            caption: Some(caption),
+            y_label,
+            points,
+            points_label: "mean ± 95% CI",
+            line,
+            x_range,
+            y_range,
+        }
+    };
+    let mut panels = vec![panel("friction force", labels.y, friction, f_line)];
+    let size = if area.is_empty() {
+        SIZE
+    } else {
+        panels.push(panel("real area of contact", area_label, area, a_line));
+        SIZE_TWO_PANELS
+    };
+    let fig = ErrFigure {
+        labels,
+        panels,
+        log_x: false,
+    };
+    save(stem, size, &fig)
+}
+
+/// µ_d against the resolution l0 on a logarithmic l0 axis, with error bars.
+///
+/// Errors for no points, a non-finite value, `lo > hi`, `l0 ≤ 0`, or a file
+/// that cannot be written.
+pub fn plot_mu_l0(stem: &Path, labels: &Labels, points: &[ErrPoint]) -> Result<()> {
+    check_points(stem, "µ(l0)", points, true)?;
+    let fig = ErrFigure {
+        labels,
+        panels: vec![Panel {
+            caption: None,
+            y_label: labels.y,
+            points,
+            points_label: "mean ± 95% CI",
+            line: None,
+            x_range: log_range(points.iter().map(|p| p.x)),
+            y_range: lin_range(err_extent(points)),
+        }],
+        log_x: true,
+    };
+    save(stem, SIZE, &fig)
+}
+
+/// Something that draws itself on any plotters backend, so that the PNG and
+/// the SVG come from the same code.
+trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+fn save(stem: &Path, size: (u32, u32), fig: &impl Figure) -> Result<()> {
+    ensure_font(stem)?;
+    let png = with_suffix(stem, "png");
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        fig.draw(&root)
+            .and_then(|()| root.present().map_err(msg))
+            .map_err(|m| output_error(&png, m))?;
+    }
+    let svg = with_suffix(stem, "svg");
+    let root = SVGBackend::new(&svg, size).into_drawing_area();
+    fig.draw(&root)
+        .and_then(|()| root.present().map_err(msg))
+        .map_err(|m| output_error(&svg, m))
+}
+
+fn ensure_font(stem: &Path) -> Result<()> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font(FAMILY, FontStyle::Normal, FONT_BYTES).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(output_error(
+            stem,
+            "the embedded font assets/DejaVuSans.ttf could not be loaded",
+        ))
+    }
+}
+
+fn with_suffix(stem: &Path, ext: &str) -> PathBuf {
+    let mut s = OsString::from(stem.as_os_str());
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+fn msg(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+fn output_error(path: &Path, message: impl Into<String>) -> Error {
+    Error::Output {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+fn input_error(stem: &Path, message: impl Into<String>) -> Error {
+    output_error(stem, format!("cannot plot: {}", message.into()))
+}
+
+fn check_points(stem: &Path, what: &str, points: &[ErrPoint], log_x: bool) -> Result<()> {
+    if points.is_empty() {
+        return Err(input_error(stem, format!("{what}: no points")));
+    }
+    for (i, p) in points.iter().enumerate() {
+        let problem = if ![p.x, p.y, p.lo, p.hi].iter().all(|v| v.is_finite()) {
+            Some("a value is NaN or infinite")
+        } else if p.lo > p.hi {
+            Some("the error bar has lo > hi")
+        } else if log_x && p.x <= 0.0 {
+            Some("x must be positive on a log axis")
+        } else {
+            None
+        };
+        if let Some(problem) = problem {
+            return Err(input_error(
+                stem,
+                format!(
+                    "{what}: point {i} (x = {}, y = {}, lo = {}, hi = {}): {problem}",
+                    p.x, p.y, p.lo, p.hi
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn err_extent(points: &[ErrPoint]) -> impl Iterator<Item = f64> + '_ {
+    points.iter().flat_map(|p| [p.y, p.lo, p.hi])
+}
+
+/// The stretches of consecutive finite points of one series, thinned to
+/// about `MAX_SAMPLES` points each by keeping each bucket's extremes.
+fn finite_runs(t: &[f64], values: &[f64]) -> Vec<Polyline> {
+    let bucket = t.len().div_ceil(MAX_SAMPLES / 2).max(1);
+    let mut runs = vec![];
+    let mut run: Vec<(f64, f64)> = vec![];
+    for (chunk_t, chunk_v) in t.chunks(bucket).zip(values.chunks(bucket)) {
+        let mut lo: Option<(f64, f64)> = None;
+        let mut hi: Option<(f64, f64)> = None;
+        let mut broken = false;
+        for (&x, &y) in chunk_t.iter().zip(chunk_v) {
+            if !(x.is_finite() && y.is_finite()) {
+                broken = true;
+                continue;
+            }
+            if lo.is_none_or(|p| y < p.1) {
+                lo = Some((x, y));
+            }
+            if hi.is_none_or(|p| y > p.1) {
+                hi = Some((x, y));
+            }
+        }
+        let mut pts: Vec<(f64, f64)> = lo.into_iter().chain(hi).collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        pts.dedup();
+        run.extend(pts);
+        if broken && !run.is_empty() {
+            runs.push(std::mem::take(&mut run));
+        }
+    }
+    if !run.is_empty() {
+        runs.push(run);
+    }
+    runs
+}
+
+/// A linear axis range around finite values, 5% padding each side; equal
+/// values get ±10% of their size (±1 around zero).
+fn lin_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if lo > hi {
+        return (0.0, 1.0);
+    }
+    let span = hi - lo;
+    if span <= 1e-12 * lo.abs().max(hi.abs()) || span == 0.0 {
+        let pad = if lo == 0.0 { 1.0 } else { 0.1 * lo.abs() };
+        (lo - pad, hi + pad)
+    } else {
+        (lo - 0.05 * span, hi + 0.05 * span)
+    }
+}
+
+/// A log axis range around positive values: 5% of the span (in log) padding
+/// each side, widened to at least a decade so it holds a power of ten (the
+/// only place plotters puts a labelled tick when the range is narrow).
+fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if lo > hi {
+        return (0.1, 10.0);
+    }
+    let (l, h) = (lo.log10(), hi.log10());
+    let pad = 0.05 * (h - l);
+    // Any interval longer than 1 in log10 holds a power of ten, so a
+    // narrow range is widened (about its centre) to a little over a decade.
+    let half = (0.5 * (h - l) + pad).max(0.51);
+    let c = 0.5 * (l + h);
+    let (l, h) = (c - half, c + half);
+    (10f64.powf(l), 10f64.powf(h))
+}
+
+/// Raises the top of a y range to leave room for a legend of `entries` lines
+/// in the upper left corner, above the data.
+fn with_legend_room((lo, hi): (f64, f64), entries: usize) -> (f64, f64) {
+    (lo, hi + (hi - lo) * (0.02 + 0.06 * entries as f64))
+}
+
+/// 200 points spread evenly in log over the range, for drawing a curve.
+fn log_samples((lo, hi): (f64, f64)) -> impl Iterator<Item = f64> {
+    let (l, h) = (lo.ln(), hi.ln());
+    (0..=200).map(move |i| (l + (h - l) * i as f64 / 200.0).exp())
+}
+
+/// A short label for a number: at most 4 significant digits, exponent form
+/// outside [1e-3, 1e5).
+fn fmt_num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let mag = v.abs().log10().floor();
+    if !(-3.0..5.0).contains(&mag) {
+        let s = format!("{v:.3e}");
+        match s.split_once('e') {
+            Some((m, e)) => format!("{}e{e}", trim_zeros(m)),
+            None => s,
+        }
+    } else {
+        let decimals = (3.0 - mag).max(0.0) as usize;
+        trim_zeros(&format!("{v:.decimals$}")).to_string()
+    }
+}
+
+fn trim_zeros(s: &str) -> &str {
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        s
+    }
+}
+
+fn tick(v: &f64) -> String {
+    fmt_num(*v)
+}
+
+/// Ticks of a log axis, drawn by this module rather than plotters, which
+/// labels nothing below the first power of ten in the range and crowds the
+/// labels near the next one.
+struct LogTicks {
+    /// Labelled, with a darker grid line.
+    major: Vec<f64>,
+    /// Grid line only.
+    minor: Vec<f64>,
+}
+
+impl LogTicks {
+    /// Labels at mantissas chosen by the number of decades, so they stay at
+    /// least ~80 px apart on a ~850 px axis; every 1…9 × 10^k gets a grid line
+    /// up to 8 decades.
+    fn new((lo, hi): (f64, f64)) -> Self {
+        let decades = (hi / lo).log10();
+        let (mantissas, step): (&[f64], i32) = if decades <= 1.5 {
+            (&[1.0, 2.0, 3.0, 5.0, 7.0], 1)
+        } else if decades <= 3.0 {
+            (&[1.0, 2.0, 5.0], 1)
+        } else {
+            (&[1.0], (decades / 8.0).ceil().max(1.0) as i32)
+        };
+        let (k0, k1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        let inside = |v: f64| v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9);
+        let (mut major, mut minor) = (vec![], vec![]);
+        for k in k0..=k1 {
+            let decade = 10f64.powi(k);
+            for m in 1..=9 {
+                let v = m as f64 * decade;
+                if !inside(v) {
+                    continue;
+                }
+                if mantissas.contains(&(m as f64)) && (m > 1 || k.rem_euclid(step) == 0) {
+                    major.push(v);
+                } else if decades <= 8.0 {
+                    minor.push(v);
+                }
+            }
+        }
+        LogTicks { major, minor }
+    }
+}
+
+fn caption_font() -> TextStyle<'static> {
+    (FAMILY, 28).into_font().into()
+}
+
+fn label_font() -> TextStyle<'static> {
+    (FAMILY, 18).into_font().into()
+}
+
+fn desc_font() -> TextStyle<'static> {
+    (FAMILY, 22).into_font().into()
+}
+
+fn legend_font() -> TextStyle<'static> {
+    (FAMILY, 17).into_font().into()
+}
+
+/// Axes, mesh and axis titles, the same on every plot.
+fn draw_mesh<DB, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    x_desc: &str,
+    y_desc: &str,
+    own_x_ticks: bool,
+) -> Result<(), String>
+where
+    DB: DrawingBackend,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let no_label = |_: &f64| String::new();
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(label_font())
+        .axis_desc_style(desc_font())
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
+        .light_line_style(LIGHT_GRID)
+        .bold_line_style(BOLD_GRID);
+    if own_x_ticks {
+        mesh.disable_x_mesh()
+            .x_label_formatter(&no_label)
+            .set_tick_mark_size(LabelAreaPosition::Bottom, 0);
+    }
+    mesh.draw().map_err(msg)
+}
+
+/// Draws `ticks` on the log x axis of `chart`: grid lines in the plot, tick
+/// marks and labels below it, in the label area of `area`.
+fn draw_log_ticks<DB, Y>(
+    area: &DrawingArea<DB, Shift>,
+    chart: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, Y>>,
+    ticks: &LogTicks,
+) -> Result<(), String>
+where
+    DB: DrawingBackend,
+    Y: Ranged<ValueType = f64>,
+{
+    let y = chart.y_range();
+    let (y0, y1) = (y.start, y.end);
+    for (values, color) in [(&ticks.minor, LIGHT_GRID), (&ticks.major, BOLD_GRID)] {
+        chart
+            .draw_series(
+                values
+                    .iter()
+                    .map(|&v| PathElement::new(vec![(v, y0), (v, y1)], color)),
+            )
+            .map_err(msg)?;
+    }
+    let (bx, by) = area.get_base_pixel();
+    let label_style = label_font().pos(Pos::new(HPos::Center, VPos::Top));
+    for &v in &ticks.major {
+        let (px, py) = chart.backend_coord(&(v, y0));
+        let (px, py) = (px - bx, py - by);
+        area.draw(&PathElement::new(vec![(px, py), (px, py + 6)], BLACK))
+            .map_err(msg)?;
+        area.draw(&Text::new(fmt_num(v), (px, py + 9), label_style.clone()))
+            .map_err(msg)?;
+    }
+    Ok(())
+}
+
+fn draw_legend<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(legend_font())
+        .background_style(WHITE.mix(0.85))
+        .border_style(GREY)
+        .draw()
+        .map_err(msg)
+}
+
+struct MuT<'a> {
+    labels: &'a Labels<'a>,
+    lines: Vec<(&'a str, Vec<Polyline>)>,
+    marker: Option<f64>,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+}
+
+impl Figure for MuT<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(msg)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption(self.labels.title, caption_font())
+            .margin(20)
+            .margin_right(40)
+            .x_label_area_size(60)
+            .y_label_area_size(90)
+            .build_cartesian_2d(
+                self.x_range.0..self.x_range.1,
+                self.y_range.0..self.y_range.1,
+            )
+            .map_err(msg)?;
+        draw_mesh(&mut chart, self.labels.x, self.labels.y, false)?;
+        for (k, (name, runs)) in self.lines.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let style = color.stroke_width(2);
+            // One legend entry per series, however many stretches it has.
+            let mut labelled = false;
+            for run in runs {
+                // A lone finite sample has no line to draw: mark it.
+                let anno = if run.len() == 1 {
+                    chart
+                        .draw_series(run.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                        .map_err(msg)?
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(run.iter().copied(), style))
+                        .map_err(msg)?
+                };
+                if !labelled {
+                    anno.label(*name).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+                    });
+                    labelled = true;
+                }
+            }
+        }
+        if let Some(tc) = self.marker {
+            let style = ShapeStyle::from(&BLACK).stroke_width(2);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(tc, self.y_range.0), (tc, self.y_range.1)],
+                    10,
+                    6,
+                    style,
+                ))
+                .map_err(msg)?
+                .label(format!("data collection from t = {}", fmt_num(tc)))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+        }
+        draw_legend(&mut chart)
+    }
+}
+
+/// One set of axes with error-bar points and an optional fitted curve.
+struct Panel<'a> {
+    caption: Option<&'a str>,
+    y_label: &'a str,
+    points: &'a [ErrPoint],
+    points_label: &'a str,
+    /// The curve and its legend entry.
+    line: Option<(Vec<(f64, f64)>, String)>,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+}
+
+/// Panels side by side under one title, on a linear or log x axis.
+struct ErrFigure<'a> {
+    labels: &'a Labels<'a>,
+    panels: Vec<Panel<'a>>,
+    log_x: bool,
+}
+
+impl Figure for ErrFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(msg)?;
+        let several = self.panels.len() > 1;
+        // With several panels the title goes above all of them and each panel
+        // gets its own caption.
+        let body = if several {
+            root.margin(12, 0, 0, 0)
+                .titled(self.labels.title, caption_font())
+                .map_err(msg)?
+        } else {
+            root.clone()
+        };
+        let areas = body.split_evenly((1, self.panels.len()));
+        for (area, panel) in areas.iter().zip(&self.panels) {
+            let caption = if several {
+                panel.caption.unwrap_or("")
+            } else {
+                self.labels.title
+            };
+            let entries = 1 + usize::from(panel.line.is_some());
+            let (y0, y1) = with_legend_room(panel.y_range, entries);
+            let y = y0..y1;
+            let (x0, x1) = panel.x_range;
+            let builder = || {
+                let mut b = ChartBuilder::on(area);
+                b.caption(caption, caption_font())
+                    .margin(20)
+                    .margin_right(40)
+                    .x_label_area_size(60)
+                    .y_label_area_size(90);
+                b
+            };
+            if self.log_x {
+                let mut chart = builder()
+                    .build_cartesian_2d((x0..x1).log_scale(), y)
+                    .map_err(msg)?;
+                draw_mesh(&mut chart, self.labels.x, panel.y_label, true)?;
+                draw_log_ticks(area, &mut chart, &LogTicks::new(panel.x_range))?;
+                draw_panel_data(&mut chart, panel)?;
+            } else {
+                let mut chart = builder().build_cartesian_2d(x0..x1, y).map_err(msg)?;
+                draw_mesh(&mut chart, self.labels.x, panel.y_label, false)?;
+                draw_panel_data(&mut chart, panel)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The error-bar points, the fitted curve and the legend of one panel.
+fn draw_panel_data<'a, DB, X>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    panel: &Panel,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+{
+    // The curve first, so that the points stay visible on top of it.
+    if let Some((curve, legend)) = &panel.line {
+        let style = FIT_COLOR.stroke_width(2);
+        chart
+            .draw_series(LineSeries::new(curve.iter().copied(), style))
+            .map_err(msg)?
+            .label(legend.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+    }
+    let color = PALETTE[0];
+    let bar = color.stroke_width(2);
+    chart
+        .draw_series(
+            panel
+                .points
+                .iter()
+                .map(|p| PathElement::new(vec![(p.x, p.lo), (p.x, p.hi)], bar)),
+        )
+        .map_err(msg)?;
+    // Caps a fixed number of pixels wide, so they look the same on a log axis.
+    chart
+        .draw_series(panel.points.iter().flat_map(|p| {
+            [p.lo, p.hi]
+                .map(|y| EmptyElement::at((p.x, y)) + PathElement::new(vec![(-6, 0), (6, 0)], bar))
+        }))
+        .map_err(msg)?;
+    chart
+        .draw_series(
+            panel
+                .points
+                .iter()
+                .map(|p| Circle::new((p.x, p.y), 5, color.filled())),
+        )
+        .map_err(msg)?
+        .label(panel.points_label)
+        .legend(move |(x, y)| Circle::new((x + 12, y), 5, color.filled()));
+    draw_legend(chart)
+}

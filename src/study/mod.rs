@@ -1,5 +1,6 @@
 //! Runs (and, later, sweeps and ensembles) on top of any [`crate::Stepper`].
 
+pub mod bench;
 pub mod fit;
 mod run;
 

@@ -1,0 +1,148 @@
+//! The command line as a user meets it: the default run, check, bad input,
+//! and backend choice with and without a GPU driver.
+
+use std::process::Command;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("NODEVICE_SELECT", "1")
+        .env("RUST_BACKTRACE", "0");
+    c
+}
+
+/// Environment under which no GPU adapter can be found: Vulkan only, and a
+/// Vulkan loader pointed at no driver.
+fn no_gpu(c: &mut Command) -> &mut Command {
+    c.env("WGPU_BACKEND", "vulkan")
+        .env("VK_DRIVER_FILES", "/nonexistent.json")
+        .env("VK_ICD_FILENAMES", "/nonexistent.json")
+}
+
+#[test]
+fn default_run_prints_the_results_and_writes_the_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["run", "--backend", "cpu", "-q", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for needle in ["µ_d", "±", "ε", "A_r", "run time", "particle-steps/s"] {
+        assert!(stdout.contains(needle), "output lacks {needle}:\n{stdout}");
+    }
+    assert!(dir.path().join("summary.json").exists() && dir.path().join("timeseries.csv").exists());
+}
+
+#[test]
+fn check_prints_the_resolved_parameters() {
+    let out = bin()
+        .args(["check", "configs/default.toml", "--set", "material.q=0.2"])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    for needle in [
+        "k1, k2",
+        "1.000000e3, 5.000000e2",
+        "q, η1, η2         0.2",
+        "dt_max",
+        "particle-steps",
+        "normal load N     2.560000e2",
+        "base ",
+    ] {
+        assert!(s.contains(needle), "check lacks {needle:?}:\n{s}");
+    }
+}
+
+#[test]
+fn bad_config_fails_with_key_value_and_reason() {
+    let out = bin()
+        .args([
+            "check",
+            "configs/default.toml",
+            "--set",
+            "integrator.dt=0.5",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("integrator.dt") && e.contains("0.5") && e.contains("needs dt <"),
+        "{e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
+    let out = bin()
+        .args([
+            "run",
+            "--backend",
+            "cpu",
+            "configs/default.toml",
+            "--set",
+            "slider.wheels=4",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("wheels"));
+}
+
+#[test]
+fn explicit_backend_without_a_driver_fails_with_the_install_hint() {
+    let out = no_gpu(&mut bin())
+        .args(["run", "--backend", "vulkan", "-q"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("no Vulkan GPU adapter") && e.contains("mesa-vulkan-drivers"),
+        "{e}"
+    );
+}
+
+#[test]
+fn auto_backend_without_a_driver_falls_back_to_the_cpu_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = no_gpu(&mut bin())
+        .args([
+            "run",
+            "--backend",
+            "auto",
+            "-q",
+            "--set",
+            "run.distance=3",
+            "--set",
+            "piston.t_a=2",
+            "--set",
+            "run.settle_distance=0",
+            "--out",
+        ])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{e}");
+    assert!(e.contains("using the CPU reference"), "{e}");
+    let s = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
+    assert!(s.contains("\"backend\": \"cpu (f64 reference)\""));
+}
+
+#[test]
+fn adapters_lists_what_the_gpu_tests_use() {
+    let out = bin().arg("adapters").output().unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains("workgroup ≤") || s.contains("no GPU adapter found"),
+        "{s}"
+    );
+    let out = no_gpu(&mut bin()).arg("adapters").output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("mesa-vulkan-drivers"));
+}

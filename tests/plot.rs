@@ -1,0 +1,269 @@
+//! The plots (MODEL §8–9): each writes a real PNG and an SVG carrying the
+//! title and axis titles it was given; bad input is an error, not a panic.
+
+use slidefric_gpu::output::plot::{
+    plot_load, plot_mu_l0, plot_mu_t, plot_mu_v, ErrPoint, Labels, AREA_LABEL,
+};
+use slidefric_gpu::study::fit::{amontons_fit, rate_fit};
+use std::path::{Path, PathBuf};
+
+/// Where a test writes its plots: a fresh temporary directory, or, when
+/// `SLIDEFRIC_KEEP_PLOTS` names a directory, a subfolder there (to look at).
+fn out_dir(name: &str) -> (Option<tempfile::TempDir>, PathBuf) {
+    match std::env::var_os("SLIDEFRIC_KEEP_PLOTS") {
+        Some(root) => {
+            let dir = PathBuf::from(root).join(name);
+            std::fs::create_dir_all(&dir).unwrap();
+            (None, dir)
+        }
+        None => {
+            let tmp = tempfile::tempdir().unwrap();
+            let dir = tmp.path().to_path_buf();
+            (Some(tmp), dir)
+        }
+    }
+}
+
+const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+
+/// Both files exist, the PNG is a real, non-trivial image and the SVG holds
+/// every expected string.
+fn check_files(stem: &Path, expected: &[&str]) {
+    let png_path = stem.with_extension("png");
+    let png = std::fs::read(&png_path).unwrap_or_else(|e| panic!("{png_path:?}: {e}"));
+    assert_eq!(png[..8], PNG_SIGNATURE, "{png_path:?} is not a PNG");
+    assert!(
+        png.len() > 8_000,
+        "{png_path:?} is only {} bytes",
+        png.len()
+    );
+    let svg_path = stem.with_extension("svg");
+    let svg = std::fs::read_to_string(&svg_path).unwrap_or_else(|e| panic!("{svg_path:?}: {e}"));
+    assert!(svg.contains("<svg"), "{svg_path:?} is not an SVG");
+    for s in expected {
+        assert!(svg.contains(s), "{svg_path:?} lacks the text {s:?}");
+    }
+}
+
+/// Points of µ = 0.3 + 0.012 ln(v/1e-3) with a small wobble and ±0.004 bars.
+fn mu_v_points() -> Vec<ErrPoint> {
+    (0..7)
+        .map(|i| {
+            let v = 1e-4 * 10f64.powf(i as f64 / 2.0);
+            let y = 0.3 + 0.012 * (v / 1e-3).ln() + 0.003 * (i as f64 * 1.7).sin();
+            ErrPoint {
+                x: v,
+                y,
+                lo: y - 0.004,
+                hi: y + 0.004,
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn mu_t_draws_several_series_and_the_collection_marker() {
+    let (_tmp, dir) = out_dir("mu_t_draws_several_series_and_the_collection_marker");
+    let stem = dir.join("mu_t");
+    let t: Vec<f64> = (0..5000).map(|i| i as f64 * 0.01).collect();
+    let a: Vec<f64> = t.iter().map(|t| 0.3 + 0.05 * (3.0 * t).sin()).collect();
+    let mut b: Vec<f64> = t.iter().map(|t| 0.28 + 0.04 * (2.0 * t).cos()).collect();
+    // A non-finite stretch (µ with no normal force) breaks the line only.
+    b[1000..1010].fill(f64::NAN);
+    let labels = Labels::new("Test run mu(t)", "time t [t0]", "friction mu [-]");
+    plot_mu_t(
+        &stem,
+        &labels,
+        &t,
+        &[("mu_load", &a), ("mu_normal", &b)],
+        Some(10.0),
+    )
+    .unwrap();
+    check_files(
+        &stem,
+        &[
+            "Test run mu(t)",
+            "time t [t0]",
+            "friction mu [-]",
+            "mu_load",
+            "mu_normal",
+            "data collection from t = 10",
+        ],
+    );
+}
+
+#[test]
+fn mu_v_draws_points_and_the_rate_law_fit() {
+    let (_tmp, dir) = out_dir("mu_v_draws_points_and_the_rate_law_fit");
+    let stem = dir.join("mu_v");
+    let pts = mu_v_points();
+    let v: Vec<f64> = pts.iter().map(|p| p.x).collect();
+    let mu: Vec<f64> = pts.iter().map(|p| p.y).collect();
+    let fit = rate_fit(&v, &mu, None, Some(1e-3)).unwrap();
+    let labels = Labels::new("Velocity sweep", "piston velocity v [l0/t0]", "mu_d [-]");
+    plot_mu_v(&stem, &labels, &pts, Some(&fit)).unwrap();
+    check_files(
+        &stem,
+        &[
+            "Velocity sweep",
+            "piston velocity v [l0/t0]",
+            "mu_d [-]",
+            "a − b = 0.01",
+            "\n1e-4\n",
+            "\n0.01\n",
+        ],
+    );
+    // Without a fit, and with the default labels (which carry µ).
+    let stem = dir.join("mu_v_no_fit");
+    plot_mu_v(&stem, &Labels::MU_V, &pts, None).unwrap();
+    check_files(&stem, &[Labels::MU_V.title, "v [l0/t0]", "µ_d [-]"]);
+}
+
+#[test]
+fn load_draws_friction_and_area_panels_with_fits() {
+    let (_tmp, dir) = out_dir("load_draws_friction_and_area_panels_with_fits");
+    let stem = dir.join("load");
+    let n: Vec<f64> = (1..=6).map(|i| 10.0 * i as f64).collect();
+    let f: Vec<f64> = n.iter().map(|n| 0.4 * n + 1.0 + 0.3 * n.sin()).collect();
+    let a: Vec<f64> = n
+        .iter()
+        .map(|n| 0.005 * n + 0.1 + 0.002 * n.cos())
+        .collect();
+    let fit = amontons_fit(&n, &f, None, Some((&a, None))).unwrap();
+    let pts = |y: &[f64], e: f64| -> Vec<ErrPoint> {
+        n.iter()
+            .zip(y)
+            .map(|(&x, &y)| ErrPoint {
+                x,
+                y,
+                lo: y - e,
+                hi: y + e,
+            })
+            .collect()
+    };
+    let labels = Labels::new("Load sweep", "load N [m0 l0/t0^2]", "force F [m0 l0/t0^2]");
+    plot_load(
+        &stem,
+        &labels,
+        "contact fraction A_r",
+        &pts(&f, 0.5),
+        &pts(&a, 0.003),
+        Some(&fit),
+    )
+    .unwrap();
+    check_files(
+        &stem,
+        &[
+            "Load sweep",
+            "load N [m0 l0/t0^2]",
+            "force F [m0 l0/t0^2]",
+            "contact fraction A_r",
+            "fit F = µN + F0: µ = 0.399",
+        ],
+    );
+    // Friction only, no area, no fit.
+    let stem = dir.join("load_friction_only");
+    plot_load(&stem, &Labels::LOAD, AREA_LABEL, &pts(&f, 0.5), &[], None).unwrap();
+    check_files(&stem, &[Labels::LOAD.title]);
+}
+
+#[test]
+fn mu_l0_draws_on_a_log_axis() {
+    let (_tmp, dir) = out_dir("mu_l0_draws_on_a_log_axis");
+    let stem = dir.join("mu_l0");
+    let pts: Vec<ErrPoint> = [4e-3, 2e-3, 1e-3, 5e-4]
+        .iter()
+        .enumerate()
+        .map(|(i, &l0)| {
+            let y = 0.35 - 0.01 * i as f64;
+            ErrPoint {
+                x: l0,
+                y,
+                lo: y - 0.006,
+                hi: y + 0.006,
+            }
+        })
+        .collect();
+    let labels = Labels::new("Resolution sweep", "sphere size l0 [m]", "mu_d [-]");
+    plot_mu_l0(&stem, &labels, &pts).unwrap();
+    // The log axis is labelled below its first power of ten too.
+    check_files(
+        &stem,
+        &[
+            "Resolution sweep",
+            "sphere size l0 [m]",
+            "mu_d [-]",
+            "\n5e-4\n",
+            "\n0.001\n",
+            "\n0.002\n",
+        ],
+    );
+}
+
+#[test]
+fn degenerate_input_still_draws() {
+    let (_tmp, dir) = out_dir("degenerate_input_still_draws");
+    let one = [ErrPoint {
+        x: 3e-3,
+        y: 0.3,
+        lo: 0.3,
+        hi: 0.3,
+    }];
+    let stem = dir.join("single_v");
+    plot_mu_v(&stem, &Labels::MU_V, &one, None).unwrap();
+    check_files(&stem, &[Labels::MU_V.title]);
+    let stem = dir.join("single_l0");
+    plot_mu_l0(&stem, &Labels::MU_L0, &one).unwrap();
+    check_files(&stem, &[Labels::MU_L0.title]);
+    let stem = dir.join("single_load");
+    plot_load(&stem, &Labels::LOAD, AREA_LABEL, &one, &one, None).unwrap();
+    check_files(&stem, &[Labels::LOAD.title]);
+    // A constant µ(t) of a single sample, with a marker outside the data.
+    let stem = dir.join("single_t");
+    plot_mu_t(&stem, &Labels::MU_T, &[1.0], &[("mu", &[0.0])], Some(5.0)).unwrap();
+    check_files(&stem, &[Labels::MU_T.title]);
+    // A dot in the stem is kept, not taken for an extension.
+    let stem = dir.join("mu_v_0.1");
+    plot_mu_v(&stem, &Labels::MU_V, &one, None).unwrap();
+    assert!(dir.join("mu_v_0.1.png").exists());
+    assert!(dir.join("mu_v_0.1.svg").exists());
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let (_tmp, dir) = out_dir("bad_input_is_an_error");
+    let stem = dir.join("bad");
+    let l = Labels::MU_V;
+    let p = |x: f64, y: f64, lo: f64, hi: f64| ErrPoint { x, y, lo, hi };
+    let err = plot_mu_v(&stem, &l, &[], None).unwrap_err().to_string();
+    assert!(err.contains("no points"), "{err}");
+    assert!(plot_mu_l0(&stem, &l, &[]).is_err());
+    assert!(plot_load(&stem, &l, AREA_LABEL, &[], &[], None).is_err());
+    assert!(plot_mu_t(&stem, &l, &[], &[], None).is_err());
+    assert!(plot_mu_t(&stem, &l, &[1.0, 2.0], &[("mu", &[0.3])], None).is_err());
+    assert!(plot_mu_t(&stem, &l, &[1.0], &[("mu", &[f64::NAN])], None).is_err());
+    assert!(
+        plot_mu_v(&stem, &l, &[p(0.0, 0.3, 0.2, 0.4)], None).is_err(),
+        "v = 0"
+    );
+    assert!(
+        plot_mu_l0(&stem, &l, &[p(-1.0, 0.3, 0.2, 0.4)]).is_err(),
+        "l0 < 0"
+    );
+    assert!(
+        plot_mu_v(&stem, &l, &[p(1.0, f64::NAN, 0.2, 0.4)], None).is_err(),
+        "NaN"
+    );
+    assert!(
+        plot_mu_v(&stem, &l, &[p(1.0, 0.3, 0.4, 0.2)], None).is_err(),
+        "lo > hi"
+    );
+    // Nothing was written for rejected input.
+    assert!(!stem.with_extension("png").exists());
+    // A directory that does not exist is an error naming the file.
+    let missing = dir.join("no_such_dir").join("x");
+    let err = plot_mu_v(&missing, &l, &[p(1.0, 0.3, 0.2, 0.4)], None)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("x.png"), "{err}");
+}
