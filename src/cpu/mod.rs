@@ -11,7 +11,7 @@ pub mod reduce;
 pub mod step;
 
 pub use real::Real;
-pub use step::{step_particle, Coeffs, ParticleStep};
+pub use step::{bond, finish_particle, step_particle, Coeffs, ParticleStep};
 
 use crate::error::Result;
 use crate::model::{ParticleState, System};
@@ -26,6 +26,8 @@ pub struct CpuStepper<T: Real> {
     frame: i64,
     cur: Vec<[T; 4]>,
     next: Vec<[T; 4]>,
+    /// Forward bonds (step::FORWARD) of the previous and the current row.
+    bonds: [Vec<[[T; 5]; 4]>; 2],
     acc: Vec<[T; 4]>,
     /// Per row of column 0: [max, min] of x − wall since the last flush.
     trail: Vec<[T; 2]>,
@@ -60,14 +62,95 @@ impl<T: Real> CpuStepper<T> {
             frame,
             next: cur.clone(),
             cur,
+            bonds: [
+                vec![[[T::zero(); 5]; 4]; p.nx as usize],
+                vec![[[T::zero(); 5]; 4]; p.nx as usize],
+            ],
             acc: vec![[T::zero(); 4]; n],
             trail: vec![[T::neg_infinity(), T::infinity()]; p.ny as usize],
             obs: vec![[[T::zero(); 4]; 3]; n],
         }
     }
 
-    /// One step of every sphere. Shared by [`Stepper::advance`] and tests.
+    /// One step of every sphere. Each bond is computed once, by the sphere
+    /// that owns it (step::FORWARD), and seen negated from the other end;
+    /// the sums run in the gather order of step_particle and step.wgsl, so
+    /// the result is bit-identical to a gather (tests/cpu_twin.rs) at about
+    /// half the arithmetic. Rows are processed bottom-up, keeping the forward
+    /// bonds of the previous row.
     pub fn step_once(&mut self, wall: f64, sample: bool) {
+        let wall = T::of(wall);
+        let (nx, ny) = (self.c.nx, self.c.ny);
+        // A neighbour's forward bond seen from this end (it always exists).
+        let neg = |b: [T; 5]| [-b[0], -b[1], -b[2], -b[3], b[4]];
+        for row in 0..ny {
+            let [prev, bonds] = &mut self.bonds;
+            std::mem::swap(prev, bonds);
+            for col in 0..nx {
+                let i = row * nx + col;
+                let me = self.cur[i];
+                let mut sums = [T::zero(); 5];
+                // Own bonds (1,0) (1,1) (0,1) (−1,1), then the neighbours'
+                // (−1,0) (−1,−1) (0,−1) (1,−1) seen from this end.
+                for (k, &(dc, dr, diag)) in step::FORWARD.iter().enumerate() {
+                    let (nc, nr) = (col as i64 + dc as i64, row + dr as usize);
+                    if nc >= 0 && (nc as usize) < nx && nr < ny {
+                        let b = bond(
+                            &self.c,
+                            me,
+                            self.cur[nr * nx + nc as usize],
+                            dc,
+                            diag,
+                            sample,
+                        );
+                        step::add_bond(&mut sums, b, sample);
+                        bonds[col][k] = b;
+                    }
+                }
+                if col > 0 {
+                    step::add_bond(&mut sums, neg(bonds[col - 1][0]), sample);
+                }
+                if row > 0 {
+                    if col > 0 {
+                        step::add_bond(&mut sums, neg(prev[col - 1][1]), sample);
+                    }
+                    step::add_bond(&mut sums, neg(prev[col][2]), sample);
+                    if col + 1 < nx {
+                        step::add_bond(&mut sums, neg(prev[col + 1][3]), sample);
+                    }
+                }
+                let r = finish_particle(
+                    &self.c,
+                    &self.base,
+                    self.base_origin,
+                    col,
+                    row,
+                    self.cur[i],
+                    sums,
+                    wall,
+                    sample,
+                );
+                self.next[i] = r.state;
+                let a = &mut self.acc[i];
+                for (ak, rk) in a.iter_mut().zip(r.acc) {
+                    *ak = *ak + rk;
+                }
+                if col == 0 {
+                    let t = &mut self.trail[row];
+                    t[0] = t[0].max(r.trail);
+                    t[1] = t[1].min(r.trail);
+                }
+                if sample {
+                    self.obs[i] = r.obs;
+                }
+            }
+        }
+        std::mem::swap(&mut self.cur, &mut self.next);
+    }
+
+    /// One step of every sphere by the plain gather of step_particle: the
+    /// textbook form of step_once, kept to show the two agree.
+    pub fn step_once_gather(&mut self, wall: f64, sample: bool) {
         let wall = T::of(wall);
         let (nx, ny) = (self.c.nx, self.c.ny);
         for row in 0..ny {

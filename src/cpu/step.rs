@@ -66,8 +66,59 @@ pub struct ParticleStep<T> {
     pub trail: T,
 }
 
-/// Advances sphere (col, row) by one step from the previous state `cur`.
-/// The energy terms of `obs` are computed only when `sample` is set.
+/// The four bonds each sphere owns, (dcol, drow, diagonal); the other four
+/// of its eight are its neighbours' forward bonds seen from the other end.
+pub const FORWARD: [(i32, i32, bool); 4] =
+    [(1, 0, false), (1, 1, true), (0, 1, false), (-1, 1, true)];
+
+/// One lattice bond of sphere `me` to its neighbour `nb` at column offset
+/// `dc` (MODEL §2): [spring x, spring y, damping x, damping y, ¼ k ext²]
+/// on `me`; the energy term only when `sample`. Mirrors add_bond in
+/// shaders/common.wgsl. Seen from `nb` every component but the energy is
+/// exactly the negative (IEEE subtraction is antisymmetric), which lets the
+/// stepper compute each bond once.
+#[inline(always)]
+pub fn bond<T: Real>(
+    c: &Coeffs<T>,
+    me: [T; 4],
+    nb: [T; 4],
+    dc: i32,
+    diag: bool,
+    sample: bool,
+) -> [T; 5] {
+    // State of j relative to i: [Δux, Δy, Δvx, Δvy].
+    let rel = [nb[0] - me[0], nb[1] - me[1], nb[2] - me[2], nb[3] - me[3]];
+    let (k, d, eta) = if diag {
+        (c.k2, c.d2, c.eta2)
+    } else {
+        (c.k1, T::one(), c.eta1)
+    };
+    let s = spring_force(T::of(dc as f64) + rel[0], rel[1], k, d);
+    let (dpx, dpy) = pair_damping(eta, rel[2], rel[3]);
+    let pe = if sample {
+        T::of(0.25) * k * s.ext * s.ext
+    } else {
+        T::zero()
+    };
+    [s.fx, s.fy, dpx, dpy, pe]
+}
+
+/// Adds one bond's terms to the running sums, as a chain of single
+/// additions (the same as add_bond in common.wgsl).
+#[inline(always)]
+pub fn add_bond<T: Real>(sums: &mut [T; 5], b: [T; 5], sample: bool) {
+    for (a, v) in sums.iter_mut().zip(b).take(4) {
+        *a = *a + v;
+    }
+    if sample {
+        sums[4] = sums[4] + b[4];
+    }
+}
+
+/// Advances sphere (col, row) by one step from the previous state `cur`,
+/// gathering its eight bonds (the textbook form; [`crate::cpu::CpuStepper`]
+/// computes each bond once and gets the same bits). The energy terms of
+/// `obs` are computed only when `sample` is set.
 /// `base[b] = [δx, z]` of base sphere j = b − base_origin + frame, i.e.
 /// j_rel = j − frame = b − base_origin; `wall` = x_p + x_p0 − frame.
 #[allow(clippy::too_many_arguments)]
@@ -82,57 +133,45 @@ pub fn step_particle<T: Real>(
     wall: T,
     sample: bool,
 ) -> ParticleStep<T> {
-    let [ux, y, vx, vy] = cur[row * c.nx + col];
+    // Lattice springs and pair damping (MODEL §2). Gather order (dcol, drow):
+    // (1,0) (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1); diagonals k2.
+    let i = row * c.nx + col;
+    let me = cur[i];
+    let mut sums = [T::zero(); 5];
+    for (dc, dr, diag) in FORWARD
+        .into_iter()
+        .chain(FORWARD.map(|(dc, dr, g)| (-dc, -dr, g)))
+    {
+        let (nc, nr) = (col as i64 + dc as i64, row as i64 + dr as i64);
+        if nc >= 0 && nr >= 0 && nc < c.nx as i64 && nr < c.ny as i64 {
+            let nb = cur[nr as usize * c.nx + nc as usize];
+            add_bond(&mut sums, bond(c, me, nb, dc, diag, sample), sample);
+        }
+    }
+    finish_particle(c, base, base_origin, col, row, me, sums, wall, sample)
+}
+
+/// Base contacts, piston, gravity, integration and the measurement terms of
+/// sphere (col, row) whose bond sums are `sums` (MODEL §2, §5, §8). Mirrors
+/// finish_particle in shaders/common.wgsl.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn finish_particle<T: Real>(
+    c: &Coeffs<T>,
+    base: &[[T; 2]],
+    base_origin: i64,
+    col: usize,
+    row: usize,
+    me: [T; 4],
+    sums: [T; 5],
+    wall: T,
+    sample: bool,
+) -> ParticleStep<T> {
+    let [ux, y, vx, vy] = me;
     let x = T::of(col as f64) + ux;
     let zero = T::zero();
     let half = T::of(0.5);
-    let quarter = T::of(0.25);
-
-    // Lattice springs and pair damping (MODEL §2). Gather order (dcol, drow):
-    // (1,0) (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1); diagonals k2.
-    let left = col > 0;
-    let right = col + 1 < c.nx;
-    let down = row > 0;
-    let up = row + 1 < c.ny;
-    let i = row * c.nx + col;
-    // Sums over the bonds: [spring x, spring y, damping x, damping y].
-    let mut f4 = [zero; 4];
-    let mut pe_lat = zero;
-    let mut bond = |dc: i32, dr: i32, diag: bool| {
-        let inside =
-            (dc >= 0 || left) && (dc <= 0 || right) && (dr >= 0 || down) && (dr <= 0 || up);
-        if !inside {
-            return;
-        }
-        let j = (i as isize + dc as isize + dr as isize * c.nx as isize) as usize;
-        let nb = cur[j];
-        // State of j relative to i: [Δux, Δy, Δvx, Δvy].
-        let rel = [nb[0] - ux, nb[1] - y, nb[2] - vx, nb[3] - vy];
-        let (k, d, eta) = if diag {
-            (c.k2, c.d2, c.eta2)
-        } else {
-            (c.k1, T::one(), c.eta1)
-        };
-        let s = spring_force(T::of(dc as f64) + rel[0], rel[1], k, d);
-        let (dpx, dpy) = pair_damping(eta, rel[2], rel[3]);
-        let f = [s.fx, s.fy, dpx, dpy];
-        for (a, b) in f4.iter_mut().zip(f) {
-            *a = *a + b;
-        }
-        if sample {
-            pe_lat = pe_lat + quarter * k * s.ext * s.ext;
-        }
-    };
-    // Written out so that each bond is straight-line code.
-    bond(1, 0, false);
-    bond(1, 1, true);
-    bond(0, 1, false);
-    bond(-1, 1, true);
-    bond(-1, 0, false);
-    bond(-1, -1, true);
-    bond(0, -1, false);
-    bond(1, -1, true);
-    let [fsx, fsy, fdx, fdy] = f4;
+    let [fsx, fsy, fdx, fdy, pe_lat] = sums;
 
     // Base junctions (MODEL §2): candidates j_rel = ⌊x⌋ − 1 … ⌊x⌋ + 2 cover
     // every base sphere within l0 because |δx| < 0.5.
