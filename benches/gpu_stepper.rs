@@ -25,7 +25,9 @@ fn benches(c: &mut Criterion) {
     eprintln!("gpu: {}", ctx.describe());
     eprintln!("gpu memory: 16 B state × 2 + 16 B accumulators + 48 B sample terms = 112 bytes per particle");
     let mut g = c.benchmark_group("stepper");
-    g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(4))
+        .warm_up_time(Duration::from_secs(1));
     for (nx, ny) in SIZES {
         let sys = bench_system(nx, ny).unwrap();
         let n = (nx * ny) as u64;
@@ -38,23 +40,31 @@ fn benches(c: &mut Criterion) {
         for _ in 0..settle {
             gpu.advance(&walls, false).unwrap();
         }
-        g.bench_with_input(BenchmarkId::new("gpu", format!("{nx}x{ny}")), &walls, |b, w| {
-            b.iter(|| {
-                gpu.advance(w, false).unwrap();
-                gpu.observe(false).unwrap()
-            })
-        });
+        g.bench_with_input(
+            BenchmarkId::new("gpu", format!("{nx}x{ny}")),
+            &walls,
+            |b, w| {
+                b.iter(|| {
+                    gpu.advance(w, false).unwrap();
+                    gpu.observe(false).unwrap()
+                })
+            },
+        );
         let mut cpu = CpuStepper::<f64>::new(&sys, &st);
         for _ in 0..settle {
             cpu.advance(&walls, false).unwrap();
         }
         if n <= 65536 {
-            g.bench_with_input(BenchmarkId::new("cpu_f64", format!("{nx}x{ny}")), &walls, |b, w| {
-                b.iter(|| {
-                    cpu.advance(w, false).unwrap();
-                    cpu.observe(false).unwrap()
-                })
-            });
+            g.bench_with_input(
+                BenchmarkId::new("cpu_f64", format!("{nx}x{ny}")),
+                &walls,
+                |b, w| {
+                    b.iter(|| {
+                        cpu.advance(w, false).unwrap();
+                        cpu.observe(false).unwrap()
+                    })
+                },
+            );
         }
     }
     g.finish();

@@ -7,6 +7,10 @@ use slidefric_gpu::config::{resolve, Config, Params};
 use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::gpu::{list_adapters, Api, GpuContext, GpuOptions, GpuStepper, NO_ADAPTER_HINT};
 use slidefric_gpu::model::ParticleState;
+use slidefric_gpu::study::sweep::SweepPlan;
+use slidefric_gpu::study::sweep_exec::{
+    aggregate, merge, plot_run, run_sweep, Executor, SweepOptions,
+};
 use slidefric_gpu::study::{self, Progress, RunOptions, Status};
 use slidefric_gpu::{Stepper, System};
 use std::io::IsTerminal;
@@ -136,6 +140,39 @@ enum Cmd {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// Run a parameter sweep ([sweep] table): runs.csv, sweep.json, fits, plots.
+    Sweep {
+        config: PathBuf,
+        #[command(flatten)]
+        device: DeviceArgs,
+        /// Output folder. Default: out/<config name>.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// Skip runs that already completed in the output folder.
+        #[arg(long)]
+        resume: bool,
+        /// Run only shard K of N (1-based), e.g. --shard 2/4; merge afterwards.
+        #[arg(long, default_value = "1/1")]
+        shard: String,
+        /// CPU runs at a time (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Combine shard folders of one sweep into one result.
+    Merge {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shard folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+    },
+    /// Redraw the plots of a run folder or a sweep folder from its files.
+    Plot { dir: PathBuf },
     /// List every GPU adapter wgpu can see, with the limits that matter.
     Adapters,
     /// Measure particle-steps per second of the CPU reference and a GPU.
@@ -261,6 +298,12 @@ fn run_cmd(
     let (cfg, params) = load(&path, set)?;
     for w in &params.warnings {
         eprintln!("warning: {w}");
+    }
+    if cfg.sweep.is_some() {
+        eprintln!(
+            "warning: {} has a [sweep] table, which `run` ignores; use `slidefric-gpu sweep`",
+            path.display()
+        );
     }
     let out = out.unwrap_or_else(|| {
         let stem = path
@@ -465,8 +508,159 @@ fn main() -> anyhow::Result<()> {
             no_cpu,
         } => bench_cmd(&device, &sizes, seconds, batch, no_cpu),
         Cmd::Check { config, cfg } => {
-            let (_, p) = load(&config, &cfg.set)?;
+            let c = Config::load(&config, &cfg.set)?;
+            if c.sweep.is_some() {
+                let plan = SweepPlan::load(&config, &cfg.set)?;
+                println!(
+                    "sweep             {} point(s) × {} replica(s) = {} runs over {}",
+                    plan.points.len(),
+                    plan.replicas,
+                    plan.runs.len(),
+                    plan.keys.join(", ")
+                );
+                println!(
+                    "particle-steps    {:.4e} in all",
+                    plan.particle_steps() as f64
+                );
+                for r in &plan.runs {
+                    match &r.config {
+                        Ok((_, p)) => println!(
+                            "  {}  {:?} seed {}: {}×{}, {} steps, {:.3e} particle-steps",
+                            r.id,
+                            r.values,
+                            r.seed,
+                            p.nx,
+                            p.ny,
+                            p.steps,
+                            p.particle_steps() as f64
+                        ),
+                        Err(e) => {
+                            println!("  {}  {:?} seed {}: error: {e}", r.id, r.values, r.seed)
+                        }
+                    }
+                }
+                if let Some(Ok((_, p))) = plan.runs.first().map(|r| &r.config) {
+                    println!("\nfirst run:");
+                    print_check(p);
+                }
+                return Ok(());
+            }
+            let p = resolve(&c, config.parent())?;
             print_check(&p);
+            Ok(())
+        }
+        Cmd::Sweep {
+            config,
+            device,
+            out,
+            cfg,
+            resume,
+            shard,
+            threads,
+            quiet,
+        } => {
+            let plan = SweepPlan::load(&config, &cfg.set)?;
+            let (k, n) = shard
+                .split_once('/')
+                .and_then(|(a, b)| {
+                    Some((
+                        a.trim().parse::<usize>().ok()?,
+                        b.trim().parse::<usize>().ok()?,
+                    ))
+                })
+                .with_context(|| format!("--shard {shard:?}: expected K/N, e.g. 2/4"))?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(
+                    config
+                        .file_stem()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_else(|| "sweep".into()),
+                )
+            });
+            let executor = match Device::open(&device)? {
+                Device::Gpu(c) => Executor::Gpu(c),
+                Device::Cpu(_) => Executor::Cpu {
+                    threads: threads.unwrap_or_else(|| {
+                        std::thread::available_parallelism()
+                            .map(|n| n.get())
+                            .unwrap_or(1)
+                    }),
+                },
+            };
+            let interrupt = Arc::new(AtomicBool::new(false));
+            {
+                let flag = interrupt.clone();
+                ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+                    .context("installing the Ctrl-C handler")?;
+            }
+            let progress = if quiet {
+                Progress::Quiet
+            } else if std::io::stderr().is_terminal() {
+                Progress::Bar
+            } else {
+                Progress::Log
+            };
+            if !quiet {
+                eprintln!(
+                    "sweep {}: {} runs ({} in shard {k}/{n}), {:.3e} particle-steps → {}",
+                    config.display(),
+                    plan.runs.len(),
+                    plan.shard(k.max(1), n.max(1)).len(),
+                    plan.particle_steps() as f64,
+                    out.display()
+                );
+            }
+            let started = std::time::Instant::now();
+            let o = run_sweep(
+                &plan,
+                &SweepOptions {
+                    out: out.clone(),
+                    executor,
+                    resume,
+                    shard: (k, n),
+                    interrupt: Some(interrupt),
+                    progress,
+                },
+            )?;
+            println!(
+                "sweep: {} completed, {} failed, {} skipped (already done){} in {:.1} s",
+                o.completed,
+                o.failed,
+                o.skipped,
+                if o.interrupted { ", interrupted" } else { "" },
+                started.elapsed().as_secs_f64()
+            );
+            println!(
+                "written           {}/runs.csv, {}/sweep.json, plots, runs/*/",
+                out.display(),
+                out.display()
+            );
+            Ok(())
+        }
+        Cmd::Merge { out, shards } => {
+            merge(&out, &shards)?;
+            println!(
+                "merged {} shard folder(s) into {}",
+                shards.len(),
+                out.display()
+            );
+            Ok(())
+        }
+        Cmd::Plot { dir } => {
+            if dir.join("sweep_plan.json").exists() {
+                aggregate(&dir)?;
+                for e in std::fs::read_dir(dir.join("runs"))
+                    .with_context(|| format!("{}/runs", dir.display()))?
+                    .flatten()
+                {
+                    if e.path().join("timeseries.csv").exists() {
+                        plot_run(&e.path())?;
+                    }
+                }
+            } else {
+                plot_run(&dir)?;
+            }
+            println!("plots written in {}", dir.display());
             Ok(())
         }
     }

@@ -48,6 +48,9 @@ pub struct Config {
     pub integrator: IntegratorCfg,
     #[serde(default)]
     pub run: RunCfg,
+    /// A parameter sweep, read by `slidefric-gpu sweep` (ignored by `run`).
+    #[serde(default)]
+    pub sweep: Option<crate::study::sweep::SweepCfg>,
 }
 
 /// The slider lattice (MODEL §1).
@@ -293,31 +296,13 @@ impl Config {
     }
 }
 
-/// Applies one `a.b.c=value` override to a TOML table. The value is parsed as
-/// TOML (number, bool, string in quotes, array); a bare word that is not valid
-/// TOML is taken as a string, so `--set integrator.scheme=velocity-verlet` works.
-pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
-    let Some((key, raw)) = assignment.split_once('=') else {
-        return Err(Error::config(
-            "--set",
-            assignment,
-            "key=value, e.g. piston.v=0.05",
-            "missing '='",
-        ));
-    };
-    let key = key.trim();
-    let raw = raw.trim();
-    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t
-            .remove("v")
-            .unwrap_or(toml::Value::String(raw.to_string())),
-        Err(_) => toml::Value::String(raw.to_string()),
-    };
+/// Sets `a.b.c` in a TOML table to `value`, creating tables on the way.
+pub fn set_value(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<()> {
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err(Error::config(
-            "--set",
-            assignment,
+            key,
+            &value,
             "dotted keys such as piston.v",
             "empty key part",
         ));
@@ -341,4 +326,27 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
     }
     cur.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
+}
+
+/// Applies one `a.b.c=value` override to a TOML table. The value is parsed as
+/// TOML (number, bool, string in quotes, array); a bare word that is not valid
+/// TOML is taken as a string, so `--set integrator.scheme=velocity-verlet` works.
+pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
+    let Some((key, raw)) = assignment.split_once('=') else {
+        return Err(Error::config(
+            "--set",
+            assignment,
+            "key=value, e.g. piston.v=0.05",
+            "missing '='",
+        ));
+    };
+    let key = key.trim();
+    let raw = raw.trim();
+    let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    set_value(table, key, value)
 }

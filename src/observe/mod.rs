@@ -44,6 +44,15 @@ pub struct Row {
     pub collecting: bool,
 }
 
+/// The columns of a timeseries.csv row read back (for plots).
+#[derive(Debug, Clone, Copy, serde::Deserialize)]
+pub struct RowRecord {
+    pub t: f64,
+    pub mu_load: f64,
+    pub mu_normal: f64,
+    pub mu_piston: f64,
+}
+
 /// Accumulates the measurements of one run.
 #[derive(Debug, Clone)]
 pub struct Measurements {

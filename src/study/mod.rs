@@ -3,5 +3,7 @@
 pub mod bench;
 pub mod fit;
 mod run;
+pub mod sweep;
+pub mod sweep_exec;
 
 pub use run::{run, start_state, Progress, RunOptions, RunOutcome, Status};

@@ -1,0 +1,304 @@
+//! Parameter sweeps (MODEL §9, issue 4): a `[sweep]` table names the swept
+//! config keys and their values; each point runs `replicas` times with
+//! independent base seeds. Runs are written one folder each, aggregated
+//! over replicas into `runs.csv` and `sweep.json` with the fits, and can be
+//! split into shards and merged back.
+//!
+//! ```toml
+//! [sweep]
+//! replicas = 3                         # base.seed, base.seed + 1, …
+//! [[sweep.param]]
+//! key = "piston.v"                     # any config key, or "resolution.l0"
+//! log = { from = 0.001, to = 1.0, points = 4 }   # or lin = {…}, or values = […]
+//! ```
+//!
+//! `resolution.l0` (SI configs only) changes the sphere diameter with the
+//! slider's physical size fixed: X and Y follow as round(X₀ l0₀ / l0), and
+//! the non-dimensional parameters are recomputed for each point.
+
+use crate::config::{resolve, set_value, Config, Params, UnitSystem};
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The `[sweep]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepCfg {
+    /// Independent base seeds per point (base.seed + r). Default 1.
+    pub replicas: Option<u32>,
+    /// The swept parameters; several give their Cartesian product.
+    pub param: Vec<SweepParam>,
+}
+
+/// One swept key with its values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepParam {
+    /// A config key such as "piston.v", "load.g", "load.n", or "resolution.l0".
+    pub key: String,
+    /// Explicit values.
+    pub values: Option<Vec<f64>>,
+    /// `points` values evenly spaced in log from `from` to `to` (both > 0).
+    pub log: Option<Range>,
+    /// `points` values evenly spaced from `from` to `to`.
+    pub lin: Option<Range>,
+}
+
+/// A range of values for a swept key.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Range {
+    pub from: f64,
+    pub to: f64,
+    pub points: u32,
+}
+
+/// The key that sweeps the resolution l0 at fixed physical size.
+pub const RESOLUTION_KEY: &str = "resolution.l0";
+
+impl SweepParam {
+    /// The values this parameter takes, validated.
+    pub fn expand(&self) -> Result<Vec<f64>> {
+        let key = format!("sweep.param[{}]", self.key);
+        let range = |r: &Range, log: bool| -> Result<Vec<f64>> {
+            if r.points < 1 {
+                return Err(Error::config(
+                    format!("{key}.points"),
+                    r.points,
+                    "≥ 1",
+                    "a range needs at least one point",
+                ));
+            }
+            if log && !(r.from > 0.0 && r.to > 0.0) {
+                return Err(Error::config(
+                    format!("{key}.log"),
+                    format!("from = {}, to = {}", r.from, r.to),
+                    "both > 0",
+                    "a log range needs positive ends",
+                ));
+            }
+            Ok((0..r.points)
+                .map(|k| {
+                    // Ends exactly as written; in between evenly spaced.
+                    let f = if r.points == 1 {
+                        0.0
+                    } else {
+                        k as f64 / (r.points - 1) as f64
+                    };
+                    if k == 0 {
+                        r.from
+                    } else if k + 1 == r.points {
+                        r.to
+                    } else if log {
+                        r.from * (r.to / r.from).powf(f)
+                    } else {
+                        r.from + f * (r.to - r.from)
+                    }
+                })
+                .collect())
+        };
+        let vals = match (&self.values, &self.log, &self.lin) {
+            (Some(v), None, None) => v.clone(),
+            (None, Some(r), None) => range(r, true)?,
+            (None, None, Some(r)) => range(r, false)?,
+            _ => {
+                return Err(Error::config(
+                    &key,
+                    "values / log / lin",
+                    "exactly one of values, log, lin",
+                    "a swept key needs one list or range of values",
+                ))
+            }
+        };
+        if vals.is_empty() {
+            return Err(Error::config(
+                &key,
+                "[]",
+                "at least one value",
+                "nothing to sweep",
+            ));
+        }
+        if let Some(v) = vals.iter().find(|v| !v.is_finite()) {
+            return Err(Error::config(&key, v, "finite numbers", "not finite"));
+        }
+        Ok(vals)
+    }
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// Position in the whole sweep (shards keep it).
+    pub index: usize,
+    pub point: usize,
+    pub replica: u32,
+    pub seed: u64,
+    /// Folder name under `runs/`.
+    pub id: String,
+    /// The swept values of this run, in the order of `[[sweep.param]]`.
+    pub values: Vec<f64>,
+    /// The config of this run, or why it could not be resolved.
+    pub config: std::result::Result<(Config, Params), String>,
+}
+
+/// A whole sweep, expanded.
+#[derive(Debug, Clone)]
+pub struct SweepPlan {
+    pub keys: Vec<String>,
+    pub points: Vec<Vec<f64>>,
+    pub replicas: u32,
+    pub runs: Vec<RunSpec>,
+}
+
+impl SweepPlan {
+    /// Expands a sweep config (TOML text with `--set` overrides applied).
+    pub fn from_text(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+        config_dir: Option<&Path>,
+    ) -> Result<Self> {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        for o in overrides {
+            crate::config::apply_override(&mut table, o)?;
+        }
+        let cfg = Config::from_table(table.clone(), origin)?;
+        let Some(sweep) = cfg.sweep.clone() else {
+            return Err(Error::config(
+                "sweep",
+                "(missing)",
+                "a [sweep] table with [[sweep.param]] entries",
+                "this config has no sweep; use `slidefric-gpu run`",
+            ));
+        };
+        table.remove("sweep");
+        if sweep.param.is_empty() {
+            return Err(Error::config(
+                "sweep.param",
+                "[]",
+                "at least one [[sweep.param]]",
+                "nothing to sweep",
+            ));
+        }
+        let replicas = sweep.replicas.unwrap_or(1);
+        if replicas < 1 {
+            return Err(Error::config(
+                "sweep.replicas",
+                replicas,
+                "≥ 1",
+                "each point needs a run",
+            ));
+        }
+        let keys: Vec<String> = sweep.param.iter().map(|p| p.key.clone()).collect();
+        let lists = sweep
+            .param
+            .iter()
+            .map(|p| p.expand())
+            .collect::<Result<Vec<_>>>()?;
+        if keys.iter().any(|k| k == RESOLUTION_KEY) && cfg.units != UnitSystem::Si {
+            return Err(Error::config("sweep.param.key", RESOLUTION_KEY, "a config with units = \"si\"", "a resolution sweep keeps the physical size fixed, so it needs physical units (material.l0 in m)"));
+        }
+        // Cartesian product, the first key varying slowest.
+        let mut points: Vec<Vec<f64>> = vec![vec![]];
+        for list in &lists {
+            points = points
+                .iter()
+                .flat_map(|p| {
+                    list.iter()
+                        .map(move |v| p.iter().copied().chain([*v]).collect())
+                })
+                .collect();
+        }
+        let seed0 = cfg.base.seed.unwrap_or(1);
+        let mut runs = Vec::new();
+        for (pi, values) in points.iter().enumerate() {
+            for r in 0..replicas {
+                let index = runs.len();
+                let seed = seed0 + r as u64;
+                let config = point_config(&table, &cfg, &keys, values, seed, origin, config_dir)
+                    .map_err(|e| e.to_string());
+                runs.push(RunSpec {
+                    index,
+                    point: pi,
+                    replica: r,
+                    seed,
+                    id: format!("run_{index:04}"),
+                    values: values.clone(),
+                    config,
+                });
+            }
+        }
+        Ok(SweepPlan {
+            keys,
+            points,
+            replicas,
+            runs,
+        })
+    }
+
+    /// Loads and expands a sweep config file.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_text(&text, &path.display().to_string(), overrides, path.parent())
+    }
+
+    /// Particle-steps of every run that resolves.
+    pub fn particle_steps(&self) -> u64 {
+        self.runs
+            .iter()
+            .filter_map(|r| r.config.as_ref().ok())
+            .map(|(_, p)| p.particle_steps())
+            .sum()
+    }
+
+    /// The runs of shard `k` of `n` (1-based): every n-th run from the k-th.
+    pub fn shard(&self, k: usize, n: usize) -> Vec<&RunSpec> {
+        self.runs.iter().filter(|r| r.index % n == k - 1).collect()
+    }
+}
+
+fn point_config(
+    base: &toml::Table,
+    cfg: &Config,
+    keys: &[String],
+    values: &[f64],
+    seed: u64,
+    origin: &str,
+    config_dir: Option<&Path>,
+) -> Result<(Config, Params)> {
+    let mut t = base.clone();
+    for (k, v) in keys.iter().zip(values) {
+        if k == RESOLUTION_KEY {
+            let l0_0 = cfg.material.l0.unwrap_or(*v);
+            let scale = l0_0 / v;
+            let nx = ((cfg.slider.x as f64 * scale).round() as i64).max(1);
+            let ny = ((cfg.slider.y as f64 * scale).round() as i64).max(1);
+            set_value(&mut t, "material.l0", toml::Value::Float(*v))?;
+            set_value(&mut t, "slider.x", toml::Value::Integer(nx))?;
+            set_value(&mut t, "slider.y", toml::Value::Integer(ny))?;
+        } else {
+            // Integer-valued keys (slider.x, run.sample_every, …) take integers.
+            let value = match crate::config::Config::from_table(
+                {
+                    let mut probe = t.clone();
+                    set_value(&mut probe, k, toml::Value::Float(*v))?;
+                    probe
+                },
+                origin,
+            ) {
+                Ok(_) => toml::Value::Float(*v),
+                Err(_) if v.fract() == 0.0 => toml::Value::Integer(*v as i64),
+                Err(e) => return Err(e),
+            };
+            set_value(&mut t, k, value)?;
+        }
+    }
+    set_value(&mut t, "base.seed", toml::Value::Integer(seed as i64))?;
+    let c = Config::from_table(t, origin)?;
+    let p = resolve(&c, config_dir)?;
+    Ok((c, p))
+}

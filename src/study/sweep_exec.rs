@@ -1,0 +1,514 @@
+//! Executing a [`SweepPlan`]: each run in its own folder (`runs/run_NNNN/`
+//! with its summary.json, timeseries.csv and µ(t) plot), independent runs on
+//! all CPU cores or one after another on a GPU, resumable, shardable; then
+//! the aggregation over replicas, the fits and the plots.
+
+use super::fit::{self, MeanCi};
+use super::sweep::{SweepPlan, RESOLUTION_KEY};
+use super::{run, start_state, Progress, RunOptions};
+use crate::cpu::CpuStepper;
+use crate::error::{Error, Result};
+use crate::gpu::{GpuContext, GpuOptions, GpuStepper};
+use crate::output::plot::{self, ErrPoint, Labels};
+use crate::output::write_json;
+use crate::stepper::Stepper;
+use crate::System;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// Where the runs of a sweep execute.
+#[derive(Clone)]
+pub enum Executor {
+    /// The f64 CPU reference, `threads` runs at a time.
+    Cpu { threads: usize },
+    /// A GPU, one run at a time.
+    Gpu(Arc<GpuContext>),
+}
+
+/// Options of a sweep.
+#[derive(Clone)]
+pub struct SweepOptions {
+    pub out: PathBuf,
+    pub executor: Executor,
+    /// Skip runs whose summary.json says completed.
+    pub resume: bool,
+    /// Shard k of n (1-based); (1, 1) is the whole sweep.
+    pub shard: (usize, usize),
+    pub interrupt: Option<Arc<AtomicBool>>,
+    pub progress: Progress,
+}
+
+/// What a sweep did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SweepOutcome {
+    pub completed: usize,
+    pub failed: usize,
+    pub skipped: usize,
+    pub interrupted: bool,
+}
+
+fn run_dir(out: &Path, id: &str) -> PathBuf {
+    out.join("runs").join(id)
+}
+
+fn read_json(path: &Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+fn completed(out: &Path, id: &str) -> bool {
+    read_json(&run_dir(out, id).join("summary.json")).is_some_and(|v| v["status"] == "completed")
+}
+
+/// The plan as written to `sweep_plan.json` (for merge and plot).
+fn plan_json(plan: &SweepPlan) -> Value {
+    json!({
+        "keys": plan.keys,
+        "replicas": plan.replicas,
+        "points": plan.points,
+        "runs": plan.runs.iter().map(|r| json!({
+            "index": r.index, "id": r.id, "point": r.point, "replica": r.replica,
+            "seed": r.seed, "values": r.values,
+            "particle_steps": r.config.as_ref().ok().map(|(_, p)| p.particle_steps()),
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// Runs the shard's runs of `plan` into `opts.out`, then aggregates every run
+/// of the plan found there.
+pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> {
+    let (k, n) = opts.shard;
+    if n == 0 || k == 0 || k > n {
+        return Err(Error::config(
+            "--shard",
+            format!("{k}/{n}"),
+            "K/N with 1 ≤ K ≤ N",
+            "no such shard",
+        ));
+    }
+    std::fs::create_dir_all(opts.out.join("runs")).map_err(|e| Error::io(&opts.out, e))?;
+    write_json(&opts.out.join("sweep_plan.json"), &plan_json(plan))?;
+    let mine: Vec<_> = plan.shard(k, n);
+    let todo: Vec<_> = mine
+        .iter()
+        .filter(|r| !(opts.resume && completed(&opts.out, &r.id)))
+        .copied()
+        .collect();
+    let mut outcome = SweepOutcome {
+        skipped: mine.len() - todo.len(),
+        ..Default::default()
+    };
+    let bar = (opts.progress == Progress::Bar).then(|| {
+        let b = indicatif::ProgressBar::new(todo.len() as u64);
+        if let Ok(s) = indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} runs  ETA {eta}  {msg}",
+        ) {
+            b.set_style(s);
+        }
+        b
+    });
+    let next = AtomicUsize::new(0);
+    let tally = Mutex::new((0usize, 0usize));
+    let stop = || {
+        opts.interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    };
+    let work = |gpu: Option<&Arc<GpuContext>>| loop {
+        let i = next.fetch_add(1, Ordering::Relaxed);
+        if i >= todo.len() || stop() {
+            break;
+        }
+        let spec = todo[i];
+        let dir = run_dir(&opts.out, &spec.id);
+        let ok = match &spec.config {
+            Err(e) => {
+                let _ = std::fs::create_dir_all(&dir);
+                let _ = write_json(
+                    &dir.join("summary.json"),
+                    &json!({"status": "failed", "error": e}),
+                );
+                false
+            }
+            Ok((cfg, params)) => {
+                let r = (|| -> Result<bool> {
+                    let sys = System::new(params.clone())?;
+                    let st = start_state(&sys);
+                    let mut stepper: Box<dyn Stepper> = match gpu {
+                        Some(c) => Box::new(GpuStepper::new(
+                            c.clone(),
+                            &sys,
+                            &st,
+                            GpuOptions::default(),
+                        )?),
+                        None => Box::new(CpuStepper::<f64>::new(&sys, &st)),
+                    };
+                    let ro = RunOptions {
+                        out_dir: Some(dir.clone()),
+                        progress: Progress::Quiet,
+                        interrupt: opts.interrupt.clone(),
+                        config: Some(cfg.clone()),
+                        keep_rows: false,
+                    };
+                    let o = run(&sys, stepper.as_mut(), &ro)?;
+                    let _ = plot_run(&dir);
+                    Ok(o.status == super::Status::Completed)
+                })();
+                r.unwrap_or(false)
+            }
+        };
+        let mut t = tally.lock().unwrap_or_else(|p| p.into_inner());
+        if ok {
+            t.0 += 1;
+        } else if !stop() {
+            t.1 += 1;
+        }
+        if let Some(b) = &bar {
+            b.inc(1);
+            b.set_message(format!("{} failed", t.1));
+        } else if opts.progress == Progress::Log {
+            eprintln!("  run {}/{} done ({} failed)", t.0 + t.1, todo.len(), t.1);
+        }
+    };
+    match &opts.executor {
+        Executor::Cpu { threads } => std::thread::scope(|s| {
+            for _ in 0..(*threads).max(1).min(todo.len().max(1)) {
+                s.spawn(|| work(None));
+            }
+        }),
+        Executor::Gpu(c) => work(Some(c)),
+    }
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let t = tally.into_inner().unwrap_or_else(|p| p.into_inner());
+    outcome.completed = t.0;
+    outcome.failed = t.1;
+    outcome.interrupted = stop();
+    aggregate(&opts.out)?;
+    Ok(outcome)
+}
+
+/// The µ(t) plot of one finished run, from its timeseries.csv.
+pub fn plot_run(dir: &Path) -> Result<()> {
+    let path = dir.join("timeseries.csv");
+    let mut rdr = csv::Reader::from_path(&path).map_err(|e| Error::Output {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    let (mut t, mut a, mut b, mut c) = (vec![], vec![], vec![], vec![]);
+    for rec in rdr.deserialize::<crate::observe::RowRecord>() {
+        let r = rec.map_err(|e| Error::Output {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        t.push(r.t);
+        a.push(r.mu_load);
+        b.push(r.mu_normal);
+        c.push(r.mu_piston);
+    }
+    let collect =
+        read_json(&dir.join("summary.json")).and_then(|v| v["params"]["collect_from"].as_f64());
+    plot::plot_mu_t(
+        &dir.join("mu_t"),
+        &Labels::MU_T,
+        &t,
+        &[
+            ("µ = −F_x/N", &a),
+            ("µ = −F_x/F_y", &b),
+            ("µ = F_piston/N", &c),
+        ],
+        collect,
+    )
+}
+
+fn num(v: &Value) -> Option<f64> {
+    v.as_f64()
+}
+
+/// Writes runs.csv, sweep.json and the sweep plots from the run folders
+/// under `out` and its sweep_plan.json. Deterministic: the same run folders
+/// give the same files, however they were produced (sharded or not).
+pub fn aggregate(out: &Path) -> Result<()> {
+    let plan = read_json(&out.join("sweep_plan.json")).ok_or_else(|| Error::Output {
+        path: out.join("sweep_plan.json"),
+        message: "missing or unreadable: not a sweep folder".into(),
+    })?;
+    let keys: Vec<String> = plan["keys"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|k| k.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    let runs = plan["runs"].as_array().cloned().unwrap_or_default();
+    let points = plan["points"].as_array().cloned().unwrap_or_default();
+
+    let csv_path = out.join("runs.csv");
+    let mut w = csv::Writer::from_path(&csv_path).map_err(|e| Error::Output {
+        path: csv_path.clone(),
+        message: e.to_string(),
+    })?;
+    let mut header: Vec<String> = vec![
+        "index".into(),
+        "id".into(),
+        "point".into(),
+        "replica".into(),
+        "seed".into(),
+    ];
+    header.extend(keys.iter().cloned());
+    header.extend(
+        [
+            "status",
+            "error",
+            "mu_d_mean",
+            "mu_d_std",
+            "mu_d_sem",
+            "mu_d_windows",
+            "mu_load_mean",
+            "mu_normal_mean",
+            "mu_piston_mean",
+            "epsilon",
+            "contact_fraction_mean",
+            "junctions_mean",
+            "normal_load",
+            "steps",
+            "wall_time_s",
+        ]
+        .map(String::from),
+    );
+    let csv_err = |e: csv::Error| Error::Output {
+        path: csv_path.clone(),
+        message: e.to_string(),
+    };
+    w.write_record(&header).map_err(csv_err)?;
+    // Per point: the completed runs' summaries.
+    let mut per_point: Vec<Vec<Value>> = vec![vec![]; points.len()];
+    for r in &runs {
+        let id = r["id"].as_str().unwrap_or("");
+        let s = read_json(&run_dir(out, id).join("summary.json"));
+        let Some(s) = s else { continue };
+        let res = &s["results"];
+        let f = |v: &Value| v.as_f64().map(|x| format!("{x:e}")).unwrap_or_default();
+        let mut rec: Vec<String> = vec![
+            r["index"].to_string(),
+            id.into(),
+            r["point"].to_string(),
+            r["replica"].to_string(),
+            r["seed"].to_string(),
+        ];
+        if let Some(vals) = r["values"].as_array() {
+            rec.extend(vals.iter().map(f));
+        }
+        rec.push(s["status"].as_str().unwrap_or("").into());
+        rec.push(s["error"].as_str().unwrap_or("").into());
+        for v in [
+            &res["mu_d"]["mean"],
+            &res["mu_d"]["std"],
+            &res["mu_d"]["sem"],
+            &res["mu_d"]["n"],
+            &res["mu_load"]["mean"],
+            &res["mu_normal"]["mean"],
+            &res["mu_piston"]["mean"],
+            &res["epsilon"],
+            &res["contact_fraction"]["mean"],
+            &res["junctions"]["mean"],
+            &s["derived"]["normal_load"],
+            &s["steps_done"],
+            &s["timing"]["wall_time_s"],
+        ] {
+            rec.push(f(v));
+        }
+        w.write_record(&rec).map_err(csv_err)?;
+        if s["status"] == "completed" {
+            if let Some(p) = r["point"].as_u64() {
+                if let Some(v) = per_point.get_mut(p as usize) {
+                    v.push(s);
+                }
+            }
+        }
+    }
+    w.flush().map_err(|e| Error::io(&csv_path, e))?;
+
+    let stat = |list: &[Value], f: &dyn Fn(&Value) -> Option<f64>| -> Option<MeanCi> {
+        let v: Vec<f64> = list.iter().filter_map(f).collect();
+        fit::mean_ci(&v)
+    };
+    let mut agg = Vec::new();
+    for (pi, list) in per_point.iter().enumerate() {
+        let mu = stat(list, &|s| num(&s["results"]["mu_d"]["mean"]));
+        // With one replica, the error bar is the run's own µ_d standard error.
+        let single_sem = (list.len() == 1)
+            .then(|| num(&list[0]["results"]["mu_d"]["sem"]))
+            .flatten();
+        let n_load = list.first().and_then(|s| num(&s["derived"]["normal_load"]));
+        agg.push(json!({
+            "values": points.get(pi),
+            "runs": list.len(),
+            "normal_load": n_load,
+            "mu_d": mu,
+            "mu_d_single_run_sem": single_sem,
+            "mu_load": stat(list, &|s| num(&s["results"]["mu_load"]["mean"])),
+            "mu_piston": stat(list, &|s| num(&s["results"]["mu_piston"]["mean"])),
+            "friction_force": stat(list, &|s| Some(num(&s["results"]["mu_d"]["mean"])? * num(&s["derived"]["normal_load"])?)),
+            "contact_fraction": stat(list, &|s| num(&s["results"]["contact_fraction"]["mean"])),
+            "junctions": stat(list, &|s| num(&s["results"]["junctions"]["mean"])),
+            "epsilon": stat(list, &|s| num(&s["results"]["epsilon"])),
+        }));
+    }
+
+    // Fits and plots for one-parameter sweeps.
+    let mut fits = json!({});
+    if keys.len() == 1 {
+        let key = keys[0].as_str();
+        let pts: Vec<(f64, &Value)> = agg
+            .iter()
+            .filter_map(|a| Some((num(&a["values"][0])?, a)))
+            .filter(|(_, a)| a["mu_d"]["mean"].is_number())
+            .collect();
+        let err = |a: &Value, what: &str| -> f64 {
+            num(&a[what]["sem"])
+                .or_else(|| {
+                    (what == "mu_d")
+                        .then(|| num(&a["mu_d_single_run_sem"]))
+                        .flatten()
+                })
+                .unwrap_or(0.0)
+        };
+        let ep = |x: f64, a: &Value, what: &str| -> Option<ErrPoint> {
+            let m = num(&a[what]["mean"])?;
+            let (lo, hi) = match (num(&a[what]["ci95"][0]), num(&a[what]["ci95"][1])) {
+                (Some(l), Some(h)) => (l, h),
+                _ => (m - 2.0 * err(a, what), m + 2.0 * err(a, what)),
+            };
+            Some(ErrPoint { x, y: m, lo, hi })
+        };
+        let sig = |what: &str| -> Option<Vec<f64>> {
+            let s: Vec<f64> = pts.iter().map(|(_, a)| err(a, what)).collect();
+            s.iter().all(|v| *v > 0.0).then_some(s)
+        };
+        let x: Vec<f64> = pts.iter().map(|p| p.0).collect();
+        let mu: Vec<f64> = pts
+            .iter()
+            .filter_map(|(_, a)| num(&a["mu_d"]["mean"]))
+            .collect();
+        match key {
+            "piston.v" => {
+                let rf = fit::rate_fit(&x, &mu, sig("mu_d").as_deref(), None);
+                let points: Vec<ErrPoint> =
+                    pts.iter().filter_map(|(x, a)| ep(*x, a, "mu_d")).collect();
+                let _ =
+                    plot::plot_mu_v(&out.join("mu_v"), &Labels::MU_V, &points, rf.as_ref().ok());
+                fits = json!({"rate_state": rf.as_ref().ok(), "rate_state_error": rf.as_ref().err().map(|e| e.to_string())});
+            }
+            "load.g" | "load.n" | "load.top_force" => {
+                let nl: Vec<f64> = pts
+                    .iter()
+                    .filter_map(|(_, a)| num(&a["normal_load"]))
+                    .collect();
+                let ff: Vec<f64> = pts
+                    .iter()
+                    .filter_map(|(_, a)| num(&a["friction_force"]["mean"]))
+                    .collect();
+                let ar: Vec<f64> = pts
+                    .iter()
+                    .filter_map(|(_, a)| num(&a["contact_fraction"]["mean"]))
+                    .collect();
+                let af = fit::amontons_fit(
+                    &nl,
+                    &ff,
+                    sig("friction_force").as_deref(),
+                    Some((&ar, sig("contact_fraction").as_deref())),
+                );
+                let fpts: Vec<ErrPoint> = pts
+                    .iter()
+                    .filter_map(|(_, a)| ep(num(&a["normal_load"])?, a, "friction_force"))
+                    .collect();
+                let apts: Vec<ErrPoint> = pts
+                    .iter()
+                    .filter_map(|(_, a)| ep(num(&a["normal_load"])?, a, "contact_fraction"))
+                    .collect();
+                let _ = plot::plot_load(
+                    &out.join("load"),
+                    &Labels::LOAD,
+                    plot::AREA_LABEL,
+                    &fpts,
+                    &apts,
+                    af.as_ref().ok(),
+                );
+                fits = json!({"amontons": af.as_ref().ok(), "amontons_error": af.as_ref().err().map(|e| e.to_string())});
+            }
+            RESOLUTION_KEY => {
+                let cv = fit::convergence(&x, &mu);
+                let points: Vec<ErrPoint> =
+                    pts.iter().filter_map(|(x, a)| ep(*x, a, "mu_d")).collect();
+                let _ = plot::plot_mu_l0(&out.join("mu_l0"), &Labels::MU_L0, &points);
+                fits = json!({"convergence": cv.as_ref().ok(), "convergence_error": cv.as_ref().err().map(|e| e.to_string())});
+            }
+            _ => {}
+        }
+    }
+    write_json(
+        &out.join("sweep.json"),
+        &json!({"keys": keys, "replicas": plan["replicas"], "points": agg, "fits": fits}),
+    )
+}
+
+/// Combines shard folders (each from `sweep --shard K/N`) into `out`, then
+/// aggregates: the result equals that of the unsharded sweep.
+pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<()> {
+    let mut plan: Option<Value> = None;
+    for d in shards {
+        let p = read_json(&d.join("sweep_plan.json")).ok_or_else(|| Error::Output {
+            path: d.join("sweep_plan.json"),
+            message: "missing: not a sweep folder".into(),
+        })?;
+        match &plan {
+            None => plan = Some(p),
+            Some(q) if *q != p => {
+                return Err(Error::Output { path: d.clone(), message: "its sweep_plan.json differs from the first shard's: shards of different sweeps cannot be merged".into() })
+            }
+            _ => {}
+        }
+    }
+    let Some(plan) = plan else {
+        return Err(Error::config(
+            "merge",
+            "(no folders)",
+            "one or more shard folders",
+            "nothing to merge",
+        ));
+    };
+    std::fs::create_dir_all(out.join("runs")).map_err(|e| Error::io(out, e))?;
+    write_json(&out.join("sweep_plan.json"), &plan)?;
+    for d in shards {
+        let Ok(entries) = std::fs::read_dir(d.join("runs")) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let src = e.path();
+            let dst = out.join("runs").join(e.file_name());
+            if src == dst || !src.join("summary.json").exists() {
+                continue;
+            }
+            // A completed run wins over an interrupted or failed copy.
+            let done = |d: &Path| {
+                read_json(&d.join("summary.json")).is_some_and(|v| v["status"] == "completed")
+            };
+            if done(&dst) && !done(&src) {
+                continue;
+            }
+            std::fs::create_dir_all(&dst).map_err(|e| Error::io(&dst, e))?;
+            for f in std::fs::read_dir(&src)
+                .map_err(|e| Error::io(&src, e))?
+                .flatten()
+            {
+                std::fs::copy(f.path(), dst.join(f.file_name()))
+                    .map_err(|e| Error::io(f.path(), e))?;
+            }
+        }
+    }
+    aggregate(out)
+}

@@ -1,0 +1,260 @@
+//! Sweeps (issue 4): expansion, shard + merge, resume, failures, and small
+//! real sweeps on the CPU and the GPU.
+
+mod gpu_common;
+
+use slidefric_gpu::study::sweep::SweepPlan;
+use slidefric_gpu::study::sweep_exec::{merge, run_sweep, Executor, SweepOptions};
+use slidefric_gpu::study::Progress;
+use std::path::Path;
+
+const TINY: &str = r#"
+[slider]
+x = 8
+y = 2
+[material]
+k1 = 500.0
+q = 0.2
+[piston]
+t_a = 2.0
+[base]
+seed = 11
+[run]
+distance = 3.0
+settle_distance = 0.2
+window = 0.5
+[sweep]
+replicas = 2
+[[sweep.param]]
+key = "piston.v"
+log = { from = 0.05, to = 0.5, points = 3 }
+"#;
+
+fn plan(text: &str) -> SweepPlan {
+    SweepPlan::from_text(text, "test", &[], None).unwrap()
+}
+
+fn opts(out: &Path) -> SweepOptions {
+    SweepOptions {
+        out: out.to_path_buf(),
+        executor: Executor::Cpu { threads: 2 },
+        resume: false,
+        shard: (1, 1),
+        interrupt: None,
+        progress: Progress::Quiet,
+    }
+}
+
+/// runs.csv without the wall-time column, and sweep.json.
+fn results(out: &Path) -> (String, String) {
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let csv: String = csv
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string() + "\n")
+        .collect();
+    (
+        csv,
+        std::fs::read_to_string(out.join("sweep.json")).unwrap(),
+    )
+}
+
+#[test]
+fn expansion_of_ranges_replicas_and_products() {
+    let p = plan(TINY);
+    assert_eq!(p.runs.len(), 6);
+    let v: Vec<f64> = p.points.iter().map(|x| x[0]).collect();
+    for (a, b) in v.iter().zip([0.05, 0.05 * 10f64.sqrt(), 0.5]) {
+        assert!((a / b - 1.0).abs() < 1e-12, "{v:?}");
+    }
+    assert_eq!(
+        p.runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        [11, 12, 11, 12, 11, 12]
+    );
+    let (_, p1) = p.runs[5].config.as_ref().unwrap();
+    assert!((p1.v - 0.5).abs() < 1e-12 && p1.base.seed == 12);
+    let two = plan(&TINY.replace("replicas = 2", "replicas = 1").replace(
+        "points = 3 }",
+        "points = 3 }\n[[sweep.param]]\nkey = \"load.g\"\nlin = { from = -1.0, to = -2.0, points = 2 }",
+    ));
+    assert_eq!(two.points.len(), 6);
+    assert_eq!(two.points[1], vec![0.05, -2.0]);
+    let (_, q) = two.runs[1].config.as_ref().unwrap();
+    assert_eq!(q.g, -2.0);
+    assert_eq!(
+        two.shard(2, 4).iter().map(|r| r.index).collect::<Vec<_>>(),
+        [1, 5]
+    );
+}
+
+#[test]
+fn resolution_sweep_keeps_the_physical_size_and_recomputes_units() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/configs/sweep-resolution.toml"
+    ))
+    .unwrap();
+    let p = plan(&text);
+    let sizes: Vec<(u32, u32, f64)> = p
+        .runs
+        .iter()
+        .step_by(2)
+        .map(|r| {
+            let (_, q) = r.config.as_ref().unwrap();
+            (q.nx, q.ny, q.k1)
+        })
+        .collect();
+    assert_eq!((sizes[0].0, sizes[0].1), (16, 4));
+    assert_eq!((sizes[1].0, sizes[1].1), (32, 8));
+    assert_eq!((sizes[2].0, sizes[2].1), (64, 16));
+    // k1' = (9/2π) E t0² / (ρ l0²): four times stiffer at half the l0.
+    assert!((sizes[1].2 / sizes[0].2 - 4.0).abs() < 1e-9);
+    let e = SweepPlan::from_text(&TINY.replace("piston.v", "resolution.l0"), "t", &[], None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("units = \\\"si\\\"") || e.contains("si"), "{e}");
+}
+
+#[test]
+fn shards_merged_equal_the_whole_sweep_and_resume_skips_done_runs() {
+    let p = plan(TINY);
+    let whole = tempfile::tempdir().unwrap();
+    let o = run_sweep(&p, &opts(whole.path())).unwrap();
+    assert_eq!((o.completed, o.failed), (6, 0));
+    let s1 = tempfile::tempdir().unwrap();
+    let s2 = tempfile::tempdir().unwrap();
+    run_sweep(
+        &p,
+        &SweepOptions {
+            shard: (1, 2),
+            ..opts(s1.path())
+        },
+    )
+    .unwrap();
+    run_sweep(
+        &p,
+        &SweepOptions {
+            shard: (2, 2),
+            ..opts(s2.path())
+        },
+    )
+    .unwrap();
+    let merged = tempfile::tempdir().unwrap();
+    merge(
+        merged.path(),
+        &[s1.path().to_path_buf(), s2.path().to_path_buf()],
+    )
+    .unwrap();
+    assert_eq!(results(whole.path()), results(merged.path()));
+    let sweep: serde_json::Value = serde_json::from_str(&results(whole.path()).1).unwrap();
+    assert!(
+        sweep["fits"]["rate_state"]["a_minus_b"].is_number(),
+        "{}",
+        sweep["fits"]
+    );
+    assert_eq!(sweep["points"][0]["runs"], 2);
+    assert!(
+        whole.path().join("mu_v.png").exists()
+            && whole.path().join("runs/run_0003/mu_t.svg").exists()
+    );
+
+    // Resume: nothing to do; then one run removed is the only one redone.
+    let o = run_sweep(
+        &p,
+        &SweepOptions {
+            resume: true,
+            ..opts(whole.path())
+        },
+    )
+    .unwrap();
+    assert_eq!((o.completed, o.skipped), (0, 6));
+    std::fs::remove_dir_all(whole.path().join("runs/run_0004")).unwrap();
+    let o = run_sweep(
+        &p,
+        &SweepOptions {
+            resume: true,
+            ..opts(whole.path())
+        },
+    )
+    .unwrap();
+    assert_eq!((o.completed, o.skipped), (1, 5));
+    assert_eq!(results(whole.path()), results(merged.path()));
+}
+
+#[test]
+fn a_failing_point_is_recorded_and_the_sweep_goes_on() {
+    let text = TINY
+        .replace(
+            "key = \"piston.v\"\nlog = { from = 0.05, to = 0.5, points = 3 }",
+            "key = \"integrator.dt\"\nvalues = [0.002, 5.0]",
+        )
+        .replace("replicas = 2", "replicas = 1");
+    let dir = tempfile::tempdir().unwrap();
+    let o = run_sweep(&plan(&text), &opts(dir.path())).unwrap();
+    assert_eq!((o.completed, o.failed), (1, 1));
+    let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
+    let failed = csv
+        .lines()
+        .find(|l| l.contains(",failed,"))
+        .expect("failed row");
+    assert!(
+        failed.contains("integrator.dt") && failed.contains("unstable"),
+        "{failed}"
+    );
+}
+
+#[test]
+fn interrupted_sweep_keeps_finished_runs_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let o = run_sweep(
+        &plan(TINY),
+        &SweepOptions {
+            interrupt: Some(flag),
+            ..opts(dir.path())
+        },
+    )
+    .unwrap();
+    assert!(o.interrupted && o.completed == 0);
+    assert!(dir.path().join("runs.csv").exists());
+    let o = run_sweep(
+        &plan(TINY),
+        &SweepOptions {
+            resume: true,
+            ..opts(dir.path())
+        },
+    )
+    .unwrap();
+    assert_eq!(o.completed, 6);
+}
+
+#[test]
+fn small_sweep_on_the_gpu_matches_the_cpu_statistically() {
+    let Some(ctx) = gpu_common::gpu() else { return };
+    let text = TINY.replace("points = 3", "points = 2");
+    let (g, c) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let o = run_sweep(
+        &plan(&text),
+        &SweepOptions {
+            executor: Executor::Gpu(ctx.clone()),
+            ..opts(g.path())
+        },
+    )
+    .unwrap();
+    assert_eq!(o.completed, 4);
+    run_sweep(&plan(&text), &opts(c.path())).unwrap();
+    let read = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("sweep.json")).unwrap()).unwrap()
+    };
+    let (sg, sc) = (read(g.path()), read(c.path()));
+    for k in 0..2 {
+        let (a, b) = (&sg["points"][k]["mu_d"], &sc["points"][k]["mu_d"]);
+        let (ma, mb) = (a["mean"].as_f64().unwrap(), b["mean"].as_f64().unwrap());
+        let spread = a["std"].as_f64().unwrap() + b["std"].as_f64().unwrap() + 0.02;
+        assert!(
+            (ma - mb).abs() < 3.0 * spread,
+            "point {k}: gpu {ma} vs cpu {mb}"
+        );
+    }
+    let s = std::fs::read_to_string(g.path().join("runs/run_0000/summary.json")).unwrap();
+    assert!(s.contains("gpu: "));
+}
