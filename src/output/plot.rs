@@ -494,7 +494,11 @@ fn log_samples((lo, hi): (f64, f64)) -> impl Iterator<Item = f64> {
 /// A short label for a number: at most 4 significant digits, exponent form
 /// outside [1e-3, 1e5).
 fn fmt_num(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
+    // Tick positions like 0.1 − 0.1 come out as ±1e-17: that is zero.
+    if v.abs() < 1e-12 {
+        return "0".into();
+    }
+    if !v.is_finite() {
         return format!("{v}");
     }
     let mag = v.abs().log10().floor();
