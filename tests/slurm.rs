@@ -27,8 +27,14 @@ lin = { from = -0.5, to = -2.0, points = 3 }
 
 fn without_wall_time(dir: &Path) -> (String, String) {
     let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
-    let csv: String = csv.lines().map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string() + "\n").collect();
-    (csv, std::fs::read_to_string(dir.join("sweep.json")).unwrap())
+    let csv: String = csv
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string() + "\n")
+        .collect();
+    (
+        csv,
+        std::fs::read_to_string(dir.join("sweep.json")).unwrap(),
+    )
 }
 
 #[test]
@@ -50,7 +56,10 @@ fn sbatch_array_and_merge_equal_the_unsharded_sweep() {
     // Jobs can be reported complete while their steps failed (SLURM-NOTES):
     // check what they wrote, shard by shard.
     for k in 1..=3 {
-        assert!(work.path().join(format!("out/shard-{k}/runs.csv")).exists(), "shard {k} wrote nothing");
+        assert!(
+            work.path().join(format!("out/shard-{k}/runs.csv")).exists(),
+            "shard {k} wrote nothing"
+        );
     }
     let whole = work.path().join("whole");
     let out = Command::new(bin)
@@ -59,6 +68,13 @@ fn sbatch_array_and_merge_equal_the_unsharded_sweep() {
         .arg(work.path().join("sweep.toml"))
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(without_wall_time(&work.path().join("out")), without_wall_time(&whole));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        without_wall_time(&work.path().join("out")),
+        without_wall_time(&whole)
+    );
 }

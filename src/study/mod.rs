@@ -6,4 +6,4 @@ mod run;
 pub mod sweep;
 pub mod sweep_exec;
 
-pub use run::{run, start_state, Progress, RunOptions, RunOutcome, Status};
+pub use run::{run, start_state, Batch, Progress, RunMachine, RunOptions, RunOutcome, Status};

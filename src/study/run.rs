@@ -7,7 +7,7 @@ use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::observe::{Measurements, Results, Row};
 use crate::output::{write_json, TimeseriesWriter, XyzWriter};
-use crate::stepper::Stepper;
+use crate::stepper::{Observation, Stepper};
 use serde::Serialize;
 use serde_json::json;
 use std::path::PathBuf;
@@ -202,122 +202,210 @@ fn check_row(p: &Params, row: &Row, step: u64, j_min: i64, j_end: i64) -> Result
     Ok(())
 }
 
+/// One batch a run asks its stepper for: the piston walls of its steps
+/// (relative to the stepper's frame), whether its first step is sampled, and
+/// whether a trajectory frame is due before it.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    pub walls: Vec<f64>,
+    pub sample: bool,
+    pub trajectory: bool,
+}
+
+/// The driver of one run as a state machine, so that one stepper
+/// ([`run`]) or an ensemble of systems advancing together can drive it:
+/// ask [`RunMachine::next`] for a batch, execute it, hand the observation to
+/// [`RunMachine::complete`], and [`RunMachine::finish`] at the end.
+pub struct RunMachine<'a> {
+    system: &'a System,
+    opts: &'a RunOptions,
+    started: Instant,
+    meas: Measurements,
+    rows: Vec<Row>,
+    ts: Option<TimeseriesWriter>,
+    xyz: Option<XyzWriter>,
+    reporter: Reporter,
+    k: u64,
+    /// (length, sampled, last) of the batch handed out and not completed.
+    pending: Option<(u64, bool, bool)>,
+    status: Status,
+    done: bool,
+}
+
+impl<'a> RunMachine<'a> {
+    pub fn new(system: &'a System, opts: &'a RunOptions) -> Result<Self> {
+        let p = &system.params;
+        if let Some(d) = &opts.out_dir {
+            std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+        }
+        let ts = match &opts.out_dir {
+            Some(d) => Some(TimeseriesWriter::create(&d.join("timeseries.csv"))?),
+            None => None,
+        };
+        let xyz = match (&opts.out_dir, p.trajectory_every) {
+            (Some(d), te) if te > 0 => {
+                Some(XyzWriter::create(&d.join("trajectory.xyz"), p.nx as usize)?)
+            }
+            _ => None,
+        };
+        Ok(RunMachine {
+            system,
+            opts,
+            started: Instant::now(),
+            meas: Measurements::new(p),
+            rows: Vec::new(),
+            ts,
+            xyz,
+            reporter: Reporter::new(opts.progress, p.steps),
+            k: 0,
+            pending: None,
+            status: Status::Completed,
+            done: false,
+        })
+    }
+
+    /// The next batch, or None when the run is over.
+    pub fn next(&mut self, frame: i64) -> Option<Batch> {
+        if self.done {
+            return None;
+        }
+        let p = &self.system.params;
+        let (k, se, te) = (self.k, p.sample_every as u64, p.trajectory_every);
+        let last = k >= p.steps;
+        let sample = last || k % se == 0;
+        let mut len = if last { 1 } else { se - k % se };
+        if te > 0 && !last {
+            len = len.min(te - k % te);
+        }
+        if !last {
+            len = len.min(p.steps - k);
+        }
+        let walls = (0..len)
+            .map(|m| self.system.schedule.position((k + m) as f64 * p.dt) - frame as f64 + p.x_p0)
+            .collect();
+        self.pending = Some((len, sample, last));
+        Some(Batch {
+            walls,
+            sample,
+            trajectory: self.xyz.is_some() && k % te.max(1) == 0,
+        })
+    }
+
+    /// Writes the trajectory frame due before the pending batch.
+    pub fn write_frame(&mut self, frame: i64, state: &[crate::model::ParticleState]) -> Result<()> {
+        if let Some(w) = self.xyz.as_mut() {
+            w.frame(self.k as f64 * self.system.params.dt, frame, state)?;
+        }
+        Ok(())
+    }
+
+    /// Takes the observation of the pending batch (stepper in frame
+    /// `frame`); returns a frame shift for the stepper to apply, if any.
+    pub fn complete(&mut self, obs: &Observation, frame: i64) -> Result<Option<i64>> {
+        let Some((len, _, last)) = self.pending.take() else {
+            return Ok(None);
+        };
+        let p = &self.system.params;
+        let mut shift = None;
+        let mut row = None;
+        if let Some(s) = obs.sample {
+            let t = self.k as f64 * p.dt;
+            let r = self
+                .meas
+                .record(t, self.system.schedule.position(t), frame, &s);
+            check_row(
+                p,
+                &r,
+                self.k,
+                self.system.base.j_min,
+                self.system.base.j_end(),
+            )?;
+            if let Some(w) = self.ts.as_mut() {
+                w.write(&r)?;
+            }
+            if self.opts.keep_rows {
+                self.rows.push(r);
+            }
+            let mean_ux = s.sum_ux / p.n_particles() as f64;
+            if mean_ux.abs() >= 1.0 {
+                shift = Some(mean_ux.round() as i64);
+            }
+            row = Some(r);
+        }
+        if last {
+            self.done = true;
+            return Ok(shift);
+        }
+        self.meas.absorb(&obs.flush);
+        self.k += len;
+        self.reporter.update(self.k, row.as_ref());
+        if self
+            .opts
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
+            self.status = Status::Interrupted;
+            self.done = true;
+        }
+        Ok(shift)
+    }
+
+    /// Writes summary.json (also for a failed run) and returns the outcome;
+    /// `failure` is the error that stopped the run, returned again.
+    pub fn finish(mut self, backend: String, failure: Option<Error>) -> Result<RunOutcome> {
+        self.reporter.finish();
+        if failure.is_some() {
+            self.status = Status::Failed;
+        }
+        let wall_time = self.started.elapsed().as_secs_f64();
+        let results = self.meas.results(self.system.params.v);
+        let summary = summary_json(
+            self.system,
+            &backend,
+            self.opts,
+            self.status,
+            failure.as_ref(),
+            &results,
+            self.k,
+            wall_time,
+        );
+        if let Some(d) = &self.opts.out_dir {
+            write_json(&d.join("summary.json"), &summary)?;
+        }
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        Ok(RunOutcome {
+            status: self.status,
+            results,
+            rows: self.rows,
+            steps_done: self.k,
+            wall_time,
+            summary,
+        })
+    }
+}
+
 /// Runs the whole schedule of `system` on `stepper`, which must start at
 /// [`start_state`] in frame 0.
 pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Result<RunOutcome> {
-    let p = &system.params;
-    let started = Instant::now();
-    let mut meas = Measurements::new(p);
-    let mut rows = Vec::new();
-    if let Some(d) = &opts.out_dir {
-        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
-    }
-    let mut ts = match &opts.out_dir {
-        Some(d) => Some(TimeseriesWriter::create(&d.join("timeseries.csv"))?),
-        None => None,
-    };
-    let mut xyz = match (&opts.out_dir, p.trajectory_every) {
-        (Some(d), te) if te > 0 => {
-            Some(XyzWriter::create(&d.join("trajectory.xyz"), p.nx as usize)?)
-        }
-        _ => None,
-    };
-    let se = p.sample_every as u64;
-    let te = p.trajectory_every;
-    let n = p.n_particles() as f64;
-    let mut reporter = Reporter::new(opts.progress, p.steps);
-    let mut k: u64 = 0;
-    let mut status = Status::Completed;
-    let mut failure: Option<Error> = None;
-
+    let mut m = RunMachine::new(system, opts)?;
     let result: Result<()> = (|| {
-        loop {
-            let last = k >= p.steps;
-            let is_sample = last || k % se == 0;
-            if let Some(w) = xyz.as_mut() {
-                if k % te == 0 {
-                    let st = stepper.read_state()?;
-                    w.frame(k as f64 * p.dt, stepper.frame(), &st)?;
-                }
+        while let Some(b) = m.next(stepper.frame()) {
+            if b.trajectory {
+                let st = stepper.read_state()?;
+                m.write_frame(stepper.frame(), &st)?;
             }
-            let mut len = if last { 1 } else { se - k % se };
-            if te > 0 && !last {
-                len = len.min(te - k % te);
-            }
-            if !last {
-                len = len.min(p.steps - k);
-            }
-            let frame = stepper.frame() as f64;
-            let walls: Vec<f64> = (0..len)
-                .map(|m| system.schedule.position((k + m) as f64 * p.dt) - frame + p.x_p0)
-                .collect();
-            stepper.advance(&walls, is_sample)?;
-            let obs = stepper.observe(is_sample)?;
-            let mut row = None;
-            if let Some(s) = obs.sample {
-                let t = k as f64 * p.dt;
-                let r = meas.record(t, system.schedule.position(t), stepper.frame(), &s);
-                check_row(p, &r, k, system.base.j_min, system.base.j_end())?;
-                if let Some(w) = ts.as_mut() {
-                    w.write(&r)?;
-                }
-                if opts.keep_rows {
-                    rows.push(r);
-                }
-                let mean_ux = s.sum_ux / n;
-                if mean_ux.abs() >= 1.0 {
-                    stepper.rebase(mean_ux.round() as i64)?;
-                }
-                row = Some(r);
-            }
-            if last {
-                break;
-            }
-            meas.absorb(&obs.flush);
-            k += len;
-            reporter.update(k, row.as_ref());
-            if opts
-                .interrupt
-                .as_ref()
-                .is_some_and(|f| f.load(Ordering::Relaxed))
-            {
-                status = Status::Interrupted;
-                break;
+            stepper.advance(&b.walls, b.sample)?;
+            let obs = stepper.observe(b.sample)?;
+            if let Some(shift) = m.complete(&obs, stepper.frame())? {
+                stepper.rebase(shift)?;
             }
         }
         Ok(())
     })();
-    reporter.finish();
-    if let Err(e) = result {
-        status = Status::Failed;
-        failure = Some(e);
-    }
-    let wall_time = started.elapsed().as_secs_f64();
-    let results = meas.results(p.v);
-    let summary = summary_json(
-        system,
-        stepper,
-        opts,
-        status,
-        failure.as_ref(),
-        &results,
-        k,
-        wall_time,
-    );
-    if let Some(d) = &opts.out_dir {
-        write_json(&d.join("summary.json"), &summary)?;
-    }
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    Ok(RunOutcome {
-        status,
-        results,
-        rows,
-        steps_done: k,
-        wall_time,
-        summary,
-    })
+    m.finish(stepper.describe(), result.err())
 }
 
 /// The parameters in SI units, when the config gave physical scales.
@@ -342,7 +430,7 @@ pub fn physical_params(p: &Params) -> serde_json::Value {
 #[allow(clippy::too_many_arguments)]
 fn summary_json(
     system: &System,
-    stepper: &dyn Stepper,
+    backend: &str,
     opts: &RunOptions,
     status: Status,
     failure: Option<&Error>,
@@ -364,7 +452,7 @@ fn summary_json(
     json!({
         "program": "slidefric-gpu",
         "version": env!("CARGO_PKG_VERSION"),
-        "backend": stepper.describe(),
+        "backend": backend,
         "status": status,
         "error": failure.map(|e| e.to_string()),
         "config": opts.config,
