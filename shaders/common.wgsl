@@ -4,9 +4,9 @@
 // same grouping, sums as chains of single additions, no fma, so that f32
 // results match the CPU twin bit for bit on llvmpipe.
 //
-// Bindings declared here (both step kernels):
-//   @binding(0) P     uniform StepParams
-//   @binding(1) base  storage, read  array<vec2<f32>>  (δx, z) per base sphere
+// The stage file declares `P` (this system's StepParams: a uniform, or a
+// private copy of one entry of an array for the ensemble kernel) and
+// `base` (storage, read, array<vec2<f32>>: (δx, z) per base sphere).
 
 // Keep in sync with StepParams in src/gpu/layout.rs.
 struct StepParams {
@@ -19,8 +19,8 @@ struct StepParams {
     verlet: u32,
     n_steps: u32,
     sample: u32,
-    pad3: u32,
-    pad0: u32,
+    observe: u32,
+    base_start: u32,
     pad1: u32,
     k1: f32,
     k2: f32,
@@ -33,11 +33,8 @@ struct StepParams {
     top_f: f32,
     dt: f32,
     half_dt: f32,
-    pad2: f32,
+    shift: f32,
 }
-
-@group(0) @binding(0) var<uniform> P: StepParams;
-@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
 
 struct Spring {
     f: vec2<f32>,
@@ -131,7 +128,8 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sampl
     let vy = me.w;
     let x = f32(col) + ux;
 
-    // Base junctions: candidates ⌊x⌋ − 1 … ⌊x⌋ + 2 (|δx| < 0.5).
+    // Base junctions: candidates ⌊x⌋ − 1 … ⌊x⌋ + 2 (|δx| < 0.5); this
+    // system's base spheres are base[base_start .. base_start + base_len].
     var fbx = 0.0;
     var fby = 0.0;
     var n_contacts = 0.0;
@@ -141,7 +139,7 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sampl
         for (var m = 0; m < 4; m++) {
             let j_rel = j0 + m;
             let bi = j_rel + P.base_origin;
-            if (bi < 0 || bi >= i32(P.base_len)) {
+            if (bi < i32(P.base_start) || bi >= i32(P.base_start + P.base_len)) {
                 continue;
             }
             let bs = base[bi];

@@ -23,6 +23,8 @@ struct Walls {
     w: array<vec4<f32>, 256>,
 }
 
+@group(0) @binding(0) var<uniform> P: StepParams;
+@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read> state_in: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> state_out: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> acc: array<vec4<f32>>;

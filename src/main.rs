@@ -159,6 +159,9 @@ enum Cmd {
         /// CPU runs at a time (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// On a GPU, run one system at a time instead of batching small ones.
+        #[arg(long)]
+        no_batch: bool,
         #[arg(long, short)]
         quiet: bool,
     },
@@ -557,6 +560,7 @@ fn main() -> anyhow::Result<()> {
             resume,
             shard,
             threads,
+            no_batch,
             quiet,
         } => {
             let plan = SweepPlan::load(&config, &cfg.set)?;
@@ -620,6 +624,7 @@ fn main() -> anyhow::Result<()> {
                     shard: (k, n),
                     interrupt: Some(interrupt),
                     progress,
+                    batch: !no_batch,
                 },
             )?;
             println!(

@@ -10,6 +10,8 @@ use wgpu::util::DeviceExt;
 
 /// Evaluates the four laws of common.wgsl on each input (dx, dy, k, d).
 const KERNEL: &str = r#"
+@group(0) @binding(0) var<uniform> P: StepParams;
+@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read> input: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> output: array<vec4<f32>>;
 

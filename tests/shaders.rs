@@ -34,6 +34,11 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
     let looped = module(&shaders::step_loop(), "step_loop.wgsl");
     let reduce = module(shaders::REDUCE, "reduce.wgsl");
     let rebase = module(shaders::REBASE, "rebase.wgsl");
+    let ensemble = module(&shaders::step_ensemble(), "step_ensemble.wgsl");
+    assert_eq!(
+        struct_size(&ensemble, "StepParams") as usize,
+        std::mem::size_of::<StepParams>()
+    );
     for m in [&step, &looped] {
         assert_eq!(
             struct_size(m, "StepParams") as usize,

@@ -38,6 +38,7 @@ fn opts(out: &Path) -> SweepOptions {
     SweepOptions {
         out: out.to_path_buf(),
         executor: Executor::Cpu { threads: 2 },
+        batch: true,
         resume: false,
         shard: (1, 1),
         interrupt: None,
@@ -257,4 +258,32 @@ fn small_sweep_on_the_gpu_matches_the_cpu_statistically() {
     }
     let s = std::fs::read_to_string(g.path().join("runs/run_0000/summary.json")).unwrap();
     assert!(s.contains("gpu: "));
+}
+
+#[test]
+fn batched_gpu_sweep_equals_one_run_at_a_time() {
+    let Some(ctx) = gpu_common::gpu() else { return };
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let p = plan(TINY);
+    let oa = run_sweep(
+        &p,
+        &SweepOptions {
+            executor: Executor::Gpu(ctx.clone()),
+            ..opts(a.path())
+        },
+    )
+    .unwrap();
+    let ob = run_sweep(
+        &p,
+        &SweepOptions {
+            executor: Executor::Gpu(ctx.clone()),
+            batch: false,
+            ..opts(b.path())
+        },
+    )
+    .unwrap();
+    assert_eq!((oa.completed, ob.completed), (6, 6));
+    assert_eq!(results(a.path()), results(b.path()));
+    let s = std::fs::read_to_string(a.path().join("runs/run_0002/summary.json")).unwrap();
+    assert!(s.contains("ensemble of 6"), "ran batched");
 }

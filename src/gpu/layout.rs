@@ -22,8 +22,10 @@ pub struct StepParams {
     pub n_steps: u32,
     /// Keep the sample terms of the batch's first step.
     pub sample: u32,
-    pub pad3: u32,
-    pub pad0: u32,
+    /// Ensemble kernel: reduce and reset this system's accumulators.
+    pub observe: u32,
+    /// First element of this system's base in the base buffer.
+    pub base_start: u32,
     pub pad1: u32,
     pub k1: f32,
     pub k2: f32,
@@ -36,7 +38,8 @@ pub struct StepParams {
     pub top_f: f32,
     pub dt: f32,
     pub half_dt: f32,
-    pub pad2: f32,
+    /// Ensemble kernel: frame shift applied before the steps (ux −= shift).
+    pub shift: f32,
 }
 const _: () = assert!(std::mem::size_of::<StepParams>() == 96);
 
@@ -53,8 +56,8 @@ impl StepParams {
             verlet: (p.scheme == Scheme::VelocityVerlet) as u32,
             n_steps: 0,
             sample: 0,
-            pad3: 0,
-            pad0: 0,
+            observe: 0,
+            base_start: 0,
             pad1: 0,
             k1: p.k1 as f32,
             k2: p.k2 as f32,
@@ -67,7 +70,7 @@ impl StepParams {
             top_f: (-p.top_force / p.nx as f64) as f32,
             dt: p.dt as f32,
             half_dt: (0.5 * p.dt) as f32,
-            pad2: 0.0,
+            shift: 0.0,
         }
     }
 }

@@ -4,10 +4,12 @@
 //! reduce.wgsl ↔ src/cpu/reduce.rs, rebase.wgsl ↔ src/cpu/rebase.rs.
 
 mod context;
+mod ensemble;
 pub mod layout;
 mod stepper;
 
 pub use context::{list_adapters, AdapterReport, Api, GpuContext, NO_ADAPTER_HINT};
+pub use ensemble::{EnsReq, Ensemble, ENSEMBLE_MAX_SPHERES, WALLS_CAP};
 pub use stepper::{GpuOptions, GpuStepper, Mode};
 
 /// WGSL sources, composed by plain concatenation of common.wgsl and the
@@ -18,6 +20,12 @@ pub mod shaders {
     pub const STEP_LOOP: &str = include_str!("../../shaders/step_loop.wgsl");
     pub const REDUCE: &str = include_str!("../../shaders/reduce.wgsl");
     pub const REBASE: &str = include_str!("../../shaders/rebase.wgsl");
+    pub const STEP_ENSEMBLE: &str = include_str!("../../shaders/step_ensemble.wgsl");
+
+    /// The full source of the ensemble kernels.
+    pub fn step_ensemble() -> String {
+        format!("{COMMON}\n{STEP_ENSEMBLE}")
+    }
 
     /// The full source of the per-step kernel.
     pub fn step() -> String {

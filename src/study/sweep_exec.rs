@@ -4,11 +4,13 @@
 //! the aggregation over replicas, the fits and the plots.
 
 use super::fit::{self, MeanCi};
-use super::sweep::{SweepPlan, RESOLUTION_KEY};
-use super::{run, start_state, Progress, RunOptions};
+use super::sweep::{RunSpec, SweepPlan, RESOLUTION_KEY};
+use super::{run, start_state, Batch, Progress, RunMachine, RunOptions};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
-use crate::gpu::{GpuContext, GpuOptions, GpuStepper};
+use crate::gpu::{
+    EnsReq, Ensemble, GpuContext, GpuOptions, GpuStepper, ENSEMBLE_MAX_SPHERES, WALLS_CAP,
+};
 use crate::output::plot::{self, ErrPoint, Labels};
 use crate::output::write_json;
 use crate::stepper::Stepper;
@@ -38,6 +40,8 @@ pub struct SweepOptions {
     pub shard: (usize, usize),
     pub interrupt: Option<Arc<AtomicBool>>,
     pub progress: Progress,
+    /// On a GPU, advance small sliders of the same size together (default).
+    pub batch: bool,
 }
 
 /// What a sweep did.
@@ -115,49 +119,7 @@ pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> 
             .as_ref()
             .is_some_and(|f| f.load(Ordering::Relaxed))
     };
-    let work = |gpu: Option<&Arc<GpuContext>>| loop {
-        let i = next.fetch_add(1, Ordering::Relaxed);
-        if i >= todo.len() || stop() {
-            break;
-        }
-        let spec = todo[i];
-        let dir = run_dir(&opts.out, &spec.id);
-        let ok = match &spec.config {
-            Err(e) => {
-                let _ = std::fs::create_dir_all(&dir);
-                let _ = write_json(
-                    &dir.join("summary.json"),
-                    &json!({"status": "failed", "error": e}),
-                );
-                false
-            }
-            Ok((cfg, params)) => {
-                let r = (|| -> Result<bool> {
-                    let sys = System::new(params.clone())?;
-                    let st = start_state(&sys);
-                    let mut stepper: Box<dyn Stepper> = match gpu {
-                        Some(c) => Box::new(GpuStepper::new(
-                            c.clone(),
-                            &sys,
-                            &st,
-                            GpuOptions::default(),
-                        )?),
-                        None => Box::new(CpuStepper::<f64>::new(&sys, &st)),
-                    };
-                    let ro = RunOptions {
-                        out_dir: Some(dir.clone()),
-                        progress: Progress::Quiet,
-                        interrupt: opts.interrupt.clone(),
-                        config: Some(cfg.clone()),
-                        keep_rows: false,
-                    };
-                    let o = run(&sys, stepper.as_mut(), &ro)?;
-                    let _ = plot_run(&dir);
-                    Ok(o.status == super::Status::Completed)
-                })();
-                r.unwrap_or(false)
-            }
-        };
+    let count = |ok: bool| {
         let mut t = tally.lock().unwrap_or_else(|p| p.into_inner());
         if ok {
             t.0 += 1;
@@ -171,13 +133,56 @@ pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> 
             eprintln!("  run {}/{} done ({} failed)", t.0 + t.1, todo.len(), t.1);
         }
     };
+    let work = |gpu: Option<&Arc<GpuContext>>| loop {
+        let i = next.fetch_add(1, Ordering::Relaxed);
+        if i >= todo.len() || stop() {
+            break;
+        }
+        count(run_one(todo[i], gpu, opts));
+    };
     match &opts.executor {
         Executor::Cpu { threads } => std::thread::scope(|s| {
             for _ in 0..(*threads).max(1).min(todo.len().max(1)) {
                 s.spawn(|| work(None));
             }
         }),
-        Executor::Gpu(c) => work(Some(c)),
+        Executor::Gpu(c) => {
+            // Small sliders of the same size advance together in the same
+            // dispatches (one workgroup each); the rest run one after another.
+            let mut groups: std::collections::BTreeMap<(u32, u32), Vec<&RunSpec>> =
+                Default::default();
+            let mut single = Vec::new();
+            for r in &todo {
+                match &r.config {
+                    Ok((_, p))
+                        if opts.batch
+                            && p.n_particles() <= ENSEMBLE_MAX_SPHERES
+                            && p.trajectory_every == 0 =>
+                    {
+                        groups.entry((p.nx, p.ny)).or_default().push(r)
+                    }
+                    _ => single.push(*r),
+                }
+            }
+            for group in groups.values() {
+                for chunk in group.chunks(ENSEMBLE_CHUNK) {
+                    if stop() {
+                        break;
+                    }
+                    match run_ensemble(c, chunk, opts) {
+                        Ok(results) => results.into_iter().for_each(&count),
+                        // The device failed: fall back to one run at a time.
+                        Err(_) => chunk.iter().for_each(|r| count(run_one(r, Some(c), opts))),
+                    }
+                }
+            }
+            for r in single {
+                if stop() {
+                    break;
+                }
+                count(run_one(r, Some(c), opts));
+            }
+        }
     }
     if let Some(b) = &bar {
         b.finish_and_clear();
@@ -188,6 +193,147 @@ pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> 
     outcome.interrupted = stop();
     aggregate(&opts.out)?;
     Ok(outcome)
+}
+
+/// Systems per ensemble dispatch.
+const ENSEMBLE_CHUNK: usize = 256;
+
+fn run_options(spec: &RunSpec, opts: &SweepOptions) -> Option<RunOptions> {
+    let (cfg, _) = spec.config.as_ref().ok()?;
+    Some(RunOptions {
+        out_dir: Some(run_dir(&opts.out, &spec.id)),
+        progress: Progress::Quiet,
+        interrupt: opts.interrupt.clone(),
+        config: Some(cfg.clone()),
+        keep_rows: false,
+    })
+}
+
+/// One run on its own stepper; true when it completed.
+fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -> bool {
+    let dir = run_dir(&opts.out, &spec.id);
+    let (Ok((_, params)), Some(ro)) = (&spec.config, run_options(spec, opts)) else {
+        let _ = std::fs::create_dir_all(&dir);
+        let e = spec.config.as_ref().err().cloned().unwrap_or_default();
+        let _ = write_json(
+            &dir.join("summary.json"),
+            &json!({"status": "failed", "error": e}),
+        );
+        return false;
+    };
+    let r = (|| -> Result<bool> {
+        let sys = System::new(params.clone())?;
+        let st = start_state(&sys);
+        let mut stepper: Box<dyn Stepper> = match gpu {
+            Some(c) => Box::new(GpuStepper::new(
+                c.clone(),
+                &sys,
+                &st,
+                GpuOptions::default(),
+            )?),
+            None => Box::new(CpuStepper::<f64>::new(&sys, &st)),
+        };
+        let o = run(&sys, stepper.as_mut(), &ro)?;
+        let _ = plot_run(&dir);
+        Ok(o.status == super::Status::Completed)
+    })();
+    r.unwrap_or(false)
+}
+
+/// Runs `specs` (same X × Y, small) together on an [`Ensemble`]: each run's
+/// [`RunMachine`] asks for its batches, which go to the device in rounds of
+/// at most WALLS_CAP steps per system. Returns whether each completed.
+fn run_ensemble(
+    ctx: &Arc<GpuContext>,
+    specs: &[&RunSpec],
+    opts: &SweepOptions,
+) -> Result<Vec<bool>> {
+    let systems: Vec<System> = specs
+        .iter()
+        .map(|r| match &r.config {
+            Ok((_, p)) => System::new(p.clone()),
+            Err(e) => Err(Error::Gpu(e.clone())),
+        })
+        .collect::<Result<_>>()?;
+    let ropts: Vec<RunOptions> = specs.iter().filter_map(|r| run_options(r, opts)).collect();
+    let states: Vec<_> = systems.iter().map(start_state).collect();
+    let refs: Vec<&System> = systems.iter().collect();
+    let mut ens = Ensemble::new(ctx.clone(), &refs, &states)?;
+    let label = format!(
+        "gpu: {} [ensemble of {}, one workgroup each]",
+        ctx.describe(),
+        systems.len()
+    );
+    let mut machines: Vec<Option<RunMachine>> = systems
+        .iter()
+        .zip(&ropts)
+        .map(|(s, o)| RunMachine::new(s, o).ok())
+        .collect();
+    let mut done = vec![false; specs.len()];
+    // The batch each machine is in, and how many of its steps went already.
+    let mut current: Vec<Option<(Batch, usize)>> = vec![None; specs.len()];
+    loop {
+        for s in 0..specs.len() {
+            if current[s].is_some() {
+                continue;
+            }
+            let Some(m) = machines[s].as_mut() else {
+                continue;
+            };
+            match m.next(ens.frame(s)) {
+                Some(b) => current[s] = Some((b, 0)),
+                None => {
+                    if let Some(m) = machines[s].take() {
+                        done[s] = m
+                            .finish(label.clone(), None)
+                            .is_ok_and(|o| o.status == super::Status::Completed);
+                        let _ = plot_run(&run_dir(&opts.out, &specs[s].id));
+                    }
+                }
+            }
+        }
+        if current.iter().all(|c| c.is_none()) {
+            break;
+        }
+        let reqs: Vec<Option<EnsReq>> = current
+            .iter()
+            .map(|c| {
+                c.as_ref().map(|(b, off)| {
+                    let end = (off + WALLS_CAP).min(b.walls.len());
+                    EnsReq {
+                        walls: &b.walls[*off..end],
+                        sample: b.sample && *off == 0,
+                        observe: end == b.walls.len(),
+                    }
+                })
+            })
+            .collect();
+        let observed: Vec<bool> = reqs.iter().map(|r| r.is_some_and(|r| r.observe)).collect();
+        let got = ens.round(&reqs)?;
+        for s in 0..specs.len() {
+            let Some((_, off)) = current[s].as_mut() else {
+                continue;
+            };
+            if !observed[s] {
+                *off += WALLS_CAP;
+                continue;
+            }
+            current[s] = None;
+            let (Some(m), Some(obs)) = (machines[s].as_mut(), got[s].as_ref()) else {
+                continue;
+            };
+            match m.complete(obs, ens.frame(s)) {
+                Ok(Some(shift)) => ens.rebase(s, shift),
+                Ok(None) => {}
+                Err(e) => {
+                    if let Some(m) = machines[s].take() {
+                        let _ = m.finish(label.clone(), Some(e));
+                    }
+                }
+            }
+        }
+    }
+    Ok(done)
 }
 
 /// The µ(t) plot of one finished run, from its timeseries.csv.

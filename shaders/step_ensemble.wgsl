@@ -1,0 +1,188 @@
+// step_ensemble.wgsl — many independent small sliders (same X × Y ≤ 1024
+// spheres, their own parameters, bases and piston walls) advanced in the
+// same dispatch: workgroup s runs system s's step loop exactly as
+// step_loop.wgsl does (same arithmetic from common.wgsl, so the same bits),
+// then `reduce_ensemble` sums each observed system's terms in the order of
+// reduce.wgsl and resets its accumulators.
+// Dispatch: one workgroup of WG ≥ X·Y invocations per system (WG a pipeline
+// override); reduce_ensemble one workgroup of 256 per system.
+// Mirrors src/cpu/step.rs (step_particle), src/cpu/reduce.rs and
+// src/cpu/rebase.rs (the shift applied before the steps).
+//
+//   @binding(0) PS     storage read  StepParams per system (n_steps, sample,
+//                      observe, shift, base_start … per system)
+//   @binding(1) base   storage read  vec2 per base sphere, all systems
+//   @binding(2) state  storage rw    vec4 per sphere, system s at s·n
+//   @binding(3) acc    storage rw    vec4 accumulators per sphere
+//   @binding(4–6) obs0–2 storage rw  vec4 sample terms per sphere
+//   @binding(7) trail  storage rw    vec2 per row, system s at s·ny
+//   @binding(8) walls  storage read  f32, system s at s·1024
+//   @binding(9) out    storage rw    per system: 4 sums, nx bottom-row
+//                      accumulators, ny trail extremes (vec4 each)
+
+override WG: u32 = 256u;
+const WALLS_CAP: u32 = 1024u;
+
+@group(0) @binding(0) var<storage, read> PS: array<StepParams>;
+@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
+@group(0) @binding(2) var<storage, read_write> state: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> acc: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> obs0: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> obs1: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> obs2: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> trail: array<vec2<f32>>;
+@group(0) @binding(8) var<storage, read> walls: array<f32>;
+@group(0) @binding(9) var<storage, read_write> out: array<vec4<f32>>;
+
+var<private> P: StepParams;
+var<workgroup> cur: array<vec4<f32>, 1024>;
+var<workgroup> part: array<vec4<f32>, 256>;
+var<workgroup> partial: array<vec4<f32>, 4>;
+
+@compute @workgroup_size(WG)
+fn step_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) i: u32) {
+    let sys = wid.x;
+    P = PS[sys];
+    let n = P.n;
+    let off = sys * n;
+    let live = i < n;
+    let nx = P.nx;
+    let col = i % nx;
+    let row = i / nx;
+    let left = col > 0u;
+    let right = col + 1u < nx;
+    let down = row > 0u;
+    let up = row + 1u < P.ny;
+    var a = vec4<f32>(0.0);
+    var t = vec2<f32>(0.0);
+    if (live) {
+        let s = state[off + i];
+        cur[i] = vec4<f32>(s.x - P.shift, s.y, s.z, s.w);
+        a = acc[off + i];
+        if (col == 0u) {
+            t = trail[sys * P.ny + row];
+        }
+    }
+    workgroupBarrier();
+    for (var k = 0u; k < P.n_steps; k++) {
+        let sample = P.sample != 0u && k == 0u;
+        var next = vec4<f32>(0.0);
+        if (live) {
+            let me = cur[i];
+            var b = Bonds(vec4<f32>(0.0), 0.0);
+            if (right) { b = add_bond(b, me, cur[i + 1u], 1.0, false, sample); }
+            if (right && up) { b = add_bond(b, me, cur[i + 1u + nx], 1.0, true, sample); }
+            if (up) { b = add_bond(b, me, cur[i + nx], 0.0, false, sample); }
+            if (left && up) { b = add_bond(b, me, cur[i - 1u + nx], -1.0, true, sample); }
+            if (left) { b = add_bond(b, me, cur[i - 1u], -1.0, false, sample); }
+            if (left && down) { b = add_bond(b, me, cur[i - 1u - nx], -1.0, true, sample); }
+            if (down) { b = add_bond(b, me, cur[i - nx], 0.0, false, sample); }
+            if (right && down) { b = add_bond(b, me, cur[i + 1u - nx], 1.0, true, sample); }
+            let o = finish_particle(col, row, me, b, walls[sys * WALLS_CAP + k], sample);
+            next = o.state;
+            a = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
+            if (col == 0u) {
+                t = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
+            }
+            if (sample) {
+                obs0[off + i] = o.obs0;
+                obs1[off + i] = o.obs1;
+                obs2[off + i] = o.obs2;
+            }
+        }
+        workgroupBarrier();
+        if (live) {
+            cur[i] = next;
+        }
+        workgroupBarrier();
+    }
+    if (live) {
+        state[off + i] = cur[i];
+        acc[off + i] = a;
+        if (col == 0u) {
+            trail[sys * P.ny + row] = t;
+        }
+    }
+}
+
+fn element(seg: u32, e: u32) -> vec4<f32> {
+    switch (seg) {
+        case 0u: { return obs0[e]; }
+        case 1u: { return obs1[e]; }
+        case 2u: { return obs2[e]; }
+        default: { return acc[e]; }
+    }
+}
+
+// The pairwise tree of reduce.wgsl over part[0..256].
+fn tree(t: u32) {
+    for (var stride = 128u; stride > 0u; stride = stride / 2u) {
+        if (t < stride) {
+            part[t] = part[t] + part[t + stride];
+        }
+        workgroupBarrier();
+    }
+}
+
+@compute @workgroup_size(256)
+fn reduce_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) t: u32) {
+    let sys = wid.x;
+    let p = PS[sys];
+    let n = p.n;
+    let off = sys * n;
+    let stride_out = 4u + p.nx + p.ny;
+    let o = sys * stride_out;
+    let blocks = (n + 255u) / 256u;
+    let observe = p.observe != 0u;
+    for (var seg = 0u; seg < 4u; seg++) {
+        for (var b = 0u; b < blocks; b++) {
+            let e = b * 256u + t;
+            var v = vec4<f32>(0.0);
+            if (observe && e < n) {
+                v = element(seg, off + e);
+            }
+            part[t] = v;
+            workgroupBarrier();
+            tree(t);
+            if (t == 0u) {
+                partial[b] = part[0];
+            }
+            workgroupBarrier();
+        }
+        if (blocks > 1u) {
+            var v = vec4<f32>(0.0);
+            if (t < blocks) {
+                v = partial[t];
+            }
+            part[t] = v;
+            workgroupBarrier();
+            tree(t);
+            if (t == 0u) {
+                partial[0] = part[0];
+            }
+            workgroupBarrier();
+        }
+        if (observe && t == 0u) {
+            out[o + seg] = partial[0];
+        }
+        workgroupBarrier();
+    }
+    if (observe) {
+        for (var c = t; c < p.nx; c += 256u) {
+            out[o + 4u + c] = acc[off + c];
+        }
+        for (var r = t; r < p.ny; r += 256u) {
+            let tr = trail[sys * p.ny + r];
+            out[o + 4u + p.nx + r] = vec4<f32>(tr.x, tr.y, 0.0, 0.0);
+        }
+    }
+    workgroupBarrier();
+    if (observe) {
+        for (var e = t; e < n; e += 256u) {
+            acc[off + e] = vec4<f32>(0.0);
+        }
+        for (var r = t; r < p.ny; r += 256u) {
+            trail[sys * p.ny + r] = vec2<f32>(bitcast<f32>(0xff800000u), bitcast<f32>(0x7f800000u));
+        }
+    }
+}

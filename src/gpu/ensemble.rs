@@ -1,0 +1,442 @@
+//! `Ensemble`: many independent small systems (same X × Y ≤ 1024 spheres,
+//! their own parameters, bases and piston schedules) in the same dispatches
+//! (issue 4: a sweep of 64 small sliders runs as one batch). Each system's
+//! arithmetic is that of the one-workgroup loop, so its results equal a
+//! [`super::GpuStepper`] run bit for bit. Rounds: every system advances its
+//! own number of steps (0 … WALLS_CAP) in one dispatch; observed systems are
+//! reduced and read back together.
+
+use super::context::GpuContext;
+use super::layout::StepParams;
+use super::shaders;
+use crate::error::{Error, Result};
+use crate::model::{ParticleState, System};
+use crate::stepper::{Flush, Observation, Sample};
+use std::sync::Arc;
+use wgpu::util::DeviceExt;
+
+/// Most steps of one system in one round.
+pub const WALLS_CAP: usize = 1024;
+/// Largest system the ensemble kernel holds in one workgroup.
+pub const ENSEMBLE_MAX_SPHERES: u64 = 1024;
+
+/// What one system does in a round.
+#[derive(Debug, Clone, Copy)]
+pub struct EnsReq<'a> {
+    /// Piston walls (relative to the system's frame), at most WALLS_CAP.
+    pub walls: &'a [f64],
+    /// Keep the sample terms of the first step.
+    pub sample: bool,
+    /// Reduce, read back and reset the accumulators after the steps.
+    pub observe: bool,
+}
+
+/// A batch of systems on one device.
+pub struct Ensemble {
+    ctx: Arc<GpuContext>,
+    params: Vec<StepParams>,
+    frames: Vec<i64>,
+    shifts: Vec<i64>,
+    nx: u32,
+    ny: u32,
+    params_buf: wgpu::Buffer,
+    walls_buf: wgpu::Buffer,
+    state: wgpu::Buffer,
+    out: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    state_staging: wgpu::Buffer,
+    step_pipe: wgpu::ComputePipeline,
+    reduce_pipe: wgpu::ComputePipeline,
+    bind_group: wgpu::BindGroup,
+}
+
+fn entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+impl Ensemble {
+    /// Uploads the systems (all of the same X × Y, at most 1024 spheres) at
+    /// their states (frame 0).
+    pub fn new(
+        ctx: Arc<GpuContext>,
+        systems: &[&System],
+        states: &[Vec<ParticleState>],
+    ) -> Result<Self> {
+        let Some(first) = systems.first() else {
+            return Err(Error::Gpu("an ensemble needs at least one system".into()));
+        };
+        let (nx, ny) = (first.params.nx, first.params.ny);
+        let n = nx * ny;
+        if systems
+            .iter()
+            .any(|s| s.params.nx != nx || s.params.ny != ny)
+        {
+            return Err(Error::Gpu(
+                "an ensemble's systems must all have the same X × Y".into(),
+            ));
+        }
+        let lim = &ctx.limits;
+        if n as u64 > ENSEMBLE_MAX_SPHERES
+            || n > lim.max_compute_invocations_per_workgroup
+            || lim.max_compute_workgroup_storage_size < 16 * 1024 + 16 * 260
+        {
+            return Err(Error::Gpu(format!(
+                "{nx} × {ny} sliders do not fit one workgroup on {} (max_compute_invocations_per_workgroup = {}, at most {ENSEMBLE_MAX_SPHERES} spheres)",
+                ctx.info.name, lim.max_compute_invocations_per_workgroup
+            )));
+        }
+        let count = systems.len() as u32;
+        if count > lim.max_compute_workgroups_per_dimension {
+            return Err(Error::Gpu(format!(
+                "{count} systems exceed max_compute_workgroups_per_dimension = {}",
+                lim.max_compute_workgroups_per_dimension
+            )));
+        }
+        let dev = &ctx.device;
+        let mut params = Vec::with_capacity(systems.len());
+        let mut base32: Vec<[f32; 2]> = Vec::new();
+        for s in systems {
+            let start = base32.len() as u32;
+            base32.extend(
+                s.base
+                    .dx
+                    .iter()
+                    .zip(&s.base.z)
+                    .map(|(&a, &b)| [a as f32, b as f32]),
+            );
+            let mut p = StepParams::from_params(
+                &s.params,
+                s.base.len() as u32,
+                (start as i64 - s.base.j_min) as i32,
+            );
+            p.base_start = start;
+            params.push(p);
+        }
+        let st32: Vec<[f32; 4]> = states
+            .iter()
+            .flatten()
+            .map(|s| [s[0] as f32, s[1] as f32, s[2] as f32, s[3] as f32])
+            .collect();
+        if st32.len() != (n * count) as usize {
+            return Err(Error::Gpu("one state per system is needed".into()));
+        }
+        let bytes = st32.len() as u64 * 16;
+        if bytes > lim.max_storage_buffer_binding_size {
+            return Err(Error::Gpu(format!("{count} systems need {bytes} B of state, above max_storage_buffer_binding_size = {}", lim.max_storage_buffer_binding_size)));
+        }
+        let storage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
+        let mk = |label: &str, contents: &[u8]| {
+            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: storage,
+            })
+        };
+        let zeros = vec![[0f32; 4]; st32.len()];
+        let params_buf = mk("ensemble params", bytemuck::cast_slice(&params));
+        let base_buf = mk("ensemble bases", bytemuck::cast_slice(&base32));
+        let state = mk("ensemble state", bytemuck::cast_slice(&st32));
+        let acc = mk("ensemble accumulators", bytemuck::cast_slice(&zeros));
+        let obs: Vec<wgpu::Buffer> = (0..3)
+            .map(|k| {
+                mk(
+                    &format!("ensemble sample terms {k}"),
+                    bytemuck::cast_slice(&zeros),
+                )
+            })
+            .collect();
+        let trail = mk(
+            "ensemble trail",
+            bytemuck::cast_slice(&vec![
+                [f32::NEG_INFINITY, f32::INFINITY];
+                (ny * count) as usize
+            ]),
+        );
+        let walls_buf = mk(
+            "ensemble walls",
+            bytemuck::cast_slice(&vec![0f32; WALLS_CAP * count as usize]),
+        );
+        let out_size = (4 + nx + ny) as u64 * 16 * count as u64;
+        let out = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("ensemble observables"),
+            size: out_size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("ensemble staging"),
+            size: out_size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let state_staging = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("ensemble state staging"),
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ensemble layout"),
+            entries: &[
+                entry(0, true),
+                entry(1, true),
+                entry(2, false),
+                entry(3, false),
+                entry(4, false),
+                entry(5, false),
+                entry(6, false),
+                entry(7, false),
+                entry(8, true),
+                entry(9, false),
+            ],
+        });
+        let bufs = [
+            &params_buf,
+            &base_buf,
+            &state,
+            &acc,
+            &obs[0],
+            &obs[1],
+            &obs[2],
+            &trail,
+            &walls_buf,
+            &out,
+        ];
+        let entries: Vec<wgpu::BindGroupEntry> = bufs
+            .iter()
+            .enumerate()
+            .map(|(b, buf)| wgpu::BindGroupEntry {
+                binding: b as u32,
+                resource: buf.as_entire_binding(),
+            })
+            .collect();
+        let bind_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ensemble bind group"),
+            layout: &layout,
+            entries: &entries,
+        });
+        let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("ensemble pipeline layout"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("step_ensemble.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(shaders::step_ensemble().into()),
+        });
+        let wg = n.next_power_of_two().clamp(32, 1024);
+        let step_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("step_ensemble"),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some("step_ensemble"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("WG", wg as f64)],
+                ..Default::default()
+            },
+            cache: None,
+        });
+        let reduce_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("reduce_ensemble"),
+            layout: Some(&pl),
+            module: &module,
+            entry_point: Some("reduce_ensemble"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        Ok(Ensemble {
+            frames: vec![0; systems.len()],
+            shifts: vec![0; systems.len()],
+            params,
+            nx,
+            ny,
+            params_buf,
+            walls_buf,
+            state,
+            out,
+            staging,
+            state_staging,
+            step_pipe,
+            reduce_pipe,
+            bind_group,
+            ctx,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.params.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.params.is_empty()
+    }
+
+    /// The frame of system `s` (x = frame + col + ux).
+    pub fn frame(&self, s: usize) -> i64 {
+        self.frames[s]
+    }
+
+    /// Moves system `s`'s frame by `shift` columns, applied on the device at
+    /// the start of the next round (the same ux −= shift as rebase.wgsl).
+    pub fn rebase(&mut self, s: usize, shift: i64) {
+        self.shifts[s] += shift;
+        self.frames[s] += shift;
+        self.params[s].base_origin += shift as i32;
+    }
+
+    fn read(&self, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let slice = buf.slice(..size);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        rx.recv()
+            .map_err(|e| Error::Gpu(format!("buffer map callback lost: {e}")))?
+            .map_err(|e| Error::Gpu(format!("mapping a buffer failed: {e}")))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Gpu(format!("reading a mapped buffer failed: {e}")))?
+            .to_vec();
+        buf.unmap();
+        Ok(data)
+    }
+
+    /// One round: each system with a request advances its steps; the
+    /// observed ones return their observation.
+    pub fn round(&mut self, reqs: &[Option<EnsReq>]) -> Result<Vec<Option<Observation>>> {
+        let count = self.params.len();
+        let mut walls = vec![0f32; WALLS_CAP * count];
+        let mut any_observe = false;
+        for (s, r) in reqs.iter().enumerate().take(count) {
+            let p = &mut self.params[s];
+            p.shift = self.shifts[s] as f32;
+            self.shifts[s] = 0;
+            match r {
+                Some(r) => {
+                    if r.walls.len() > WALLS_CAP {
+                        return Err(Error::Gpu(format!(
+                            "{} steps in one round, at most {WALLS_CAP}",
+                            r.walls.len()
+                        )));
+                    }
+                    for (d, w) in walls[s * WALLS_CAP..].iter_mut().zip(r.walls) {
+                        *d = *w as f32;
+                    }
+                    p.n_steps = r.walls.len() as u32;
+                    p.sample = r.sample as u32;
+                    p.observe = r.observe as u32;
+                    any_observe |= r.observe;
+                }
+                None => {
+                    p.n_steps = 0;
+                    p.sample = 0;
+                    p.observe = 0;
+                }
+            }
+        }
+        let q = &self.ctx.queue;
+        q.write_buffer(&self.params_buf, 0, bytemuck::cast_slice(&self.params));
+        q.write_buffer(&self.walls_buf, 0, bytemuck::cast_slice(&walls));
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("ensemble round"),
+            });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("ensemble round"),
+                timestamp_writes: None,
+            });
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_pipeline(&self.step_pipe);
+            pass.dispatch_workgroups(count as u32, 1, 1);
+            if any_observe {
+                pass.set_pipeline(&self.reduce_pipe);
+                pass.dispatch_workgroups(count as u32, 1, 1);
+            }
+        }
+        let stride = (4 + self.nx + self.ny) as usize;
+        let size = (stride * count * 16) as u64;
+        if any_observe {
+            enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, size);
+        }
+        q.submit([enc.finish()]);
+        if !any_observe {
+            return Ok(vec![None; count]);
+        }
+        let bytes = self.read(&self.staging, size)?;
+        let f: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+        let (nx, ny) = (self.nx as usize, self.ny as usize);
+        Ok(reqs
+            .iter()
+            .enumerate()
+            .map(|(s, r)| {
+                let r = r.as_ref().filter(|r| r.observe)?;
+                let o = &f[s * stride..(s + 1) * stride];
+                let v = |k: usize, c: usize| o[k][c] as f64;
+                let sample = r.sample.then(|| Sample {
+                    base_fx: v(0, 0),
+                    base_fy: v(0, 1),
+                    piston_f: v(0, 2),
+                    junctions: v(0, 3),
+                    kinetic: v(1, 0),
+                    lattice: v(1, 1),
+                    contact: v(1, 2),
+                    gravity: v(1, 3),
+                    sum_ux: v(2, 0),
+                    sum_vx: v(2, 1),
+                    bottom_in_contact: v(2, 2),
+                });
+                let row0 = &o[4..4 + nx];
+                let tr = &o[4 + nx..4 + nx + ny];
+                Some(Observation {
+                    sample,
+                    flush: Flush {
+                        piston_work: v(3, 0),
+                        dissipation: v(3, 1),
+                        bottom_work: row0.iter().map(|a| a[2] as f64).collect(),
+                        bottom_dx: row0.iter().map(|a| a[3] as f64).collect(),
+                        trail_max: tr
+                            .iter()
+                            .map(|t| t[0] as f64)
+                            .fold(f64::NEG_INFINITY, f64::max),
+                        trail_min: tr.iter().map(|t| t[1] as f64).fold(f64::INFINITY, f64::min),
+                    },
+                })
+            })
+            .collect())
+    }
+
+    /// The raw f32 state of system `s` (pending shifts not yet applied).
+    pub fn state_f32(&self, s: usize) -> Result<Vec<[f32; 4]>> {
+        let n = (self.nx * self.ny) as u64;
+        let size = n * 16 * self.params.len() as u64;
+        let mut enc = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("ensemble state"),
+            });
+        enc.copy_buffer_to_buffer(&self.state, 0, &self.state_staging, 0, size);
+        self.ctx.queue.submit([enc.finish()]);
+        let bytes = self.read(&self.state_staging, size)?;
+        let all: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+        Ok(all[s * n as usize..(s + 1) * n as usize].to_vec())
+    }
+}

@@ -1,0 +1,107 @@
+//! The ensemble kernel (issue 4 item 2): independent small systems in the
+//! same dispatches give exactly what each gives alone on the CPU twin.
+
+mod common;
+mod gpu_common;
+
+use slidefric_gpu::cpu::CpuStepper;
+use slidefric_gpu::gpu::{EnsReq, Ensemble};
+use slidefric_gpu::{study, Stepper, System};
+
+#[test]
+fn ensemble_members_match_their_cpu_twins_step_for_step() {
+    let Some(ctx) = gpu_common::gpu() else { return };
+    let systems: Vec<System> = [
+        ("0.1", "-1.0", 1, "bottom"),
+        ("0.3", "-2.0", 2, "bottom"),
+        ("0.05", "-0.5", 3, "all"),
+    ]
+    .iter()
+    .map(|(v, g, seed, rows)| {
+        let t = format!(
+            "{}\n[load]\ng = {g}\n[base]\nseed = {seed}\n[contact]\nrows = \"{rows}\"\n",
+            common::SMALL.replace("v = 0.2", &format!("v = {v}"))
+        );
+        System::new(common::params(&t)).unwrap()
+    })
+    .collect();
+    let states: Vec<_> = systems.iter().map(study::start_state).collect();
+    let refs: Vec<&System> = systems.iter().collect();
+    let mut ens = Ensemble::new(ctx.clone(), &refs, &states).unwrap();
+    let mut cpus: Vec<CpuStepper<f32>> = systems
+        .iter()
+        .zip(&states)
+        .map(|(s, st)| CpuStepper::new(s, st))
+        .collect();
+    let mut k0 = vec![0usize; 3];
+    for round in 0..12 {
+        // Different lengths per system and per round; system 2 sits out
+        // every third round; all observe on even rounds.
+        let lens = [300usize, 170, if round % 3 == 2 { 0 } else { 230 }];
+        let walls: Vec<Vec<f64>> = (0..3)
+            .map(|s| {
+                (k0[s]..k0[s] + lens[s])
+                    .map(|k| {
+                        systems[s]
+                            .schedule
+                            .position(k as f64 * systems[s].params.dt)
+                            + 1.0
+                            + 0.2
+                            - ens.frame(s) as f64
+                    })
+                    .collect()
+            })
+            .collect();
+        let reqs: Vec<Option<EnsReq>> = (0..3)
+            .map(|s| {
+                (lens[s] > 0).then(|| EnsReq {
+                    walls: &walls[s],
+                    sample: round % 2 == 0,
+                    observe: round % 2 == 0,
+                })
+            })
+            .collect();
+        let got = ens.round(&reqs).unwrap();
+        for s in 0..3 {
+            if lens[s] == 0 {
+                assert!(got[s].is_none());
+                continue;
+            }
+            cpus[s].advance(&walls[s], round % 2 == 0).unwrap();
+            k0[s] += lens[s];
+            if round % 2 == 0 {
+                let oc = cpus[s].observe(true).unwrap();
+                let og = got[s].clone().unwrap();
+                assert_eq!(
+                    oc.sample.unwrap().junctions,
+                    og.sample.unwrap().junctions,
+                    "system {s} round {round}"
+                );
+                assert!(
+                    (oc.flush.piston_work - og.flush.piston_work).abs()
+                        <= 1e-5 * (1.0 + oc.flush.piston_work.abs())
+                );
+                assert_eq!(oc.flush.trail_max as f32, og.flush.trail_max as f32);
+            }
+        }
+        if round == 5 {
+            ens.rebase(1, 1);
+            cpus[1].rebase(1).unwrap();
+        }
+    }
+    for s in 0..3 {
+        let g = ens.state_f32(s).unwrap();
+        for (i, (c, gg)) in cpus[s].state_raw().iter().zip(&g).enumerate() {
+            if ctx.is_llvmpipe() {
+                assert_eq!(c, gg, "system {s} sphere {i}");
+            } else {
+                for f in 0..4 {
+                    assert!(
+                        (c[f] - gg[f]).abs() < 1e-3 * (1.0 + c[f].abs()),
+                        "system {s} sphere {i} field {f}"
+                    );
+                }
+            }
+        }
+    }
+}
