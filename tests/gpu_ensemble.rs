@@ -33,7 +33,7 @@ fn ensemble_members_match_their_cpu_twins_step_for_step() {
         .zip(&states)
         .map(|(s, st)| CpuStepper::new(s, st))
         .collect();
-    let mut k0 = vec![0usize; 3];
+    let mut k0 = [0usize; 3];
     for round in 0..12 {
         // Different lengths per system and per round; system 2 sits out
         // every third round; all observe on even rounds.
@@ -89,9 +89,9 @@ fn ensemble_members_match_their_cpu_twins_step_for_step() {
             cpus[1].rebase(1).unwrap();
         }
     }
-    for s in 0..3 {
+    for (s, cpu) in cpus.iter().enumerate() {
         let g = ens.state_f32(s).unwrap();
-        for (i, (c, gg)) in cpus[s].state_raw().iter().zip(&g).enumerate() {
+        for (i, (c, gg)) in cpu.state_raw().iter().zip(&g).enumerate() {
             if ctx.is_llvmpipe() {
                 assert_eq!(c, gg, "system {s} sphere {i}");
             } else {
