@@ -25,14 +25,38 @@ pub struct CpuStepper<T: Real> {
     base_origin: i64,
     frame: i64,
     cur: Vec<[T; 4]>,
-    next: Vec<[T; 4]>,
+    out: Outputs<T>,
     /// Forward bonds (step::FORWARD) of the previous and the current row.
     bonds: [Vec<[[T; 5]; 4]>; 2],
+}
+
+/// What a step writes: the next state, the accumulators, the trail extremes
+/// and the sample terms.
+struct Outputs<T> {
+    next: Vec<[T; 4]>,
     acc: Vec<[T; 4]>,
     /// Per row of column 0: [max, min] of x − wall since the last flush.
     trail: Vec<[T; 2]>,
     /// Per sphere, the three sample vectors of the last sampled step.
     obs: Vec<[[T; 4]; 3]>,
+}
+
+impl<T: Real> Outputs<T> {
+    /// Stores sphere i's step (the accumulators add up, as in step.wgsl).
+    fn store(&mut self, i: usize, row: usize, first_col: bool, r: &ParticleStep<T>, sample: bool) {
+        self.next[i] = r.state;
+        for (ak, rk) in self.acc[i].iter_mut().zip(r.acc) {
+            *ak = *ak + rk;
+        }
+        if first_col {
+            let t = &mut self.trail[row];
+            t[0] = t[0].max(r.trail);
+            t[1] = t[1].min(r.trail);
+        }
+        if sample {
+            self.obs[i] = r.obs;
+        }
+    }
 }
 
 impl<T: Real> CpuStepper<T> {
@@ -60,15 +84,17 @@ impl<T: Real> CpuStepper<T> {
                 .collect(),
             base_origin: frame - system.base.j_min,
             frame,
-            next: cur.clone(),
+            out: Outputs {
+                next: cur.clone(),
+                acc: vec![[T::zero(); 4]; n],
+                trail: vec![[T::neg_infinity(), T::infinity()]; p.ny as usize],
+                obs: vec![[[T::zero(); 4]; 3]; n],
+            },
             cur,
             bonds: [
                 vec![[[T::zero(); 5]; 4]; p.nx as usize],
                 vec![[[T::zero(); 5]; 4]; p.nx as usize],
             ],
-            acc: vec![[T::zero(); 4]; n],
-            trail: vec![[T::neg_infinity(), T::infinity()]; p.ny as usize],
-            obs: vec![[[T::zero(); 4]; 3]; n],
         }
     }
 
@@ -130,22 +156,10 @@ impl<T: Real> CpuStepper<T> {
                     wall,
                     sample,
                 );
-                self.next[i] = r.state;
-                let a = &mut self.acc[i];
-                for (ak, rk) in a.iter_mut().zip(r.acc) {
-                    *ak = *ak + rk;
-                }
-                if col == 0 {
-                    let t = &mut self.trail[row];
-                    t[0] = t[0].max(r.trail);
-                    t[1] = t[1].min(r.trail);
-                }
-                if sample {
-                    self.obs[i] = r.obs;
-                }
+                self.out.store(i, row, col == 0, &r, sample);
             }
         }
-        std::mem::swap(&mut self.cur, &mut self.next);
+        std::mem::swap(&mut self.cur, &mut self.out.next);
     }
 
     /// One step of every sphere by the plain gather of step_particle: the
@@ -166,22 +180,10 @@ impl<T: Real> CpuStepper<T> {
                     wall,
                     sample,
                 );
-                self.next[i] = r.state;
-                let a = &mut self.acc[i];
-                for (ak, rk) in a.iter_mut().zip(r.acc) {
-                    *ak = *ak + rk;
-                }
-                if col == 0 {
-                    let t = &mut self.trail[row];
-                    t[0] = t[0].max(r.trail);
-                    t[1] = t[1].min(r.trail);
-                }
-                if sample {
-                    self.obs[i] = r.obs;
-                }
+                self.out.store(i, row, col == 0, &r, sample);
             }
         }
-        std::mem::swap(&mut self.cur, &mut self.next);
+        std::mem::swap(&mut self.cur, &mut self.out.next);
     }
 
     /// The state in the stepper's own precision.
@@ -191,12 +193,12 @@ impl<T: Real> CpuStepper<T> {
 
     /// The per-sphere sample vectors of the last sampled step.
     pub fn obs_raw(&self) -> &[[[T; 4]; 3]] {
-        &self.obs
+        &self.out.obs
     }
 
     /// The per-sphere accumulators since the last observation.
     pub fn acc_raw(&self) -> &[[T; 4]] {
-        &self.acc
+        &self.out.acc
     }
 }
 
@@ -216,7 +218,7 @@ impl<T: Real> Stepper for CpuStepper<T> {
         let nx = self.c.nx;
         let sample = with_sample.then(|| {
             let mut s = Sample::default();
-            for o in &self.obs {
+            for o in &self.out.obs {
                 s.base_fx += o[0][0].to64();
                 s.base_fy += o[0][1].to64();
                 s.piston_f += o[0][2].to64();
@@ -238,7 +240,7 @@ impl<T: Real> Stepper for CpuStepper<T> {
             trail_min: f64::INFINITY,
             ..Flush::default()
         };
-        for (i, a) in self.acc.iter_mut().enumerate() {
+        for (i, a) in self.out.acc.iter_mut().enumerate() {
             f.piston_work += a[0].to64();
             f.dissipation += a[1].to64();
             if i < nx {
@@ -247,7 +249,7 @@ impl<T: Real> Stepper for CpuStepper<T> {
             }
             *a = [T::zero(); 4];
         }
-        for t in self.trail.iter_mut() {
+        for t in self.out.trail.iter_mut() {
             f.trail_max = f.trail_max.max(t[0].to64());
             f.trail_min = f.trail_min.min(t[1].to64());
             *t = [T::neg_infinity(), T::infinity()];

@@ -168,6 +168,28 @@ impl GpuContext {
         )
     }
 
+    /// Maps the first `size` bytes of `buf` (MAP_READ), copies them out and
+    /// unmaps: the whole map/poll dance of wgpu 30 in one place.
+    pub fn read_buffer(&self, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let slice = buf.slice(..size);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        rx.recv()
+            .map_err(|e| Error::Gpu(format!("buffer map callback lost: {e}")))?
+            .map_err(|e| Error::Gpu(format!("mapping a buffer failed: {e}")))?;
+        let data = slice
+            .get_mapped_range()
+            .map_err(|e| Error::Gpu(format!("reading a mapped buffer failed: {e}")))?
+            .to_vec();
+        buf.unmap();
+        Ok(data)
+    }
+
     /// Whether this is Mesa's software rasterizer, where f32 arithmetic
     /// matches the CPU twin bit for bit (WGPU-NOTES).
     pub fn is_llvmpipe(&self) -> bool {

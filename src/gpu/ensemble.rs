@@ -9,9 +9,10 @@
 use super::context::GpuContext;
 use super::layout::StepParams;
 use super::shaders;
+use super::stepper::observation;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
-use crate::stepper::{Flush, Observation, Sample};
+use crate::stepper::Observation;
 use std::sync::Arc;
 use wgpu::util::DeviceExt;
 
@@ -295,27 +296,6 @@ impl Ensemble {
         self.params[s].base_origin += shift as i32;
     }
 
-    fn read(&self, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
-        let slice = buf.slice(..size);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.ctx
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
-        rx.recv()
-            .map_err(|e| Error::Gpu(format!("buffer map callback lost: {e}")))?
-            .map_err(|e| Error::Gpu(format!("mapping a buffer failed: {e}")))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| Error::Gpu(format!("reading a mapped buffer failed: {e}")))?
-            .to_vec();
-        buf.unmap();
-        Ok(data)
-    }
-
     /// One round: each system with a request advances its steps; the
     /// observed ones return their observation.
     pub fn round(&mut self, reqs: &[Option<EnsReq>]) -> Result<Vec<Option<Observation>>> {
@@ -380,7 +360,7 @@ impl Ensemble {
         if !any_observe {
             return Ok(vec![None; count]);
         }
-        let bytes = self.read(&self.staging, size)?;
+        let bytes = self.ctx.read_buffer(&self.staging, size)?;
         let f: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
         let (nx, ny) = (self.nx as usize, self.ny as usize);
         Ok(reqs
@@ -389,36 +369,13 @@ impl Ensemble {
             .map(|(s, r)| {
                 let r = r.as_ref().filter(|r| r.observe)?;
                 let o = &f[s * stride..(s + 1) * stride];
-                let v = |k: usize, c: usize| o[k][c] as f64;
-                let sample = r.sample.then(|| Sample {
-                    base_fx: v(0, 0),
-                    base_fy: v(0, 1),
-                    piston_f: v(0, 2),
-                    junctions: v(0, 3),
-                    kinetic: v(1, 0),
-                    lattice: v(1, 1),
-                    contact: v(1, 2),
-                    gravity: v(1, 3),
-                    sum_ux: v(2, 0),
-                    sum_vx: v(2, 1),
-                    bottom_in_contact: v(2, 2),
-                });
-                let row0 = &o[4..4 + nx];
-                let tr = &o[4 + nx..4 + nx + ny];
-                Some(Observation {
-                    sample,
-                    flush: Flush {
-                        piston_work: v(3, 0),
-                        dissipation: v(3, 1),
-                        bottom_work: row0.iter().map(|a| a[2] as f64).collect(),
-                        bottom_dx: row0.iter().map(|a| a[3] as f64).collect(),
-                        trail_max: tr
-                            .iter()
-                            .map(|t| t[0] as f64)
-                            .fold(f64::NEG_INFINITY, f64::max),
-                        trail_min: tr.iter().map(|t| t[1] as f64).fold(f64::INFINITY, f64::min),
-                    },
-                })
+                let sums = [o[0], o[1], o[2], o[3]];
+                Some(observation(
+                    &sums,
+                    &o[4..4 + nx],
+                    o[4 + nx..4 + nx + ny].iter().map(|t| (t[0], t[1])),
+                    r.sample,
+                ))
             })
             .collect())
     }
@@ -435,7 +392,7 @@ impl Ensemble {
             });
         enc.copy_buffer_to_buffer(&self.state, 0, &self.state_staging, 0, size);
         self.ctx.queue.submit([enc.finish()]);
-        let bytes = self.read(&self.state_staging, size)?;
+        let bytes = self.ctx.read_buffer(&self.state_staging, size)?;
         let all: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
         Ok(all[s * n as usize..(s + 1) * n as usize].to_vec())
     }

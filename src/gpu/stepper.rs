@@ -104,6 +104,46 @@ fn grid(invocations: u64, wg: u64, max_dim: u32, what: &str) -> Result<(u32, u32
     Ok((max_dim, y as u32))
 }
 
+/// An observation from the device's sums `[obs0, obs1, obs2, acc]`, the
+/// bottom row's accumulators and the per-row trail extremes (max, min).
+pub(crate) fn observation(
+    sums: &[[f32; 4]; 4],
+    row0: &[[f32; 4]],
+    trail: impl Iterator<Item = (f32, f32)>,
+    with_sample: bool,
+) -> Observation {
+    let v = |slot: usize, c: usize| sums[slot][c] as f64;
+    let sample = with_sample.then(|| Sample {
+        base_fx: v(0, 0),
+        base_fy: v(0, 1),
+        piston_f: v(0, 2),
+        junctions: v(0, 3),
+        kinetic: v(1, 0),
+        lattice: v(1, 1),
+        contact: v(1, 2),
+        gravity: v(1, 3),
+        sum_ux: v(2, 0),
+        sum_vx: v(2, 1),
+        bottom_in_contact: v(2, 2),
+    });
+    let (mut tmax, mut tmin) = (f64::NEG_INFINITY, f64::INFINITY);
+    for (hi, lo) in trail {
+        tmax = tmax.max(hi as f64);
+        tmin = tmin.min(lo as f64);
+    }
+    Observation {
+        sample,
+        flush: Flush {
+            piston_work: v(3, 0),
+            dissipation: v(3, 1),
+            bottom_work: row0.iter().map(|a| a[2] as f64).collect(),
+            bottom_dx: row0.iter().map(|a| a[3] as f64).collect(),
+            trail_max: tmax,
+            trail_min: tmin,
+        },
+    }
+}
+
 /// The GPU stepper (f32).
 pub struct GpuStepper {
     ctx: Arc<GpuContext>,
@@ -565,28 +605,6 @@ impl GpuStepper {
         &self.ctx
     }
 
-    /// Maps `buf` (first `size` bytes), copies it out and unmaps.
-    fn read_mapped(&self, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
-        let slice = buf.slice(..size);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.ctx
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
-        rx.recv()
-            .map_err(|e| Error::Gpu(format!("buffer map callback lost: {e}")))?
-            .map_err(|e| Error::Gpu(format!("mapping a buffer failed: {e}")))?;
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| Error::Gpu(format!("reading a mapped buffer failed: {e}")))?
-            .to_vec();
-        buf.unmap();
-        Ok(data)
-    }
-
     /// The raw f32 state.
     pub fn state_f32(&mut self) -> Result<Vec<[f32; 4]>> {
         let size = self.p.n as u64 * 16;
@@ -598,7 +616,7 @@ impl GpuStepper {
             });
         enc.copy_buffer_to_buffer(&self.state[self.cur], 0, &self.state_staging, 0, size);
         self.ctx.queue.submit([enc.finish()]);
-        let bytes = self.read_mapped(&self.state_staging, size)?;
+        let bytes = self.ctx.read_buffer(&self.state_staging, size)?;
         Ok(bytemuck::cast_slice(&bytes).to_vec())
     }
 }
@@ -705,40 +723,21 @@ impl Stepper for GpuStepper {
         enc.clear_buffer(&self.acc, 0, None);
         enc.copy_buffer_to_buffer(&self.trail_init, 0, &self.trail, 0, ny * 8);
         self.ctx.queue.submit([enc.finish()]);
-        let bytes = self.read_mapped(&self.staging, 64 + nx * 16 + ny * 8)?;
-        let f: &[f32] = bytemuck::cast_slice(&bytes);
-        let v = |slot: usize, c: usize| f[slot * 4 + c] as f64;
-        let acc_slot = if with_sample { 3 } else { 0 };
-        let sample = with_sample.then(|| Sample {
-            base_fx: v(0, 0),
-            base_fy: v(0, 1),
-            piston_f: v(0, 2),
-            junctions: v(0, 3),
-            kinetic: v(1, 0),
-            lattice: v(1, 1),
-            contact: v(1, 2),
-            gravity: v(1, 3),
-            sum_ux: v(2, 0),
-            sum_vx: v(2, 1),
-            bottom_in_contact: v(2, 2),
-        });
-        let row0 = &f[16..16 + 4 * nx as usize];
-        let tr = &f[16 + 4 * nx as usize..];
-        let flush = Flush {
-            piston_work: v(acc_slot, 0),
-            dissipation: v(acc_slot, 1),
-            bottom_work: row0.chunks(4).map(|a| a[2] as f64).collect(),
-            bottom_dx: row0.chunks(4).map(|a| a[3] as f64).collect(),
-            trail_max: tr
-                .chunks(2)
-                .map(|t| t[0] as f64)
-                .fold(f64::NEG_INFINITY, f64::max),
-            trail_min: tr
-                .chunks(2)
-                .map(|t| t[1] as f64)
-                .fold(f64::INFINITY, f64::min),
+        let bytes = self.ctx.read_buffer(&self.staging, 64 + nx * 16 + ny * 8)?;
+        let f: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..64 + nx as usize * 16]);
+        let tr: &[[f32; 2]] = bytemuck::cast_slice(&bytes[64 + nx as usize * 16..]);
+        let zero = [0f32; 4];
+        let sums = if with_sample {
+            [f[0], f[1], f[2], f[3]]
+        } else {
+            [zero, zero, zero, f[0]]
         };
-        Ok(Observation { sample, flush })
+        Ok(observation(
+            &sums,
+            &f[4..],
+            tr.iter().map(|t| (t[0], t[1])),
+            with_sample,
+        ))
     }
 
     fn read_state(&mut self) -> Result<Vec<ParticleState>> {
