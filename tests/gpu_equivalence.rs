@@ -291,3 +291,23 @@ fn reduction_matches_its_cpu_twin_bit_for_bit() {
         assert!((s.kinetic - tree[1][0] as f64).abs() < 1e-4 * s.kinetic.abs());
     }
 }
+
+#[test]
+fn a_system_beyond_the_device_limits_is_refused_naming_the_limit() {
+    let Some(ctx) = gpu() else { return };
+    // 16 B per sphere; pick a slider just over the adapter's binding limit.
+    let max = ctx.limits.max_storage_buffer_binding_size;
+    let ny = 1024u64;
+    let nx = (max / 16 / ny + 1).min(1 << 24);
+    if nx * ny > 1 << 28 {
+        return; // the adapter allows more than any config can ask for
+    }
+    let p = common::params(&common::SMALL.replace("x = 16\ny = 4", &format!("x = {nx}\ny = {ny}")));
+    let sys = System::new(p).unwrap();
+    let st = vec![[0.0, 1.0, 0.0, 0.0]; sys.params.n_particles() as usize];
+    let e = GpuStepper::new(ctx.clone(), &sys, &st, GpuOptions::default())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("max_storage_buffer_binding_size"), "{e}");
+}
