@@ -832,11 +832,15 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
     };
     let steps_f = (total_time / dt).ceil();
     if steps_f > 1e15 {
+        let (key, value) = match dur {
+            Some(t) => ("run.duration", t),
+            None => ("run.distance", dist.unwrap_or(total_time)),
+        };
         return Err(Error::config(
-            "run.duration",
-            total_time,
+            key,
+            value,
             "at most 1e15 steps",
-            "far too many steps for this dt",
+            format!("{steps_f:.3e} steps of dt = {dt:.3e}: far too many; shorten the run"),
         ));
     }
     p.steps = steps_f as u64;
