@@ -183,6 +183,9 @@ pub fn finish_particle<T: Real>(
         for m in 0..4 {
             let j_rel = j0 + m;
             let b = j_rel + base_origin;
+            // common.wgsl checks base_start ≤ b < base_start + base_len, as
+            // step_ensemble.wgsl keeps every system's base in one buffer;
+            // here `base` is this system's alone (base_start = 0).
             if b < 0 || b >= base.len() as i64 {
                 continue;
             }
