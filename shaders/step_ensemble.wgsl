@@ -69,15 +69,7 @@ fn step_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
         var next = vec4<f32>(0.0);
         if (live) {
             let me = cur[i];
-            var b = Bonds(vec4<f32>(0.0), 0.0);
-            if (right) { b = add_bond(b, me, cur[i + 1u], 1.0, false, sample); }
-            if (right && up) { b = add_bond(b, me, cur[i + 1u + nx], 1.0, true, sample); }
-            if (up) { b = add_bond(b, me, cur[i + nx], 0.0, false, sample); }
-            if (left && up) { b = add_bond(b, me, cur[i - 1u + nx], -1.0, true, sample); }
-            if (left) { b = add_bond(b, me, cur[i - 1u], -1.0, false, sample); }
-            if (left && down) { b = add_bond(b, me, cur[i - 1u - nx], -1.0, true, sample); }
-            if (down) { b = add_bond(b, me, cur[i - nx], 0.0, false, sample); }
-            if (right && down) { b = add_bond(b, me, cur[i + 1u - nx], 1.0, true, sample); }
+            let b = gather_bonds(i, nx, me, left, right, down, up, sample);
             let o = finish_particle(col, row, me, b, walls[sys * WALLS_CAP + k], sample);
             next = o.state;
             a = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);

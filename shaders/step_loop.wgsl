@@ -5,7 +5,8 @@
 // results are bit-identical to it and to the CPU twin on llvmpipe.
 // Dispatch: one workgroup of WG ≥ n invocations (WG is a pipeline override,
 // n ≤ 1024), P.n_steps steps per dispatch.
-// Mirrors src/cpu/step.rs (step_particle) and CpuStepper::step_once.
+// Mirrors src/cpu/step.rs (step_particle) and CpuStepper::step_once; the
+// bond gather is in gather_wg.wgsl.
 //
 //   @binding(0) P          uniform StepParams (n_steps, sample)  (common.wgsl)
 //   @binding(1) base       storage read                         (common.wgsl)
@@ -61,15 +62,7 @@ fn step_loop(@builtin(local_invocation_index) i: u32) {
         var next = vec4<f32>(0.0);
         if (live) {
             let me = cur[i];
-            var b = Bonds(vec4<f32>(0.0), 0.0);
-            if (right) { b = add_bond(b, me, cur[i + 1u], 1.0, false, sample); }
-            if (right && up) { b = add_bond(b, me, cur[i + 1u + nx], 1.0, true, sample); }
-            if (up) { b = add_bond(b, me, cur[i + nx], 0.0, false, sample); }
-            if (left && up) { b = add_bond(b, me, cur[i - 1u + nx], -1.0, true, sample); }
-            if (left) { b = add_bond(b, me, cur[i - 1u], -1.0, false, sample); }
-            if (left && down) { b = add_bond(b, me, cur[i - 1u - nx], -1.0, true, sample); }
-            if (down) { b = add_bond(b, me, cur[i - nx], 0.0, false, sample); }
-            if (right && down) { b = add_bond(b, me, cur[i + 1u - nx], 1.0, true, sample); }
+            let b = gather_bonds(i, nx, me, left, right, down, up, sample);
             let o = finish_particle(col, row, me, b, W.w[k / 4u][k % 4u], sample);
             next = o.state;
             a = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);

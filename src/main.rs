@@ -207,6 +207,26 @@ fn load(path: &Path, set: &[String]) -> anyhow::Result<(Config, Params)> {
     Ok((cfg, params))
 }
 
+/// A flag that Ctrl-C sets; runs and sweeps stop cleanly at the next batch.
+fn ctrl_c_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let interrupt = Arc::new(AtomicBool::new(false));
+    let flag = interrupt.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
+        .context("installing the Ctrl-C handler")?;
+    Ok(interrupt)
+}
+
+/// A progress bar on a terminal, log lines otherwise, nothing with -q.
+fn progress_mode(quiet: bool) -> Progress {
+    if quiet {
+        Progress::Quiet
+    } else if std::io::stderr().is_terminal() {
+        Progress::Bar
+    } else {
+        Progress::Log
+    }
+}
+
 fn print_check(p: &Params) {
     println!(
         "slider            {} × {} = {} spheres",
@@ -318,20 +338,9 @@ fn run_cmd(
     let system = System::new(params)?;
     let state = study::start_state(&system);
     let mut stepper = Device::open(device)?.stepper(&system, &state, GpuOptions::default())?;
-    let interrupt = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupt.clone();
-        ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-            .context("installing the Ctrl-C handler")?;
-    }
+    let interrupt = ctrl_c_flag()?;
     let p = &system.params;
-    let progress = if quiet {
-        Progress::Quiet
-    } else if std::io::stderr().is_terminal() {
-        Progress::Bar
-    } else {
-        Progress::Log
-    };
+    let progress = progress_mode(quiet);
     if !quiet {
         eprintln!(
             "running {} ({} × {}, {} steps, {:.3e} particle-steps) on {} → {}",
@@ -591,19 +600,8 @@ fn main() -> anyhow::Result<()> {
                     }),
                 },
             };
-            let interrupt = Arc::new(AtomicBool::new(false));
-            {
-                let flag = interrupt.clone();
-                ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-                    .context("installing the Ctrl-C handler")?;
-            }
-            let progress = if quiet {
-                Progress::Quiet
-            } else if std::io::stderr().is_terminal() {
-                Progress::Bar
-            } else {
-                Progress::Log
-            };
+            let interrupt = ctrl_c_flag()?;
+            let progress = progress_mode(quiet);
             if !quiet {
                 eprintln!(
                     "sweep {}: {} runs ({} in shard {k}/{n}), {:.3e} particle-steps → {}",

@@ -2,7 +2,8 @@
 //! (issue 4 item 7). Needs root and Debian's slurm-wlm + munge, which .ci/run
 //! installs before setting SLIDEFRIC_SLURM_TEST=1; otherwise it skips loudly.
 
-use std::path::Path;
+mod common;
+
 use std::process::Command;
 
 const SWEEP: &str = r#"
@@ -24,18 +25,6 @@ replicas = 2
 key = "load.g"
 lin = { from = -0.5, to = -2.0, points = 3 }
 "#;
-
-fn without_wall_time(dir: &Path) -> (String, String) {
-    let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
-    let csv: String = csv
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string() + "\n")
-        .collect();
-    (
-        csv,
-        std::fs::read_to_string(dir.join("sweep.json")).unwrap(),
-    )
-}
 
 #[test]
 fn sbatch_array_and_merge_equal_the_unsharded_sweep() {
@@ -74,7 +63,7 @@ fn sbatch_array_and_merge_equal_the_unsharded_sweep() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(
-        without_wall_time(&work.path().join("out")),
-        without_wall_time(&whole)
+        common::sweep_results(&work.path().join("out")),
+        common::sweep_results(&whole)
     );
 }

@@ -6,6 +6,8 @@ mod gpu_common;
 use slidefric_gpu::study::sweep::SweepPlan;
 use slidefric_gpu::study::sweep_exec::{merge, run_sweep, Executor, SweepOptions};
 use slidefric_gpu::study::Progress;
+mod common;
+
 use std::path::Path;
 
 const TINY: &str = r#"
@@ -47,18 +49,6 @@ fn opts(out: &Path) -> SweepOptions {
 }
 
 /// runs.csv without the wall-time column, and sweep.json.
-fn results(out: &Path) -> (String, String) {
-    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
-    let csv: String = csv
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string() + "\n")
-        .collect();
-    (
-        csv,
-        std::fs::read_to_string(out.join("sweep.json")).unwrap(),
-    )
-}
-
 #[test]
 fn expansion_of_ranges_replicas_and_products() {
     let p = plan(TINY);
@@ -145,8 +135,12 @@ fn shards_merged_equal_the_whole_sweep_and_resume_skips_done_runs() {
         &[s1.path().to_path_buf(), s2.path().to_path_buf()],
     )
     .unwrap();
-    assert_eq!(results(whole.path()), results(merged.path()));
-    let sweep: serde_json::Value = serde_json::from_str(&results(whole.path()).1).unwrap();
+    assert_eq!(
+        common::sweep_results(whole.path()),
+        common::sweep_results(merged.path())
+    );
+    let sweep: serde_json::Value =
+        serde_json::from_str(&common::sweep_results(whole.path()).1).unwrap();
     assert!(
         sweep["fits"]["rate_state"]["a_minus_b"].is_number(),
         "{}",
@@ -178,7 +172,10 @@ fn shards_merged_equal_the_whole_sweep_and_resume_skips_done_runs() {
     )
     .unwrap();
     assert_eq!((o.completed, o.skipped), (1, 5));
-    assert_eq!(results(whole.path()), results(merged.path()));
+    assert_eq!(
+        common::sweep_results(whole.path()),
+        common::sweep_results(merged.path())
+    );
 }
 
 #[test]
@@ -283,7 +280,10 @@ fn batched_gpu_sweep_equals_one_run_at_a_time() {
     )
     .unwrap();
     assert_eq!((oa.completed, ob.completed), (6, 6));
-    assert_eq!(results(a.path()), results(b.path()));
+    assert_eq!(
+        common::sweep_results(a.path()),
+        common::sweep_results(b.path())
+    );
     let s = std::fs::read_to_string(a.path().join("runs/run_0002/summary.json")).unwrap();
     assert!(s.contains("ensemble of 6"), "ran batched");
 }

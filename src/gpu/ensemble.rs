@@ -10,6 +10,7 @@ use super::context::GpuContext;
 use super::layout::StepParams;
 use super::shaders;
 use super::stepper::observation;
+use super::{staging_buffer, storage_entry, whole};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;
@@ -49,19 +50,6 @@ pub struct Ensemble {
     step_pipe: wgpu::ComputePipeline,
     reduce_pipe: wgpu::ComputePipeline,
     bind_group: wgpu::BindGroup,
-}
-
-fn entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 impl Ensemble {
@@ -175,31 +163,21 @@ impl Ensemble {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("ensemble staging"),
-            size: out_size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let state_staging = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("ensemble state staging"),
-            size: bytes,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = staging_buffer(dev, "ensemble staging", out_size);
+        let state_staging = staging_buffer(dev, "ensemble state staging", bytes);
         let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("ensemble layout"),
             entries: &[
-                entry(0, true),
-                entry(1, true),
-                entry(2, false),
-                entry(3, false),
-                entry(4, false),
-                entry(5, false),
-                entry(6, false),
-                entry(7, false),
-                entry(8, true),
-                entry(9, false),
+                storage_entry(0, true),
+                storage_entry(1, true),
+                storage_entry(2, false),
+                storage_entry(3, false),
+                storage_entry(4, false),
+                storage_entry(5, false),
+                storage_entry(6, false),
+                storage_entry(7, false),
+                storage_entry(8, true),
+                storage_entry(9, false),
             ],
         });
         let bufs = [
@@ -217,10 +195,7 @@ impl Ensemble {
         let entries: Vec<wgpu::BindGroupEntry> = bufs
             .iter()
             .enumerate()
-            .map(|(b, buf)| wgpu::BindGroupEntry {
-                binding: b as u32,
-                resource: buf.as_entire_binding(),
-            })
+            .map(|(b, buf)| whole(b as u32, buf))
             .collect();
         let bind_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("ensemble bind group"),

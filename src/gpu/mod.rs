@@ -12,19 +12,76 @@ pub use context::{list_adapters, AdapterReport, Api, GpuContext, NO_ADAPTER_HINT
 pub use ensemble::{EnsReq, Ensemble, ENSEMBLE_MAX_SPHERES, WALLS_CAP};
 pub use stepper::{GpuOptions, GpuStepper, Mode};
 
+// Bind-group and buffer helpers shared by the GPU stepper and the ensemble.
+
+pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+pub(crate) fn uniform_entry(binding: u32, dynamic: Option<u64>) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: dynamic.is_some(),
+            min_binding_size: dynamic.and_then(wgpu::BufferSize::new),
+        },
+        count: None,
+    }
+}
+
+pub(crate) fn whole(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: buf.as_entire_binding(),
+    }
+}
+
+pub(crate) fn sized(binding: u32, buf: &wgpu::Buffer, size: u64) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: buf,
+            offset: 0,
+            size: wgpu::BufferSize::new(size),
+        }),
+    }
+}
+
+/// A MAP_READ buffer that results are copied into for reading back.
+pub(crate) fn staging_buffer(dev: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    dev.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
 /// WGSL sources, composed by plain concatenation of common.wgsl and the
 /// stage file (STYLE.md: no preprocessor).
 pub mod shaders {
     pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
     pub const STEP: &str = include_str!("../../shaders/step.wgsl");
     pub const STEP_LOOP: &str = include_str!("../../shaders/step_loop.wgsl");
+    pub const GATHER_WG: &str = include_str!("../../shaders/gather_wg.wgsl");
     pub const REDUCE: &str = include_str!("../../shaders/reduce.wgsl");
     pub const REBASE: &str = include_str!("../../shaders/rebase.wgsl");
     pub const STEP_ENSEMBLE: &str = include_str!("../../shaders/step_ensemble.wgsl");
 
     /// The full source of the ensemble kernels.
     pub fn step_ensemble() -> String {
-        format!("{COMMON}\n{STEP_ENSEMBLE}")
+        format!("{COMMON}\n{GATHER_WG}\n{STEP_ENSEMBLE}")
     }
 
     /// The full source of the per-step kernel.
@@ -34,6 +91,6 @@ pub mod shaders {
 
     /// The full source of the one-workgroup step loop.
     pub fn step_loop() -> String {
-        format!("{COMMON}\n{STEP_LOOP}")
+        format!("{COMMON}\n{GATHER_WG}\n{STEP_LOOP}")
     }
 }

@@ -5,6 +5,7 @@
 use super::context::GpuContext;
 use super::layout::{RebaseParams, ReduceParams, StepIndex, StepParams, Walls, MAX_BATCH};
 use super::shaders;
+use super::{sized, staging_buffer, storage_entry, uniform_entry, whole};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::{Flush, Observation, Sample, Stepper};
@@ -42,50 +43,6 @@ struct ReducePlan {
 }
 
 const LOOP_MAX: u32 = 1024;
-
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-fn uniform_entry(binding: u32, dynamic: Option<u64>) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: dynamic.is_some(),
-            min_binding_size: dynamic.and_then(wgpu::BufferSize::new),
-        },
-        count: None,
-    }
-}
-
-fn whole(binding: u32, buf: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry {
-        binding,
-        resource: buf.as_entire_binding(),
-    }
-}
-
-fn sized(binding: u32, buf: &wgpu::Buffer, size: u64) -> wgpu::BindGroupEntry<'_> {
-    wgpu::BindGroupEntry {
-        binding,
-        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-            buffer: buf,
-            offset: 0,
-            size: wgpu::BufferSize::new(size),
-        }),
-    }
-}
 
 /// Workgroups for `invocations` at `wg` per group: 1-D up to the limit,
 /// then 2-D (x = the limit).
@@ -551,18 +508,8 @@ impl GpuStepper {
         });
 
         let staging_size = 64 + nx * 16 + ny * 8;
-        let staging = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("observables staging"),
-            size: staging_size,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let state_staging = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("state staging"),
-            size: bytes_state,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = staging_buffer(dev, "observables staging", staging_size);
+        let state_staging = staging_buffer(dev, "state staging", bytes_state);
 
         Ok(GpuStepper {
             p,

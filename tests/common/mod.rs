@@ -44,3 +44,17 @@ pub fn stepper(p: Params, state: Option<Vec<ParticleState>>) -> (System, CpuStep
     let s = CpuStepper::<f64>::new(&sys, &st);
     (sys, s)
 }
+
+/// runs.csv without its last column (wall time, which differs between two
+/// executions of the same runs), and sweep.json.
+pub fn sweep_results(out: &std::path::Path) -> (String, String) {
+    let csv = std::fs::read_to_string(out.join("runs.csv")).expect("runs.csv");
+    let csv: String = csv
+        .lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string() + "\n")
+        .collect();
+    (
+        csv,
+        std::fs::read_to_string(out.join("sweep.json")).expect("sweep.json"),
+    )
+}
