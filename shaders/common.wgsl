@@ -88,8 +88,13 @@ struct Bonds {
     pe: f32,
 }
 
-// One lattice bond of sphere `me` to neighbour `nb` at column offset dc.
-fn add_bond(acc: Bonds, me: vec4<f32>, nb: vec4<f32>, dc: f32, diag: bool, sample: bool) -> Bonds {
+// One lattice bond of sphere `me` to neighbour `nb` at column offset dc, on
+// `me`: (spring x, spring y, damping x, damping y) and ¼ k ext² (only when
+// `sample`). Seen from `nb` the force is exactly the negative (IEEE
+// subtraction is antisymmetric) and the energy the same, so a kernel may
+// compute a bond once for both ends (step.wgsl). Mirrors bond in
+// src/cpu/step.rs.
+fn bond(me: vec4<f32>, nb: vec4<f32>, dc: f32, diag: bool, sample: bool) -> Bonds {
     let rel = vec4<f32>(nb.x - me.x, nb.y - me.y, nb.z - me.z, nb.w - me.w);
     var k = P.k1;
     var d = 1.0;
@@ -101,12 +106,37 @@ fn add_bond(acc: Bonds, me: vec4<f32>, nb: vec4<f32>, dc: f32, diag: bool, sampl
     }
     let s = spring_force(dc + rel.x, rel.y, k, d);
     let dp = pair_damping(eta, rel.zw);
-    var out = acc;
-    out.f = vec4<f32>(acc.f.x + s.f.x, acc.f.y + s.f.y, acc.f.z + dp.x, acc.f.w + dp.y);
+    var pe = 0.0;
     if (sample) {
-        out.pe = acc.pe + 0.25 * k * s.ext * s.ext;
+        pe = 0.25 * k * s.ext * s.ext;
+    }
+    return Bonds(vec4<f32>(s.f.x, s.f.y, dp.x, dp.y), pe);
+}
+
+// Adds bond `b` (seen from this sphere) to the running sums, one addition per
+// component (add_bond in src/cpu/step.rs).
+fn add_pair(acc: Bonds, b: Bonds, sample: bool) -> Bonds {
+    var out = acc;
+    out.f = vec4<f32>(acc.f.x + b.f.x, acc.f.y + b.f.y, acc.f.z + b.f.z, acc.f.w + b.f.w);
+    if (sample) {
+        out.pe = acc.pe + b.pe;
     }
     return out;
+}
+
+// Adds bond `b` seen from its other end: acc − f equals acc + (−f) exactly.
+fn sub_pair(acc: Bonds, b: Bonds, sample: bool) -> Bonds {
+    var out = acc;
+    out.f = vec4<f32>(acc.f.x - b.f.x, acc.f.y - b.f.y, acc.f.z - b.f.z, acc.f.w - b.f.w);
+    if (sample) {
+        out.pe = acc.pe + b.pe;
+    }
+    return out;
+}
+
+// One lattice bond of sphere `me` to neighbour `nb`, added to the sums.
+fn add_bond(acc: Bonds, me: vec4<f32>, nb: vec4<f32>, dc: f32, diag: bool, sample: bool) -> Bonds {
+    return add_pair(acc, bond(me, nb, dc, diag, sample), sample);
 }
 
 struct Step {

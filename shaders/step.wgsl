@@ -1,9 +1,16 @@
-// step.wgsl — one time step of every sphere (MODEL §2, §5, §8): gather the
-// lattice bonds from the previous state, then finish_particle (common.wgsl).
-// Dispatch: one invocation per sphere on a 2-D grid, x = column (workgroups
-// of 64 along a row), y = row, so no invocation divides by nx. One dispatch
-// per step; the step index comes through a dynamic uniform offset.
-// Mirrors src/cpu/step.rs (step_particle) and CpuStepper::step_once.
+// step.wgsl — one time step of every sphere (MODEL §2, §5, §8): the lattice
+// bonds from the previous state, then finish_particle (common.wgsl).
+// Dispatch: one invocation per strip of STRIP columns × 2 rows, on a 2-D grid
+// (x = strip along a row, workgroups of 64; y = row pair), so no invocation
+// divides by nx. An invocation walks its strip column by column with a
+// window of three columns × four rows in registers and computes each bond
+// inside the strip once, for both ends: about 5.5 bond evaluations and 2
+// state loads per sphere instead of 8 and 9 (software adapters load storage
+// one lane and one component at a time). Every sphere still adds its eight
+// bonds in the gather order, so the result is bit-identical to the gather
+// (step_particle in src/cpu/step.rs) and to CpuStepper::step_once.
+// One dispatch per step; the step index comes through a dynamic uniform
+// offset.
 //
 //   @binding(0) P          uniform StepParams            (common.wgsl)
 //   @binding(1) base       storage read  vec2 per base sphere (common.wgsl)
@@ -38,33 +45,17 @@ struct StepIndex {
 @group(0) @binding(9) var<uniform> W: Walls;
 @group(0) @binding(10) var<uniform> S: StepIndex;
 
-@compute @workgroup_size(64)
-fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let nx = P.nx;
-    let col = gid.x;
-    let row = gid.y;
-    if (col >= nx || row >= P.ny) {
-        return;
-    }
-    let i = row * nx + col;
-    let me = state_in[i];
-    let sample = S.sample != 0u;
-    let left = col > 0u;
-    let right = col + 1u < nx;
-    let down = row > 0u;
-    let up = row + 1u < P.ny;
-    // Gather order (dcol, drow): (1,0) (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1).
-    var b = Bonds(vec4<f32>(0.0), 0.0);
-    if (right) { b = add_bond(b, me, state_in[i + 1u], 1.0, false, sample); }
-    if (right && up) { b = add_bond(b, me, state_in[i + 1u + nx], 1.0, true, sample); }
-    if (up) { b = add_bond(b, me, state_in[i + nx], 0.0, false, sample); }
-    if (left && up) { b = add_bond(b, me, state_in[i - 1u + nx], -1.0, true, sample); }
-    if (left) { b = add_bond(b, me, state_in[i - 1u], -1.0, false, sample); }
-    if (left && down) { b = add_bond(b, me, state_in[i - 1u - nx], -1.0, true, sample); }
-    if (down) { b = add_bond(b, me, state_in[i - nx], 0.0, false, sample); }
-    if (right && down) { b = add_bond(b, me, state_in[i + 1u - nx], 1.0, true, sample); }
+// Columns per invocation (a pipeline constant; src/gpu/stepper.rs sizes the
+// grid with the same value).
+override STRIP: u32 = 8u;
 
-    let wall = W.w[S.k / 4u][S.k % 4u];
+fn load(col: u32, row: u32) -> vec4<f32> {
+    return state_in[row * P.nx + col];
+}
+
+// Finishes sphere (col, row) with bond sums `b` and writes its results.
+fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) {
+    let i = row * P.nx + col;
     let o = finish_particle(col, row, me, b, wall, sample);
     state_out[i] = o.state;
     let a = acc[i];
@@ -77,5 +68,124 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         obs0[i] = o.obs0;
         obs1[i] = o.obs1;
         obs2[i] = o.obs2;
+    }
+}
+
+@compute @workgroup_size(64)
+fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let nx = P.nx;
+    let ny = P.ny;
+    let c0 = gid.x * STRIP;
+    // Rows of the strip: a (lower) and b = a + 1; d = a − 1 below, u = a + 2
+    // above. The window holds the states of columns c − 1 (l), c (m) and
+    // c + 1 (r) in those four rows: ld, la, lb, lu, md, …
+    let a_row = gid.y * 2u;
+    if (c0 >= nx || a_row >= ny) {
+        return;
+    }
+    let c1 = min(c0 + STRIP, nx);
+    let b_row = a_row + 1u;
+    let hb = b_row < ny;
+    let hd = a_row > 0u;
+    let hu = a_row + 2u < ny;
+    let sample = S.sample != 0u;
+    let wall = W.w[S.k / 4u][S.k % 4u];
+    let zero = vec4<f32>(0.0);
+    let none = Bonds(zero, 0.0);
+
+    var ld = zero;
+    var la = zero;
+    var lb = zero;
+    var lu = zero;
+    var md = zero;
+    var ma = load(c0, a_row);
+    var mb = zero;
+    var mu = zero;
+    if (hd) { md = load(c0, a_row - 1u); }
+    if (hb) { mb = load(c0, b_row); }
+    if (hu) { mu = load(c0, a_row + 2u); }
+    // Bonds between columns c − 1 and c, seen from c − 1: a→a, b→b, a→b, b→a.
+    var paa = none;
+    var pbb = none;
+    var pab = none;
+    var pba = none;
+    if (c0 > 0u) {
+        la = load(c0 - 1u, a_row);
+        if (hd) { ld = load(c0 - 1u, a_row - 1u); }
+        if (hb) { lb = load(c0 - 1u, b_row); }
+        if (hu) { lu = load(c0 - 1u, a_row + 2u); }
+        paa = bond(la, ma, 1.0, false, sample);
+        if (hb) {
+            pbb = bond(lb, mb, 1.0, false, sample);
+            pab = bond(la, mb, 1.0, true, sample);
+            pba = bond(lb, ma, 1.0, true, sample);
+        }
+    }
+
+    for (var c = c0; c < c1; c++) {
+        let left = c > 0u;
+        let right = c + 1u < nx;
+        var rd = zero;
+        var ra = zero;
+        var rb = zero;
+        var ru = zero;
+        var naa = none;
+        var nbb = none;
+        var nab = none;
+        var nba = none;
+        if (right) {
+            ra = load(c + 1u, a_row);
+            if (hd) { rd = load(c + 1u, a_row - 1u); }
+            if (hb) { rb = load(c + 1u, b_row); }
+            if (hu) { ru = load(c + 1u, a_row + 2u); }
+            naa = bond(ma, ra, 1.0, false, sample);
+            if (hb) {
+                nbb = bond(mb, rb, 1.0, false, sample);
+                nab = bond(ma, rb, 1.0, true, sample);
+                nba = bond(mb, ra, 1.0, true, sample);
+            }
+        }
+        var v = none;
+        if (hb) { v = bond(ma, mb, 0.0, false, sample); }
+
+        // Sphere (c, a), gather order (1,0) (1,1) (0,1) (−1,1) (−1,0)
+        // (−1,−1) (0,−1) (1,−1).
+        var s = none;
+        if (right) { s = add_pair(s, naa, sample); }
+        if (right && hb) { s = add_pair(s, nab, sample); }
+        if (hb) { s = add_pair(s, v, sample); }
+        if (left && hb) { s = sub_pair(s, pba, sample); }
+        if (left) { s = sub_pair(s, paa, sample); }
+        if (left && hd) { s = add_bond(s, ma, ld, -1.0, true, sample); }
+        if (hd) { s = add_bond(s, ma, md, 0.0, false, sample); }
+        if (right && hd) { s = add_bond(s, ma, rd, 1.0, true, sample); }
+        emit(c, a_row, ma, s, wall, sample);
+
+        // Sphere (c, b).
+        if (hb) {
+            var t = none;
+            if (right) { t = add_pair(t, nbb, sample); }
+            if (right && hu) { t = add_bond(t, mb, ru, 1.0, true, sample); }
+            if (hu) { t = add_bond(t, mb, mu, 0.0, false, sample); }
+            if (left && hu) { t = add_bond(t, mb, lu, -1.0, true, sample); }
+            if (left) { t = sub_pair(t, pbb, sample); }
+            if (left) { t = sub_pair(t, pab, sample); }
+            t = sub_pair(t, v, sample);
+            if (right) { t = add_pair(t, nba, sample); }
+            emit(c, b_row, mb, t, wall, sample);
+        }
+
+        ld = md;
+        la = ma;
+        lb = mb;
+        lu = mu;
+        md = rd;
+        ma = ra;
+        mb = rb;
+        mu = ru;
+        paa = naa;
+        pbb = nbb;
+        pab = nab;
+        pba = nba;
     }
 }

@@ -86,10 +86,13 @@ fn one_step_matches_per_sphere_and_field_in_both_modes() {
             let (sys, mut cpu, mut gpu) = pair(
                 params_with(extra),
                 &ctx,
-                GpuOptions { force_per_step },
+                GpuOptions {
+                    force_per_step,
+                    ..Default::default()
+                },
                 true,
             );
-            assert_eq!(matches!(gpu.mode(), Mode::PerStep), force_per_step);
+            assert_eq!(matches!(gpu.mode(), Mode::PerStep { .. }), force_per_step);
             let w = walls(&sys, 0, 1);
             cpu.advance(&w, true).unwrap();
             gpu.advance(&w, true).unwrap();
@@ -134,6 +137,50 @@ fn one_step_matches_per_sphere_and_field_in_both_modes() {
     }
 }
 
+/// The per-step kernel walks strips of `strip` columns × 2 rows and computes
+/// each bond inside a strip once; odd row counts, ragged last strips and
+/// strips wider than the slider must give the gather's bits all the same.
+#[test]
+fn strips_of_any_width_match_on_odd_sizes() {
+    let Some(ctx) = gpu() else { return };
+    for (nx, ny) in [(13, 5), (9, 2), (24, 7), (5, 3)] {
+        for strip in [1, 3, 8, 16] {
+            let p = common::params(&format!(
+                "{}\n[contact]\nrows = \"all\"\n",
+                common::SMALL.replace("x = 16\ny = 4", &format!("x = {nx}\ny = {ny}"))
+            ));
+            let opts = GpuOptions {
+                force_per_step: true,
+                strip: Some(strip),
+            };
+            let (sys, mut cpu, mut gpu) = pair(p, &ctx, opts, true);
+            assert_eq!(gpu.mode(), Mode::PerStep { strip });
+            let w = walls(&sys, 0, 40);
+            for chunk in w.chunks(20) {
+                cpu.advance(chunk, true).unwrap();
+                gpu.advance(chunk, true).unwrap();
+                let (oc, og) = (cpu.observe(true).unwrap(), gpu.observe(true).unwrap());
+                let (sc, sg) = (oc.sample.unwrap(), og.sample.unwrap());
+                // The sums over spheres are reduced in another order on each
+                // side; the per-sphere terms agree (one_step_matches_…).
+                let (a, b) = (sc.lattice, sg.lattice);
+                assert!(
+                    (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
+                    "{nx}×{ny} strip {strip}: lattice energy cpu {a} vs gpu {b}"
+                );
+                assert_eq!(oc.flush.trail_max as f32, og.flush.trail_max as f32);
+            }
+            compare(
+                &format!("{nx}×{ny}, strips of {strip}, 40 steps"),
+                cpu.state_raw(),
+                &gpu.state_f32().unwrap(),
+                tol(&ctx, 40),
+                1.0,
+            );
+        }
+    }
+}
+
 #[test]
 fn thousand_step_trajectories_match_on_jittered_and_sine_bases() {
     let Some(ctx) = gpu() else { return };
@@ -142,7 +189,7 @@ fn thousand_step_trajectories_match_on_jittered_and_sine_bases() {
         "[base]\njitter = 0.1\n[base.topography]\nkind = \"sine\"\namplitude = 0.3\nwavelength = 7.0\n",
     ] {
         for force_per_step in [false, true] {
-            let (sys, mut cpu, mut gpu) = pair(params_with(extra), &ctx, GpuOptions { force_per_step }, false);
+            let (sys, mut cpu, mut gpu) = pair(params_with(extra), &ctx, GpuOptions { force_per_step, ..Default::default() }, false);
             let w = walls(&sys, 0, 1000);
             for chunk in w.chunks(250) {
                 cpu.advance(chunk, true).unwrap();
@@ -234,7 +281,7 @@ fn a_4096_by_1024_slider_steps_and_rebases_like_the_cpu_twin() {
     let Some(ctx) = gpu() else { return };
     let p = common::params(&common::SMALL.replace("x = 16\ny = 4", "x = 4096\ny = 1024"));
     let (sys, mut cpu, mut gpu) = pair(p, &ctx, GpuOptions::default(), true);
-    assert_eq!(gpu.mode(), Mode::PerStep);
+    assert!(matches!(gpu.mode(), Mode::PerStep { .. }));
     let w = walls(&sys, 0, 2);
     cpu.advance(&w, true).unwrap();
     gpu.advance(&w, true).unwrap();

@@ -1,7 +1,10 @@
 //! One time step of one slider sphere, gather style (STYLE.md): all forces on
 //! sphere i from the previous state, then its integration (MODEL §2, §5) and
 //! its per-step measurement terms (MODEL §8).
-//! Mirrors shaders/step.wgsl line for line.
+//! step_particle is mirrored line for line by shaders/gather_wg.wgsl
+//! (+ finish_particle in common.wgsl); shaders/step.wgsl computes each bond
+//! once for both ends, like CpuStepper::step_once, and adds them in the same
+//! gather order, so all of them give the same bits.
 
 use super::laws::{contact_force, pair_damping, piston_force, spring_force};
 use super::Real;

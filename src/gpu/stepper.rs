@@ -17,8 +17,9 @@ use wgpu::util::DeviceExt;
 pub enum Mode {
     /// The whole batch inside one workgroup (sliders of ≤ 1024 spheres).
     Loop { workgroup: u32 },
-    /// One dispatch per step, one invocation per sphere.
-    PerStep,
+    /// One dispatch per step, one invocation per strip of `strip` columns
+    /// × 2 rows.
+    PerStep { strip: u32 },
 }
 
 /// Options of the GPU stepper.
@@ -26,6 +27,21 @@ pub enum Mode {
 pub struct GpuOptions {
     /// Use a dispatch per step even where the slider fits one workgroup.
     pub force_per_step: bool,
+    /// Columns per step.wgsl invocation; `None` picks [`default_strip`].
+    pub strip: Option<u32>,
+}
+
+/// Columns each step.wgsl invocation walks by default. Software adapters
+/// (llvmpipe) load storage one lane and one component at a time, so long
+/// strips that load each sphere's state about twice instead of nine times
+/// win there (BENCHMARKS.md); hardware GPUs want many invocations, so one
+/// column (two spheres) each.
+pub fn default_strip(device_type: wgpu::DeviceType) -> u32 {
+    if device_type == wgpu::DeviceType::Cpu {
+        8
+    } else {
+        1
+    }
 }
 
 /// Where the final value of one reduction lands.
@@ -169,8 +185,18 @@ impl GpuStepper {
             )));
         }
         let max_dim = lim.max_compute_workgroups_per_dimension;
-        // step.wgsl: x = column in workgroups of 64, y = row.
-        let step_grid = (nx.div_ceil(64) as u32, ny as u32);
+        let strip = opts
+            .strip
+            .unwrap_or_else(|| default_strip(ctx.info.device_type));
+        if strip == 0 {
+            return Err(Error::Gpu("GpuOptions::strip must be ≥ 1 column".into()));
+        }
+        // step.wgsl: x = strip of `strip` columns in workgroups of 64,
+        // y = pair of rows.
+        let step_grid = (
+            nx.div_ceil(strip as u64).div_ceil(64) as u32,
+            ny.div_ceil(2) as u32,
+        );
         if step_grid.0 > max_dim || step_grid.1 > max_dim {
             return Err(Error::Gpu(format!(
                 "{} × {} slider on {}: the step kernel needs {} × {} workgroups, above max_compute_workgroups_per_dimension = {max_dim}",
@@ -188,10 +214,10 @@ impl GpuStepper {
             {
                 Mode::Loop { workgroup: wg }
             } else {
-                Mode::PerStep
+                Mode::PerStep { strip }
             }
         } else {
-            Mode::PerStep
+            Mode::PerStep { strip }
         };
 
         let base_origin = -system.base.j_min;
@@ -344,7 +370,7 @@ impl GpuStepper {
                     cache: None,
                 })
             }
-            Mode::PerStep => {
+            Mode::PerStep { .. } => {
                 let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some("step.wgsl"),
                     source: wgpu::ShaderSource::Wgsl(shaders::step().into()),
@@ -354,7 +380,10 @@ impl GpuStepper {
                     layout: Some(&step_pl),
                     module: &module,
                     entry_point: Some("step"),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &[("STRIP", strip as f64)],
+                        ..Default::default()
+                    },
                     cache: None,
                 })
             }
@@ -575,7 +604,9 @@ impl Stepper for GpuStepper {
             self.ctx.describe(),
             match self.mode {
                 Mode::Loop { workgroup } => format!("one-workgroup loop, {workgroup} invocations"),
-                Mode::PerStep => "a dispatch per step".into(),
+                Mode::PerStep { strip } => {
+                    format!("a dispatch per step, strips of {strip} columns × 2 rows")
+                }
             }
         )
     }
@@ -615,7 +646,7 @@ impl Stepper for GpuStepper {
                         pass.dispatch_workgroups(1, 1, 1);
                         self.cur ^= 1;
                     }
-                    Mode::PerStep => {
+                    Mode::PerStep { .. } => {
                         for k in 0..chunk.len() {
                             let entry = if first_sample && k == 0 { MAX_BATCH } else { k };
                             let off = (entry as u64 * self.index_stride) as u32;
