@@ -53,6 +53,43 @@ fn load(col: u32, row: u32) -> vec4<f32> {
     return state_in[row * P.nx + col];
 }
 
+// The states of one column in rows d = a − 1, a, b = a + 1, u = a + 2
+// (zero where a row does not exist).
+struct Column {
+    d: vec4<f32>,
+    a: vec4<f32>,
+    b: vec4<f32>,
+    u: vec4<f32>,
+}
+
+fn load_column(col: u32, a_row: u32, hd: bool, hb: bool, hu: bool) -> Column {
+    var k = Column(vec4<f32>(0.0), load(col, a_row), vec4<f32>(0.0), vec4<f32>(0.0));
+    if (hd) { k.d = load(col, a_row - 1u); }
+    if (hb) { k.b = load(col, a_row + 1u); }
+    if (hu) { k.u = load(col, a_row + 2u); }
+    return k;
+}
+
+// The four bonds between column l and the next column r inside the strip,
+// seen from l: a→a, b→b, a→b, b→a (none where row b does not exist).
+struct Between {
+    aa: Bonds,
+    bb: Bonds,
+    ab: Bonds,
+    ba: Bonds,
+}
+
+fn between(l: Column, r: Column, hb: bool, sample: bool) -> Between {
+    let none = Bonds(vec4<f32>(0.0), 0.0);
+    var w = Between(bond(l.a, r.a, 1.0, false, sample), none, none, none);
+    if (hb) {
+        w.bb = bond(l.b, r.b, 1.0, false, sample);
+        w.ab = bond(l.a, r.b, 1.0, true, sample);
+        w.ba = bond(l.b, r.a, 1.0, true, sample);
+    }
+    return w;
+}
+
 // Finishes sphere (col, row) with bond sums `b` and writes its results.
 fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) {
     let i = row * P.nx + col;
@@ -77,8 +114,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     let ny = P.ny;
     let c0 = gid.x * STRIP;
     // Rows of the strip: a (lower) and b = a + 1; d = a − 1 below, u = a + 2
-    // above. The window holds the states of columns c − 1 (l), c (m) and
-    // c + 1 (r) in those four rows: ld, la, lb, lu, md, …
+    // above (struct Column).
     let a_row = gid.y * 2u;
     if (c0 >= nx || a_row >= ny) {
         return;
@@ -92,100 +128,59 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     let wall = W.w[S.k / 4u][S.k % 4u];
     let zero = vec4<f32>(0.0);
     let none = Bonds(zero, 0.0);
+    let no_column = Column(zero, zero, zero, zero);
+    let no_bonds = Between(none, none, none, none);
 
-    var ld = zero;
-    var la = zero;
-    var lb = zero;
-    var lu = zero;
-    var md = zero;
-    var ma = load(c0, a_row);
-    var mb = zero;
-    var mu = zero;
-    if (hd) { md = load(c0, a_row - 1u); }
-    if (hb) { mb = load(c0, b_row); }
-    if (hu) { mu = load(c0, a_row + 2u); }
-    // Bonds between columns c − 1 and c, seen from c − 1: a→a, b→b, a→b, b→a.
-    var paa = none;
-    var pbb = none;
-    var pab = none;
-    var pba = none;
+    // Window: columns c − 1 (l), c (m), c + 1 (r); p = between(l, m).
+    var l = no_column;
+    var m = load_column(c0, a_row, hd, hb, hu);
+    var p = no_bonds;
     if (c0 > 0u) {
-        la = load(c0 - 1u, a_row);
-        if (hd) { ld = load(c0 - 1u, a_row - 1u); }
-        if (hb) { lb = load(c0 - 1u, b_row); }
-        if (hu) { lu = load(c0 - 1u, a_row + 2u); }
-        paa = bond(la, ma, 1.0, false, sample);
-        if (hb) {
-            pbb = bond(lb, mb, 1.0, false, sample);
-            pab = bond(la, mb, 1.0, true, sample);
-            pba = bond(lb, ma, 1.0, true, sample);
-        }
+        l = load_column(c0 - 1u, a_row, hd, hb, hu);
+        p = between(l, m, hb, sample);
     }
 
     for (var c = c0; c < c1; c++) {
         let left = c > 0u;
         let right = c + 1u < nx;
-        var rd = zero;
-        var ra = zero;
-        var rb = zero;
-        var ru = zero;
-        var naa = none;
-        var nbb = none;
-        var nab = none;
-        var nba = none;
+        var r = no_column;
+        var n = no_bonds;
         if (right) {
-            ra = load(c + 1u, a_row);
-            if (hd) { rd = load(c + 1u, a_row - 1u); }
-            if (hb) { rb = load(c + 1u, b_row); }
-            if (hu) { ru = load(c + 1u, a_row + 2u); }
-            naa = bond(ma, ra, 1.0, false, sample);
-            if (hb) {
-                nbb = bond(mb, rb, 1.0, false, sample);
-                nab = bond(ma, rb, 1.0, true, sample);
-                nba = bond(mb, ra, 1.0, true, sample);
-            }
+            r = load_column(c + 1u, a_row, hd, hb, hu);
+            n = between(m, r, hb, sample);
         }
         var v = none;
-        if (hb) { v = bond(ma, mb, 0.0, false, sample); }
+        if (hb) { v = bond(m.a, m.b, 0.0, false, sample); }
 
         // Sphere (c, a), gather order (1,0) (1,1) (0,1) (−1,1) (−1,0)
         // (−1,−1) (0,−1) (1,−1).
         var s = none;
-        if (right) { s = add_pair(s, naa, sample); }
-        if (right && hb) { s = add_pair(s, nab, sample); }
+        if (right) { s = add_pair(s, n.aa, sample); }
+        if (right && hb) { s = add_pair(s, n.ab, sample); }
         if (hb) { s = add_pair(s, v, sample); }
-        if (left && hb) { s = sub_pair(s, pba, sample); }
-        if (left) { s = sub_pair(s, paa, sample); }
-        if (left && hd) { s = add_bond(s, ma, ld, -1.0, true, sample); }
-        if (hd) { s = add_bond(s, ma, md, 0.0, false, sample); }
-        if (right && hd) { s = add_bond(s, ma, rd, 1.0, true, sample); }
-        emit(c, a_row, ma, s, wall, sample);
+        if (left && hb) { s = sub_pair(s, p.ba, sample); }
+        if (left) { s = sub_pair(s, p.aa, sample); }
+        if (left && hd) { s = add_bond(s, m.a, l.d, -1.0, true, sample); }
+        if (hd) { s = add_bond(s, m.a, m.d, 0.0, false, sample); }
+        if (right && hd) { s = add_bond(s, m.a, r.d, 1.0, true, sample); }
+        emit(c, a_row, m.a, s, wall, sample);
 
         // Sphere (c, b).
         if (hb) {
             var t = none;
-            if (right) { t = add_pair(t, nbb, sample); }
-            if (right && hu) { t = add_bond(t, mb, ru, 1.0, true, sample); }
-            if (hu) { t = add_bond(t, mb, mu, 0.0, false, sample); }
-            if (left && hu) { t = add_bond(t, mb, lu, -1.0, true, sample); }
-            if (left) { t = sub_pair(t, pbb, sample); }
-            if (left) { t = sub_pair(t, pab, sample); }
+            if (right) { t = add_pair(t, n.bb, sample); }
+            if (right && hu) { t = add_bond(t, m.b, r.u, 1.0, true, sample); }
+            if (hu) { t = add_bond(t, m.b, m.u, 0.0, false, sample); }
+            if (left && hu) { t = add_bond(t, m.b, l.u, -1.0, true, sample); }
+            if (left) { t = sub_pair(t, p.bb, sample); }
+            if (left) { t = sub_pair(t, p.ab, sample); }
             t = sub_pair(t, v, sample);
-            if (right) { t = add_pair(t, nba, sample); }
-            emit(c, b_row, mb, t, wall, sample);
+            if (right) { t = add_pair(t, n.ba, sample); }
+            emit(c, b_row, m.b, t, wall, sample);
         }
 
-        ld = md;
-        la = ma;
-        lb = mb;
-        lu = mu;
-        md = rd;
-        ma = ra;
-        mb = rb;
-        mu = ru;
-        paa = naa;
-        pbb = nbb;
-        pab = nab;
-        pba = nba;
+        l = m;
+        m = r;
+        p = n;
     }
 }
