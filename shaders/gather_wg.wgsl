@@ -1,8 +1,8 @@
-// gather_wg.wgsl — the bond sums of sphere i from the state in workgroup
-// memory `cur` (declared by the stage file: step_loop.wgsl,
-// step_ensemble.wgsl), in the gather order of step.wgsl:
-// (1,0) (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1).
-// Mirrors step_particle in src/cpu/step.rs.
+// gather_wg.wgsl — one step of sphere i of a slider held in workgroup
+// memory `cur`, shared by step_loop.wgsl and step_ensemble.wgsl (which
+// declare `cur` and obs0–2): its bond sums in the gather order
+// (1,0) (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1), then
+// finish_particle (common.wgsl). Mirrors step_particle in src/cpu/step.rs.
 
 // left/right/down/up: whether the neighbour on that side exists (computed
 // once by the caller, outside its step loop).
@@ -17,4 +17,30 @@ fn gather_bonds(i: u32, nx: u32, me: vec4<f32>, left: bool, right: bool, down: b
     if (down) { b = add_bond(b, me, cur[i - nx], 0.0, false, sample); }
     if (right && down) { b = add_bond(b, me, cur[i + 1u - nx], 1.0, true, sample); }
     return b;
+}
+
+// What step_wg returns: the sphere's next state and its running
+// accumulators and trail extremes (max, min of x − wall; column 0 only).
+struct WgStep {
+    next: vec4<f32>,
+    acc: vec4<f32>,
+    trail: vec2<f32>,
+}
+
+// One step of sphere i = (col, row) with running sums `a` and `t`; the sample
+// terms go to obs0–2[oi] when `sample`.
+fn step_wg(i: u32, oi: u32, col: u32, row: u32, left: bool, right: bool, down: bool, up: bool, a: vec4<f32>, t: vec2<f32>, wall: f32, sample: bool) -> WgStep {
+    let me = cur[i];
+    let b = gather_bonds(i, P.nx, me, left, right, down, up, sample);
+    let o = finish_particle(col, row, me, b, wall, sample);
+    var r = WgStep(o.state, vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w), t);
+    if (col == 0u) {
+        r.trail = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
+    }
+    if (sample) {
+        obs0[oi] = o.obs0;
+        obs1[oi] = o.obs1;
+        obs2[oi] = o.obs2;
+    }
+    return r;
 }

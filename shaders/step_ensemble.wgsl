@@ -68,19 +68,10 @@ fn step_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
         let sample = P.sample != 0u && k == 0u;
         var next = vec4<f32>(0.0);
         if (live) {
-            let me = cur[i];
-            let b = gather_bonds(i, nx, me, left, right, down, up, sample);
-            let o = finish_particle(col, row, me, b, walls[sys * WALLS_CAP + k], sample);
-            next = o.state;
-            a = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
-            if (col == 0u) {
-                t = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
-            }
-            if (sample) {
-                obs0[off + i] = o.obs0;
-                obs1[off + i] = o.obs1;
-                obs2[off + i] = o.obs2;
-            }
+            let r = step_wg(i, off + i, col, row, left, right, down, up, a, t, walls[sys * WALLS_CAP + k], sample);
+            next = r.next;
+            a = r.acc;
+            t = r.trail;
         }
         workgroupBarrier();
         if (live) {

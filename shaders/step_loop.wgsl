@@ -61,19 +61,10 @@ fn step_loop(@builtin(local_invocation_index) i: u32) {
         let sample = P.sample != 0u && k == 0u;
         var next = vec4<f32>(0.0);
         if (live) {
-            let me = cur[i];
-            let b = gather_bonds(i, nx, me, left, right, down, up, sample);
-            let o = finish_particle(col, row, me, b, W.w[k / 4u][k % 4u], sample);
-            next = o.state;
-            a = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
-            if (col == 0u) {
-                t = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
-            }
-            if (sample) {
-                obs0[i] = o.obs0;
-                obs1[i] = o.obs1;
-                obs2[i] = o.obs2;
-            }
+            let r = step_wg(i, i, col, row, left, right, down, up, a, t, W.w[k / 4u][k % 4u], sample);
+            next = r.next;
+            a = r.acc;
+            t = r.trail;
         }
         workgroupBarrier();
         if (live) {
