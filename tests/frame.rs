@@ -52,16 +52,38 @@ fn spring_and_contact_forces_far_from_the_origin_equal_those_near_it() {
     );
 }
 
+/// What a restart (or a hand-over between steppers) relies on: the state
+/// `read_state` reports plus the frame are all a stepper needs to go on.
 #[test]
-fn absolute_f32_coordinates_would_lose_the_springs() {
-    // Why the frame exists: at x ≈ 10⁴ an f32 has a resolution of ~1e-3 l0,
-    // larger than typical spring extensions (load / k1 ≈ 1e-3).
-    let x = 10_000.3f32;
-    let ext = 4e-4f32;
-    assert_eq!((x + 1.0 + ext) - x - 1.0, 0.0);
-    // The displacement form resolves it.
-    let (u, v) = (0.3f32, 0.3f32 + ext);
-    assert!(((1.0 + (v - u)) - 1.0 - ext).abs() < 1e-7);
+fn a_stepper_rebuilt_from_read_state_and_frame_continues_bit_for_bit() {
+    let p = common::params(common::SMALL);
+    let sys = System::new(p).unwrap();
+    let st = deformed_state(&sys);
+    let wall = |k: usize| 0.45 + 1e-4 * k as f64;
+    let mut a = CpuStepper::<f64>::new(&sys, &st);
+    for k in 0..300 {
+        a.advance(&[wall(k)], false).unwrap();
+    }
+    a.observe(true).unwrap();
+    a.rebase(2).unwrap();
+    let mut b = CpuStepper::<f64>::with_frame(&sys, &a.read_state().unwrap(), a.frame());
+    for k in 300..600 {
+        let w = wall(k) - 2.0;
+        a.advance(&[w], k == 300).unwrap();
+        b.advance(&[w], k == 300).unwrap();
+    }
+    assert_eq!(
+        a.state_raw(),
+        b.state_raw(),
+        "states differ 300 steps after the rebuild"
+    );
+    let (oa, ob) = (a.observe(true).unwrap(), b.observe(true).unwrap());
+    assert_eq!(oa, ob);
+    let s = oa.sample.unwrap();
+    assert!(
+        s.junctions > 0.0 && s.piston_f > 0.0,
+        "contacts and piston were exercised"
+    );
 }
 
 #[test]

@@ -5,7 +5,6 @@ mod common;
 
 use slidefric_gpu::config::Scheme;
 use slidefric_gpu::cpu::CpuStepper;
-use slidefric_gpu::Stepper;
 
 const K: f64 = 100.0;
 const STRETCH: f64 = 0.01;
@@ -119,15 +118,4 @@ fn euler_trapezoid_energy_grows_as_model_section_5_says() {
     let vv = pair(0.0, Scheme::VelocityVerlet, dt, per * n_periods);
     let g = (ms(&vv[per * (n_periods - 1)..]) / ms(&vv[..per])).ln() / steps;
     assert!(g.abs() < 0.05 * want, "velocity verlet grows: {g:e}");
-}
-
-#[test]
-fn stepper_trait_reports_the_same_state_as_raw() {
-    let mut p = common::params("[slider]\nx = 3\ny = 2\n[material]\nk1 = 10.0\n");
-    p.g = 0.0;
-    let (_, mut s) = common::stepper(p, None);
-    s.advance(&[-50.0; 10], true).unwrap();
-    let st = s.read_state().unwrap();
-    assert_eq!(st.len(), 6);
-    assert_eq!(st[4][1], s.state_raw()[4][1]);
 }
