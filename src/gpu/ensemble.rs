@@ -10,7 +10,7 @@ use super::context::GpuContext;
 use super::layout::StepParams;
 use super::shaders;
 use super::stepper::observation;
-use super::{staging_buffer, storage_entry, whole};
+use super::{compute_pipeline, staging_buffer, storage_entry, whole};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;
@@ -202,35 +202,24 @@ impl Ensemble {
             layout: &layout,
             entries: &entries,
         });
-        let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("ensemble pipeline layout"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("step_ensemble.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(shaders::step_ensemble().into()),
-        });
+        let source = shaders::step_ensemble();
         let wg = n.next_power_of_two().clamp(32, 1024);
-        let step_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("step_ensemble"),
-            layout: Some(&pl),
-            module: &module,
-            entry_point: Some("step_ensemble"),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &[("WG", wg as f64)],
-                ..Default::default()
-            },
-            cache: None,
-        });
-        let reduce_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("reduce_ensemble"),
-            layout: Some(&pl),
-            module: &module,
-            entry_point: Some("reduce_ensemble"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let step_pipe = compute_pipeline(
+            dev,
+            "step_ensemble",
+            &source,
+            &layout,
+            "step_ensemble",
+            &[("WG", wg as f64)],
+        );
+        let reduce_pipe = compute_pipeline(
+            dev,
+            "reduce_ensemble",
+            &source,
+            &layout,
+            "reduce_ensemble",
+            &[],
+        );
         Ok(Ensemble {
             frames: vec![0; systems.len()],
             shifts: vec![0; systems.len()],

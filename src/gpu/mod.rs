@@ -58,6 +58,38 @@ pub(crate) fn sized(binding: u32, buf: &wgpu::Buffer, size: u64) -> wgpu::BindGr
     }
 }
 
+/// A compute pipeline of entry point `entry` in WGSL `source`, with one
+/// bind-group layout and the given pipeline-overridable constants.
+pub(crate) fn compute_pipeline(
+    dev: &wgpu::Device,
+    label: &str,
+    source: &str,
+    layout: &wgpu::BindGroupLayout,
+    entry: &str,
+    constants: &[(&str, f64)],
+) -> wgpu::ComputePipeline {
+    let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: &[Some(layout)],
+        immediate_size: 0,
+    });
+    dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(label),
+        layout: Some(&pl),
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: wgpu::PipelineCompilationOptions {
+            constants,
+            ..Default::default()
+        },
+        cache: None,
+    })
+}
+
 /// A MAP_READ buffer that results are copied into for reading back.
 pub(crate) fn staging_buffer(dev: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
     dev.create_buffer(&wgpu::BufferDescriptor {

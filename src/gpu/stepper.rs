@@ -5,7 +5,7 @@
 use super::context::GpuContext;
 use super::layout::{RebaseParams, ReduceParams, StepIndex, StepParams, Walls, MAX_BATCH};
 use super::shaders;
-use super::{sized, staging_buffer, storage_entry, uniform_entry, whole};
+use super::{compute_pipeline, sized, staging_buffer, storage_entry, uniform_entry, whole};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::{Flush, Observation, Sample, Stepper};
@@ -328,11 +328,6 @@ impl GpuStepper {
                 uniform_entry(10, Some(16)),
             ],
         });
-        let step_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("step pipeline layout"),
-            bind_group_layouts: &[Some(&step_layout)],
-            immediate_size: 0,
-        });
         let step_bg = [0usize, 1].map(|c| {
             dev.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some(if c == 0 { "step A→B" } else { "step B→A" }),
@@ -353,40 +348,22 @@ impl GpuStepper {
             })
         });
         let step_pipe = match mode {
-            Mode::Loop { workgroup } => {
-                let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("step_loop.wgsl"),
-                    source: wgpu::ShaderSource::Wgsl(shaders::step_loop().into()),
-                });
-                dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some("step_loop"),
-                    layout: Some(&step_pl),
-                    module: &module,
-                    entry_point: Some("step_loop"),
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &[("WG", workgroup as f64)],
-                        ..Default::default()
-                    },
-                    cache: None,
-                })
-            }
-            Mode::PerStep { .. } => {
-                let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("step.wgsl"),
-                    source: wgpu::ShaderSource::Wgsl(shaders::step().into()),
-                });
-                dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some("step"),
-                    layout: Some(&step_pl),
-                    module: &module,
-                    entry_point: Some("step"),
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &[("STRIP", strip as f64)],
-                        ..Default::default()
-                    },
-                    cache: None,
-                })
-            }
+            Mode::Loop { workgroup } => compute_pipeline(
+                dev,
+                "step_loop.wgsl",
+                &shaders::step_loop(),
+                &step_layout,
+                "step_loop",
+                &[("WG", workgroup as f64)],
+            ),
+            Mode::PerStep { strip } => compute_pipeline(
+                dev,
+                "step.wgsl",
+                &shaders::step(),
+                &step_layout,
+                "step",
+                &[("STRIP", strip as f64)],
+            ),
         };
 
         // Reductions: segments obs0, obs1, obs2, acc; ping-pong scratch.
@@ -477,23 +454,14 @@ impl GpuStepper {
                 })
             })
             .collect();
-        let reduce_module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("reduce.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(shaders::REDUCE.into()),
-        });
-        let reduce_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("reduce pipeline layout"),
-            bind_group_layouts: &[Some(&reduce_layout)],
-            immediate_size: 0,
-        });
-        let reduce_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("reduce"),
-            layout: Some(&reduce_pl),
-            module: &reduce_module,
-            entry_point: Some("reduce"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let reduce_pipe = compute_pipeline(
+            dev,
+            "reduce.wgsl",
+            shaders::REDUCE,
+            &reduce_layout,
+            "reduce",
+            &[],
+        );
 
         // Rebase.
         let rebase_grid = grid(n, 64, max_dim, "rebase kernel")?;
@@ -518,23 +486,14 @@ impl GpuStepper {
                 entries: &[whole(0, &rebase_buf), whole(1, &state_bufs[c])],
             })
         });
-        let rebase_module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("rebase.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(shaders::REBASE.into()),
-        });
-        let rebase_pl = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("rebase pipeline layout"),
-            bind_group_layouts: &[Some(&rebase_layout)],
-            immediate_size: 0,
-        });
-        let rebase_pipe = dev.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("rebase"),
-            layout: Some(&rebase_pl),
-            module: &rebase_module,
-            entry_point: Some("rebase"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let rebase_pipe = compute_pipeline(
+            dev,
+            "rebase.wgsl",
+            shaders::REBASE,
+            &rebase_layout,
+            "rebase",
+            &[],
+        );
 
         let staging_size = 64 + nx * 16 + ny * 8;
         let staging = staging_buffer(dev, "observables staging", staging_size);
