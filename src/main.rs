@@ -198,6 +198,10 @@ enum Cmd {
         /// Skip the CPU reference column.
         #[arg(long)]
         no_cpu: bool,
+        /// Columns per invocation of the per-step kernel, e.g. 1,8 to compare
+        /// (default: 8 on software adapters, 1 on hardware GPUs).
+        #[arg(long, value_delimiter = ',')]
+        strip: Vec<u32>,
     },
 }
 
@@ -439,10 +443,20 @@ fn bench_cmd(
     seconds: f64,
     batch: usize,
     no_cpu: bool,
+    strips: &[u32],
 ) -> anyhow::Result<()> {
     if seconds.is_nan() || seconds <= 0.0 || batch == 0 {
         bail!("--seconds must be > 0 and --batch ≥ 1 (got {seconds}, {batch})");
     }
+    if let Some(s) = strips.iter().find(|&&s| s == 0) {
+        bail!("--strip {s}: a strip has at least 1 column (e.g. --strip 1,8)");
+    }
+    // None = the adapter's default strip.
+    let strips: Vec<Option<u32>> = if strips.is_empty() {
+        vec![None]
+    } else {
+        strips.iter().map(|&s| Some(s)).collect()
+    };
     let dev = Device::open(device)?;
     let min = std::time::Duration::from_secs_f64(seconds);
     let label = match &dev {
@@ -467,19 +481,25 @@ fn bench_cmd(
             let mut c = CpuStepper::<f64>::new(&sys, &st);
             Some(study::bench::throughput(&sys, &mut c, batch, min)?)
         };
-        let mut g = dev.stepper(&sys, &st, GpuOptions::default())?;
-        let mode = g.describe();
-        let gpu = study::bench::throughput(&sys, g.as_mut(), batch, min)?;
-        let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "–".into());
-        println!(
-            "| {nx}×{ny} | {} | {} | {:.3e} | {} | {} |",
-            nx * ny,
-            fmt(cpu),
-            gpu,
-            mode.rsplit('[').next().unwrap_or("").trim_end_matches(']'),
-            cpu.map(|c| format!("{:.2}", gpu / c))
-                .unwrap_or_else(|| "–".into())
-        );
+        for &strip in &strips {
+            let opts = GpuOptions {
+                strip,
+                ..Default::default()
+            };
+            let mut g = dev.stepper(&sys, &st, opts)?;
+            let mode = g.describe();
+            let gpu = study::bench::throughput(&sys, g.as_mut(), batch, min)?;
+            let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "–".into());
+            println!(
+                "| {nx}×{ny} | {} | {} | {:.3e} | {} | {} |",
+                nx * ny,
+                fmt(cpu),
+                gpu,
+                mode.rsplit('[').next().unwrap_or("").trim_end_matches(']'),
+                cpu.map(|c| format!("{:.2}", gpu / c))
+                    .unwrap_or_else(|| "–".into())
+            );
+        }
     }
     Ok(())
 }
@@ -518,7 +538,8 @@ fn main() -> anyhow::Result<()> {
             seconds,
             batch,
             no_cpu,
-        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu),
+            strip,
+        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu, &strip),
         Cmd::Check { config, cfg } => {
             let c = Config::load(&config, &cfg.set)?;
             if c.sweep.is_some() {

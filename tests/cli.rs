@@ -146,3 +146,43 @@ fn adapters_lists_what_the_gpu_tests_use() {
     let out = no_gpu(&mut bin()).arg("adapters").output().unwrap();
     assert!(String::from_utf8_lossy(&out.stdout).contains("mesa-vulkan-drivers"));
 }
+
+#[test]
+fn bench_refuses_a_strip_of_zero_columns_and_compares_the_ones_asked_for() {
+    let out = bin()
+        .args(["bench", "--backend", "cpu", "--strip", "1,0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("--strip 0") && e.contains("at least 1"), "{e}");
+    // One row per strip width on the CPU reference (which ignores it).
+    let out = bin()
+        .args([
+            "bench",
+            "--backend",
+            "cpu",
+            "--sizes",
+            "16x4",
+            "--seconds",
+            "0.05",
+            "--batch",
+            "10",
+            "--strip",
+            "1,8",
+            "--no-cpu",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let o = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        o.lines().filter(|l| l.starts_with("| 16×4 |")).count(),
+        2,
+        "{o}"
+    );
+}
