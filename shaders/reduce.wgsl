@@ -1,6 +1,6 @@
 // reduce.wgsl — sums of per-sphere vec4 terms for the samples (MODEL §8):
 // each workgroup of 256 adds 256 consecutive elements by a fixed pairwise
-// tree and writes one partial; repeated until one value is left. The order
+// tree (tree.wgsl) and writes one partial; repeated until one value is left. The order
 // is fixed, so the sums are deterministic.
 // Dispatch: ceil(count / 256) workgroups of 256 (2-D beyond 65535:
 // workgroup index = wid.x + wid.y · R.grid_x).
@@ -33,12 +33,7 @@ fn reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index
     }
     part[t] = v;
     workgroupBarrier();
-    for (var stride = 128u; stride > 0u; stride = stride / 2u) {
-        if (t < stride) {
-            part[t] = part[t] + part[t + stride];
-        }
-        workgroupBarrier();
-    }
+    tree(t);
     if (t == 0u && w * 256u < R.count) {
         dst[R.out_offset + w] = part[0];
     }

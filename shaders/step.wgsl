@@ -12,38 +12,7 @@
 // One dispatch per step; the step index comes through a dynamic uniform
 // offset.
 //
-//   @binding(0) P          uniform StepParams            (common.wgsl)
-//   @binding(1) base       storage read  vec2 per base sphere (common.wgsl)
-//   @binding(2) state_in   storage read  vec4 (ux, y, vx, vy) per sphere
-//   @binding(3) state_out  storage rw    vec4 per sphere
-//   @binding(4) acc        storage rw    vec4 accumulators per sphere
-//   @binding(5–7) obs0–2   storage rw    vec4 sample terms per sphere
-//   @binding(8) trail      storage rw    vec2 (max, min) of x − wall per row
-//   @binding(9) W          uniform       piston walls of the batch
-//   @binding(10) S         uniform, dynamic offset: step index, sample flag
-
-struct Walls {
-    w: array<vec4<f32>, 256>,
-}
-
-struct StepIndex {
-    k: u32,
-    sample: u32,
-    pad0: u32,
-    pad1: u32,
-}
-
-@group(0) @binding(0) var<uniform> P: StepParams;
-@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
-@group(0) @binding(2) var<storage, read> state_in: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> state_out: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> acc: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> obs0: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read_write> obs1: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read_write> obs2: array<vec4<f32>>;
-@group(0) @binding(8) var<storage, read_write> trail: array<vec2<f32>>;
-@group(0) @binding(9) var<uniform> W: Walls;
-@group(0) @binding(10) var<uniform> S: StepIndex;
+// Bindings: step_bindings.wgsl.
 
 // Columns per invocation (a pipeline constant; src/gpu/stepper.rs sizes the
 // grid with the same value).

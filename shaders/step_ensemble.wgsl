@@ -97,16 +97,6 @@ fn element(seg: u32, e: u32) -> vec4<f32> {
     }
 }
 
-// The pairwise tree of reduce.wgsl over part[0..256].
-fn tree(t: u32) {
-    for (var stride = 128u; stride > 0u; stride = stride / 2u) {
-        if (t < stride) {
-            part[t] = part[t] + part[t + stride];
-        }
-        workgroupBarrier();
-    }
-}
-
 @compute @workgroup_size(256)
 fn reduce_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) t: u32) {
     let sys = wid.x;

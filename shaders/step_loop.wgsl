@@ -8,32 +8,9 @@
 // Mirrors src/cpu/step.rs (step_particle) and CpuStepper::step_once; the
 // bond gather is in gather_wg.wgsl.
 //
-//   @binding(0) P          uniform StepParams (n_steps, sample)  (common.wgsl)
-//   @binding(1) base       storage read                         (common.wgsl)
-//   @binding(2) state_in   storage read  vec4 per sphere
-//   @binding(3) state_out  storage rw    vec4 per sphere
-//   @binding(4) acc        storage rw    vec4 accumulators per sphere
-//   @binding(5–7) obs0–2   storage rw    vec4 sample terms (first step)
-//   @binding(8) trail      storage rw    vec2 per row
-//   @binding(9) W          uniform       piston walls of the batch
-//   @binding(10)           (the step kernel's index; unused here)
+// Bindings: step_bindings.wgsl (S unused).
 
 override WG: u32 = 256u;
-
-struct Walls {
-    w: array<vec4<f32>, 256>,
-}
-
-@group(0) @binding(0) var<uniform> P: StepParams;
-@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
-@group(0) @binding(2) var<storage, read> state_in: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> state_out: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> acc: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> obs0: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read_write> obs1: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read_write> obs2: array<vec4<f32>>;
-@group(0) @binding(8) var<storage, read_write> trail: array<vec2<f32>>;
-@group(0) @binding(9) var<uniform> W: Walls;
 
 var<workgroup> cur: array<vec4<f32>, 1024>;
 

@@ -32,7 +32,7 @@ fn struct_size(m: &naga::Module, name: &str) -> u32 {
 fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
     let step = module(&shaders::step(), "step.wgsl");
     let looped = module(&shaders::step_loop(), "step_loop.wgsl");
-    let reduce = module(shaders::REDUCE, "reduce.wgsl");
+    let reduce = module(&shaders::reduce(), "reduce.wgsl");
     let rebase = module(shaders::REBASE, "rebase.wgsl");
     let ensemble = module(&shaders::step_ensemble(), "step_ensemble.wgsl");
     assert_eq!(

@@ -100,29 +100,37 @@ pub(crate) fn staging_buffer(dev: &wgpu::Device, label: &str, size: u64) -> wgpu
     })
 }
 
-/// WGSL sources, composed by plain concatenation of common.wgsl and the
-/// stage file (STYLE.md: no preprocessor).
+/// WGSL sources, composed by plain concatenation of the shared pieces
+/// (common.wgsl, step_bindings.wgsl, gather_wg.wgsl, tree.wgsl) and the stage
+/// file (STYLE.md: no preprocessor).
 pub mod shaders {
     pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
     pub const STEP: &str = include_str!("../../shaders/step.wgsl");
     pub const STEP_LOOP: &str = include_str!("../../shaders/step_loop.wgsl");
     pub const GATHER_WG: &str = include_str!("../../shaders/gather_wg.wgsl");
+    pub const STEP_BINDINGS: &str = include_str!("../../shaders/step_bindings.wgsl");
+    pub const TREE: &str = include_str!("../../shaders/tree.wgsl");
     pub const REDUCE: &str = include_str!("../../shaders/reduce.wgsl");
     pub const REBASE: &str = include_str!("../../shaders/rebase.wgsl");
     pub const STEP_ENSEMBLE: &str = include_str!("../../shaders/step_ensemble.wgsl");
 
     /// The full source of the ensemble kernels.
     pub fn step_ensemble() -> String {
-        format!("{COMMON}\n{GATHER_WG}\n{STEP_ENSEMBLE}")
+        format!("{COMMON}\n{GATHER_WG}\n{TREE}\n{STEP_ENSEMBLE}")
     }
 
     /// The full source of the per-step kernel.
     pub fn step() -> String {
-        format!("{COMMON}\n{STEP}")
+        format!("{COMMON}\n{STEP_BINDINGS}\n{STEP}")
+    }
+
+    /// The full source of the reduction kernel.
+    pub fn reduce() -> String {
+        format!("{TREE}\n{REDUCE}")
     }
 
     /// The full source of the one-workgroup step loop.
     pub fn step_loop() -> String {
-        format!("{COMMON}\n{GATHER_WG}\n{STEP_LOOP}")
+        format!("{COMMON}\n{STEP_BINDINGS}\n{GATHER_WG}\n{STEP_LOOP}")
     }
 }

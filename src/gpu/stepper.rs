@@ -457,7 +457,7 @@ impl GpuStepper {
         let reduce_pipe = compute_pipeline(
             dev,
             "reduce.wgsl",
-            shaders::REDUCE,
+            &shaders::reduce(),
             &reduce_layout,
             "reduce",
             &[],
