@@ -8,10 +8,10 @@ pub use stats::{MeanStd, Stats};
 
 use crate::config::Params;
 use crate::stepper::{Flush, Sample};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-/// One row of `timeseries.csv` (reduced units).
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+/// One row of `timeseries.csv` (reduced units); read back for the plots.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 pub struct Row {
     /// Time t.
     pub t: f64,
@@ -42,15 +42,6 @@ pub struct Row {
     pub dissipation: f64,
     /// Whether the row lies in the data-collection phase.
     pub collecting: bool,
-}
-
-/// The columns of a timeseries.csv row read back (for plots).
-#[derive(Debug, Clone, Copy, serde::Deserialize)]
-pub struct RowRecord {
-    pub t: f64,
-    pub mu_load: f64,
-    pub mu_normal: f64,
-    pub mu_piston: f64,
 }
 
 /// Accumulates the measurements of one run.

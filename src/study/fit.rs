@@ -364,8 +364,9 @@ pub fn mean_ci(values: &[f64]) -> Option<MeanCi> {
     if n == 0 || values.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let mean = values.iter().sum::<f64>() / n as f64;
-    if n == 1 {
+    let m = crate::observe::MeanStd::of(values);
+    let mean = m.mean?;
+    let (Some(std), Some(sem)) = (m.std, m.sem) else {
         return Some(MeanCi {
             n,
             mean,
@@ -373,10 +374,7 @@ pub fn mean_ci(values: &[f64]) -> Option<MeanCi> {
             sem: None,
             ci95: None,
         });
-    }
-    let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64;
-    let std = var.sqrt();
-    let sem = std / (n as f64).sqrt();
+    };
     let half = student_t_975(n - 1) * sem;
     let finite = mean.is_finite() && std.is_finite();
     finite.then_some(MeanCi {

@@ -227,7 +227,7 @@ pub struct RunMachine<'a> {
     reporter: Reporter,
     k: u64,
     /// (length, sampled, last) of the batch handed out and not completed.
-    pending: Option<(u64, bool, bool)>,
+    pending: Option<(u64, bool)>,
     status: Status,
     done: bool,
 }
@@ -283,7 +283,7 @@ impl<'a> RunMachine<'a> {
         let walls = (0..len)
             .map(|m| self.system.schedule.position((k + m) as f64 * p.dt) - frame as f64 + p.x_p0)
             .collect();
-        self.pending = Some((len, sample, last));
+        self.pending = Some((len, last));
         Some(Batch {
             walls,
             sample,
@@ -302,7 +302,7 @@ impl<'a> RunMachine<'a> {
     /// Takes the observation of the pending batch (stepper in frame
     /// `frame`); returns a frame shift for the stepper to apply, if any.
     pub fn complete(&mut self, obs: &Observation, frame: i64) -> Result<Option<i64>> {
-        let Some((len, _, last)) = self.pending.take() else {
+        let Some((len, last)) = self.pending.take() else {
             return Ok(None);
         };
         let p = &self.system.params;

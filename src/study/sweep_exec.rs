@@ -344,7 +344,7 @@ pub fn plot_run(dir: &Path) -> Result<()> {
         message: e.to_string(),
     })?;
     let (mut t, mut a, mut b, mut c) = (vec![], vec![], vec![], vec![]);
-    for rec in rdr.deserialize::<crate::observe::RowRecord>() {
+    for rec in rdr.deserialize::<crate::observe::Row>() {
         let r = rec.map_err(|e| Error::Output {
             path: path.clone(),
             message: e.to_string(),
