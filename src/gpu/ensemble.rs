@@ -239,14 +239,6 @@ impl Ensemble {
         })
     }
 
-    pub fn len(&self) -> usize {
-        self.params.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.params.is_empty()
-    }
-
     /// The frame of system `s` (x = frame + col + ux).
     pub fn frame(&self, s: usize) -> i64 {
         self.frames[s]

@@ -2,7 +2,8 @@
 //! explicit padding, size asserted). Keep in sync with the WGSL structs named
 //! in each doc comment; tests/shaders.rs checks the sizes through naga.
 
-use crate::config::{ContactRows, Params, Scheme};
+use crate::config::Params;
+use crate::cpu::Coeffs;
 use bytemuck::{Pod, Zeroable};
 
 /// `StepParams` in shaders/common.wgsl: every coefficient of the step,
@@ -44,32 +45,34 @@ pub struct StepParams {
 const _: () = assert!(std::mem::size_of::<StepParams>() == 96);
 
 impl StepParams {
-    /// The same f64 → f32 roundings as `cpu::Coeffs::<f32>::from_params`.
+    /// The coefficients of the f32 CPU twin (`cpu::Coeffs::<f32>`), so both
+    /// sides round f64 → f32 in one place.
     pub fn from_params(p: &Params, base_len: u32, base_origin: i32) -> Self {
+        let c = Coeffs::<f32>::from_params(p);
         StepParams {
             nx: p.nx,
             ny: p.ny,
             n: p.nx * p.ny,
             base_len,
             base_origin,
-            all_rows: (p.contact_rows == ContactRows::All) as u32,
-            verlet: (p.scheme == Scheme::VelocityVerlet) as u32,
+            all_rows: c.all_rows as u32,
+            verlet: c.verlet as u32,
             n_steps: 0,
             sample: 0,
             observe: 0,
             base_start: 0,
             pad1: 0,
-            k1: p.k1 as f32,
-            k2: p.k2 as f32,
-            d2: std::f64::consts::SQRT_2 as f32,
-            eta1: p.eta1 as f32,
-            eta2: p.eta2 as f32,
-            k_sb: p.k_sb as f32,
-            k_p: p.k_p as f32,
-            g: p.g as f32,
-            top_f: (-p.top_force / p.nx as f64) as f32,
-            dt: p.dt as f32,
-            half_dt: (0.5 * p.dt) as f32,
+            k1: c.k1,
+            k2: c.k2,
+            d2: c.d2,
+            eta1: c.eta1,
+            eta2: c.eta2,
+            k_sb: c.k_sb,
+            k_p: c.k_p,
+            g: c.g,
+            top_f: c.top_f,
+            dt: c.dt,
+            half_dt: c.half_dt,
             shift: 0.0,
         }
     }

@@ -535,11 +535,6 @@ impl GpuStepper {
         self.mode
     }
 
-    /// The device this stepper runs on.
-    pub fn context(&self) -> &GpuContext {
-        &self.ctx
-    }
-
     /// The raw f32 state.
     pub fn state_f32(&mut self) -> Result<Vec<[f32; 4]>> {
         let size = self.p.n as u64 * 16;
