@@ -23,7 +23,7 @@ fn benches(c: &mut Criterion) {
         }
     };
     eprintln!("gpu: {}", ctx.describe());
-    eprintln!("gpu memory: 16 B state × 2 + 16 B accumulators + 48 B sample terms = 112 bytes per particle");
+    eprintln!("gpu memory: 16 B state × 2 + 16 B accumulators + 48 B sample terms + 16 B state read-back = 112 bytes per particle");
     let mut g = c.benchmark_group("stepper");
     g.sample_size(10)
         .measurement_time(Duration::from_secs(4))

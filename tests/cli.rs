@@ -139,8 +139,10 @@ fn adapters_lists_what_the_gpu_tests_use() {
     let out = bin().arg("adapters").output().unwrap();
     assert!(out.status.success());
     let s = String::from_utf8_lossy(&out.stdout);
+    // Under SLIDEFRIC_REQUIRE_GPU=1 (.ci/run) an adapter must be listed.
+    let required = std::env::var("SLIDEFRIC_REQUIRE_GPU").is_ok_and(|v| v == "1");
     assert!(
-        s.contains("workgroup ≤") || s.contains("no GPU adapter found"),
+        s.contains("workgroup ≤") || (!required && s.contains("no GPU adapter found")),
         "{s}"
     );
     let out = no_gpu(&mut bin()).arg("adapters").output().unwrap();

@@ -306,18 +306,7 @@ fn reduction_matches_its_cpu_twin_bit_for_bit() {
     let Some(ctx) = gpu() else { return };
     // Sums of the sample terms for 70 000 spheres: three reduction levels.
     let p = common::params(&common::SMALL.replace("x = 16\ny = 4", "x = 700\ny = 100"));
-    let (sys, _, mut gpu) = pair(p.clone(), &ctx, GpuOptions::default(), true);
-    let mut cpu = CpuStepper::<f32>::new(&sys, &{
-        let mut st = study::start_state(&sys);
-        for (i, s) in st.iter_mut().enumerate() {
-            let a = i as f64;
-            s[0] += 0.02 * (a * 0.7).sin();
-            s[1] -= 0.05 + 0.02 * (a * 1.3).cos();
-            s[2] = 0.1 * (a * 0.3).sin();
-            s[3] = 0.1 * (a * 0.9).cos();
-        }
-        st
-    });
+    let (sys, mut cpu, mut gpu) = pair(p, &ctx, GpuOptions::default(), true);
     let w = walls(&sys, 0, 1);
     cpu.advance(&w, true).unwrap();
     gpu.advance(&w, true).unwrap();

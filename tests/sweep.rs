@@ -48,7 +48,6 @@ fn opts(out: &Path) -> SweepOptions {
     }
 }
 
-/// runs.csv without the wall-time column, and sweep.json.
 #[test]
 fn expansion_of_ranges_replicas_and_products() {
     let p = plan(TINY);
@@ -102,7 +101,10 @@ fn resolution_sweep_keeps_the_physical_size_and_recomputes_units() {
     let e = SweepPlan::from_text(&TINY.replace("piston.v", "resolution.l0"), "t", &[], None)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("units = \\\"si\\\"") || e.contains("si"), "{e}");
+    assert!(
+        e.contains("sweep.param.key") && e.contains(r#"units = "si""#),
+        "{e}"
+    );
 }
 
 #[test]
