@@ -603,6 +603,10 @@ fn main() -> anyhow::Result<()> {
                     ))
                 })
                 .with_context(|| format!("--shard {shard:?}: expected K/N, e.g. 2/4"))?;
+            let in_shard = plan.shard(k, n)?.len();
+            if threads == Some(0) {
+                bail!("--threads 0: a sweep runs at least 1 run at a time (e.g. --threads 2)");
+            }
             let out = out.unwrap_or_else(|| {
                 PathBuf::from("out").join(
                     config
@@ -613,7 +617,10 @@ fn main() -> anyhow::Result<()> {
             });
             let executor = match Device::open(&device)? {
                 Device::Gpu(c) => Executor::Gpu(c),
-                Device::Cpu(_) => Executor::Cpu {
+                Device::Cpu(Precision::F32) => bail!(
+                    "--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)"
+                ),
+                Device::Cpu(Precision::F64) => Executor::Cpu {
                     threads: threads.unwrap_or_else(|| {
                         std::thread::available_parallelism()
                             .map(|n| n.get())
@@ -628,7 +635,7 @@ fn main() -> anyhow::Result<()> {
                     "sweep {}: {} runs ({} in shard {k}/{n}), {:.3e} particle-steps → {}",
                     config.display(),
                     plan.runs.len(),
-                    plan.shard(k.max(1), n.max(1)).len(),
+                    in_shard,
                     plan.particle_steps() as f64,
                     out.display()
                 );

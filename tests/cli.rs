@@ -188,3 +188,32 @@ fn bench_refuses_a_strip_of_zero_columns_and_compares_the_ones_asked_for() {
         "{o}"
     );
 }
+
+#[test]
+fn sweep_refuses_bad_shards_threads_and_precision_naming_the_flag() {
+    for (args, want) in [
+        (vec!["--shard", "0/2"], "--shard"),
+        (vec!["--shard", "3/2"], "--shard"),
+        (vec!["--threads", "0"], "--threads 0"),
+        (vec!["--precision", "f32"], "--precision f32"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = bin()
+            .args([
+                "sweep",
+                "configs/sweep-load.toml",
+                "--backend",
+                "cpu",
+                "-q",
+                "--out",
+            ])
+            .arg(dir.path())
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} was accepted");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(e.contains(want) && !e.contains("panicked"), "{args:?}: {e}");
+        assert!(!dir.path().join("runs").exists(), "{args:?} started runs");
+    }
+}

@@ -71,7 +71,11 @@ fn expansion_of_ranges_replicas_and_products() {
     let (_, q) = two.runs[1].config.as_ref().unwrap();
     assert_eq!(q.g, -2.0);
     assert_eq!(
-        two.shard(2, 4).iter().map(|r| r.index).collect::<Vec<_>>(),
+        two.shard(2, 4)
+            .unwrap()
+            .iter()
+            .map(|r| r.index)
+            .collect::<Vec<_>>(),
         [1, 5]
     );
 }

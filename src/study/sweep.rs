@@ -256,8 +256,17 @@ impl SweepPlan {
     }
 
     /// The runs of shard `k` of `n` (1-based): every n-th run from the k-th.
-    pub fn shard(&self, k: usize, n: usize) -> Vec<&RunSpec> {
-        self.runs.iter().filter(|r| r.index % n == k - 1).collect()
+    /// Fails naming `--shard` unless 1 ≤ k ≤ n.
+    pub fn shard(&self, k: usize, n: usize) -> Result<Vec<&RunSpec>> {
+        if n == 0 || k == 0 || k > n {
+            return Err(Error::config(
+                "--shard",
+                format!("{k}/{n}"),
+                "K/N with 1 ≤ K ≤ N",
+                "no such shard",
+            ));
+        }
+        Ok(self.runs.iter().filter(|r| r.index % n == k - 1).collect())
     }
 }
 

@@ -83,17 +83,9 @@ fn plan_json(plan: &SweepPlan) -> Value {
 /// of the plan found there.
 pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> {
     let (k, n) = opts.shard;
-    if n == 0 || k == 0 || k > n {
-        return Err(Error::config(
-            "--shard",
-            format!("{k}/{n}"),
-            "K/N with 1 ≤ K ≤ N",
-            "no such shard",
-        ));
-    }
+    let mine = plan.shard(k, n)?;
     std::fs::create_dir_all(opts.out.join("runs")).map_err(|e| Error::io(&opts.out, e))?;
     write_json(&opts.out.join("sweep_plan.json"), &plan_json(plan))?;
-    let mine: Vec<_> = plan.shard(k, n);
     let todo: Vec<_> = mine
         .iter()
         .filter(|r| !(opts.resume && completed(&opts.out, &r.id)))
@@ -213,18 +205,16 @@ fn run_options(spec: &RunSpec, opts: &SweepOptions) -> Option<RunOptions> {
 fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -> bool {
     let dir = run_dir(&opts.out, &spec.id);
     let (Ok((_, params)), Some(ro)) = (&spec.config, run_options(spec, opts)) else {
-        let _ = std::fs::create_dir_all(&dir);
         let e = spec.config.as_ref().err().cloned().unwrap_or_default();
-        let _ = write_json(
-            &dir.join("summary.json"),
-            &json!({"status": "failed", "error": e}),
-        );
+        write_failed(&dir, &e);
         return false;
     };
-    let r = (|| -> Result<bool> {
+    // Errors before the run starts are recorded here; the run records its
+    // own (summary.json with the error, by RunMachine::finish).
+    let started = (|| -> Result<(System, Box<dyn Stepper>)> {
         let sys = System::new(params.clone())?;
         let st = start_state(&sys);
-        let mut stepper: Box<dyn Stepper> = match gpu {
+        let stepper: Box<dyn Stepper> = match gpu {
             Some(c) => Box::new(GpuStepper::new(
                 c.clone(),
                 &sys,
@@ -233,11 +223,30 @@ fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -
             )?),
             None => Box::new(CpuStepper::<f64>::new(&sys, &st)),
         };
-        let o = run(&sys, stepper.as_mut(), &ro)?;
-        let _ = plot_run(&dir);
-        Ok(o.status == super::Status::Completed)
+        Ok((sys, stepper))
     })();
-    r.unwrap_or(false)
+    let (sys, mut stepper) = match started {
+        Ok(s) => s,
+        Err(e) => {
+            write_failed(&dir, &e.to_string());
+            return false;
+        }
+    };
+    let Ok(o) = run(&sys, stepper.as_mut(), &ro) else {
+        return false;
+    };
+    let _ = plot_run(&dir);
+    o.status == super::Status::Completed
+}
+
+/// Records a run that could not start or finish, with its error, so the
+/// sweep goes on and runs.csv lists it as failed.
+fn write_failed(dir: &Path, error: &str) {
+    let _ = std::fs::create_dir_all(dir);
+    let _ = write_json(
+        &dir.join("summary.json"),
+        &json!({"status": "failed", "error": error}),
+    );
 }
 
 /// Runs `specs` (same X × Y, small) together on an [`Ensemble`]: each run's
@@ -267,7 +276,12 @@ fn run_ensemble(
     let mut machines: Vec<Option<RunMachine>> = systems
         .iter()
         .zip(&ropts)
-        .map(|(s, o)| RunMachine::new(s, o).ok())
+        .zip(specs)
+        .map(|((s, o), r)| {
+            RunMachine::new(s, o)
+                .map_err(|e| write_failed(&run_dir(&opts.out, &r.id), &e.to_string()))
+                .ok()
+        })
         .collect();
     let mut done = vec![false; specs.len()];
     // The batch each machine is in, and how many of its steps went already.
@@ -284,10 +298,15 @@ fn run_ensemble(
                 Some(b) => current[s] = Some((b, 0)),
                 None => {
                     if let Some(m) = machines[s].take() {
-                        done[s] = m
-                            .finish(label.clone(), None)
-                            .is_ok_and(|o| o.status == super::Status::Completed);
-                        let _ = plot_run(&run_dir(&opts.out, &specs[s].id));
+                        let dir = run_dir(&opts.out, &specs[s].id);
+                        done[s] = match m.finish(label.clone(), None) {
+                            Ok(o) => o.status == super::Status::Completed,
+                            Err(e) => {
+                                write_failed(&dir, &e.to_string());
+                                false
+                            }
+                        };
+                        let _ = plot_run(&dir);
                     }
                 }
             }
