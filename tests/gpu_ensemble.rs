@@ -105,3 +105,45 @@ fn ensemble_members_match_their_cpu_twins_step_for_step() {
         }
     }
 }
+
+/// A batch longer than one round samples in its first round and is observed
+/// in its last: the observation must still carry that sample.
+#[test]
+fn a_batch_split_over_rounds_keeps_its_sample() {
+    let Some(ctx) = gpu_common::gpu() else { return };
+    let sys = System::new(common::params(common::SMALL)).unwrap();
+    let st = study::start_state(&sys);
+    let mut ens = Ensemble::new(ctx.clone(), &[&sys], std::slice::from_ref(&st)).unwrap();
+    let mut cpu = CpuStepper::<f32>::new(&sys, &st);
+    let walls: Vec<f64> = (0..350)
+        .map(|k| sys.schedule.position(k as f64 * sys.params.dt) + 1.2)
+        .collect();
+    let (a, b) = walls.split_at(200);
+    let first = ens
+        .round(&[Some(EnsReq {
+            walls: a,
+            sample: true,
+            observe: false,
+        })])
+        .unwrap();
+    assert!(first[0].is_none());
+    let got = ens
+        .round(&[Some(EnsReq {
+            walls: b,
+            sample: false,
+            observe: true,
+        })])
+        .unwrap()[0]
+        .clone()
+        .unwrap();
+    cpu.advance(&walls, true).unwrap();
+    let want = cpu.observe(true).unwrap();
+    let (sw, sg) = (
+        want.sample.unwrap(),
+        got.sample.expect("the sample of round 1 was lost"),
+    );
+    assert_eq!(sw.junctions, sg.junctions);
+    assert!((sw.kinetic - sg.kinetic).abs() <= 1e-4 * sw.kinetic);
+    // A round with a request per system is required.
+    assert!(ens.round(&[]).is_err());
+}

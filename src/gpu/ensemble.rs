@@ -39,6 +39,9 @@ pub struct Ensemble {
     params: Vec<StepParams>,
     frames: Vec<i64>,
     shifts: Vec<i64>,
+    /// Whether a system's pending observation holds a sample: a batch may
+    /// sample in one round and be observed in a later one.
+    sampled: Vec<bool>,
     nx: u32,
     ny: u32,
     params_buf: wgpu::Buffer,
@@ -223,6 +226,7 @@ impl Ensemble {
         Ok(Ensemble {
             frames: vec![0; systems.len()],
             shifts: vec![0; systems.len()],
+            sampled: vec![false; systems.len()],
             params,
             nx,
             ny,
@@ -256,20 +260,28 @@ impl Ensemble {
     /// observed ones return their observation.
     pub fn round(&mut self, reqs: &[Option<EnsReq>]) -> Result<Vec<Option<Observation>>> {
         let count = self.params.len();
+        // Check the whole request before changing any system's state.
+        if reqs.len() != count {
+            return Err(Error::Gpu(format!(
+                "{} requests for an ensemble of {count}",
+                reqs.len()
+            )));
+        }
+        if let Some(r) = reqs.iter().flatten().find(|r| r.walls.len() > WALLS_CAP) {
+            return Err(Error::Gpu(format!(
+                "{} steps in one round, at most {WALLS_CAP}",
+                r.walls.len()
+            )));
+        }
         let mut walls = vec![0f32; WALLS_CAP * count];
         let mut any_observe = false;
-        for (s, r) in reqs.iter().enumerate().take(count) {
+        for (s, r) in reqs.iter().enumerate() {
             let p = &mut self.params[s];
             p.shift = self.shifts[s] as f32;
             self.shifts[s] = 0;
             match r {
                 Some(r) => {
-                    if r.walls.len() > WALLS_CAP {
-                        return Err(Error::Gpu(format!(
-                            "{} steps in one round, at most {WALLS_CAP}",
-                            r.walls.len()
-                        )));
-                    }
+                    self.sampled[s] |= r.sample;
                     for (d, w) in walls[s * WALLS_CAP..].iter_mut().zip(r.walls) {
                         *d = *w as f32;
                     }
@@ -323,14 +335,15 @@ impl Ensemble {
             .iter()
             .enumerate()
             .map(|(s, r)| {
-                let r = r.as_ref().filter(|r| r.observe)?;
+                r.as_ref().filter(|r| r.observe)?;
                 let o = &f[s * stride..(s + 1) * stride];
                 let sums = [o[0], o[1], o[2], o[3]];
+                let sampled = std::mem::take(&mut self.sampled[s]);
                 Some(observation(
                     &sums,
                     &o[4..4 + nx],
                     o[4 + nx..4 + nx + ny].iter().map(|t| (t[0], t[1])),
-                    r.sample,
+                    sampled,
                 ))
             })
             .collect())
