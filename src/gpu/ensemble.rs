@@ -273,7 +273,7 @@ impl Ensemble {
                 r.walls.len()
             )));
         }
-        let mut walls = vec![0f32; WALLS_CAP * count];
+        let q = &self.ctx.queue;
         let mut any_observe = false;
         for (s, r) in reqs.iter().enumerate() {
             let p = &mut self.params[s];
@@ -282,8 +282,11 @@ impl Ensemble {
             match r {
                 Some(r) => {
                     self.sampled[s] |= r.sample;
-                    for (d, w) in walls[s * WALLS_CAP..].iter_mut().zip(r.walls) {
-                        *d = *w as f32;
+                    // The kernel reads this system's first n_steps walls only.
+                    let w: Vec<f32> = r.walls.iter().map(|&x| x as f32).collect();
+                    let at = (s * WALLS_CAP * 4) as u64;
+                    if !w.is_empty() {
+                        q.write_buffer(&self.walls_buf, at, bytemuck::cast_slice(&w));
                     }
                     p.n_steps = r.walls.len() as u32;
                     p.sample = r.sample as u32;
@@ -297,9 +300,7 @@ impl Ensemble {
                 }
             }
         }
-        let q = &self.ctx.queue;
         q.write_buffer(&self.params_buf, 0, bytemuck::cast_slice(&self.params));
-        q.write_buffer(&self.walls_buf, 0, bytemuck::cast_slice(&walls));
         let mut enc = self
             .ctx
             .device

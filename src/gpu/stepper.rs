@@ -568,20 +568,17 @@ impl Stepper for GpuStepper {
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         for (c, chunk) in walls.chunks(MAX_BATCH).enumerate() {
             let first_sample = sample && c == 0;
-            let mut w = Walls {
-                w: [0.0; MAX_BATCH],
-            };
-            for (d, s) in w.w.iter_mut().zip(chunk) {
-                *d = *s as f32;
+            // Only this batch's walls; the kernels read no further.
+            let w: Vec<f32> = chunk.iter().map(|&x| x as f32).collect();
+            let q = &self.ctx.queue;
+            q.write_buffer(&self.walls_buf, 0, bytemuck::cast_slice(&w));
+            if let Mode::Loop { .. } = self.mode {
+                // step.wgsl takes the step index and sample flag from S;
+                // its parameters change only on a rebase.
+                self.p.n_steps = chunk.len() as u32;
+                self.p.sample = first_sample as u32;
+                q.write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.p));
             }
-            self.ctx
-                .queue
-                .write_buffer(&self.walls_buf, 0, bytemuck::bytes_of(&w));
-            self.p.n_steps = chunk.len() as u32;
-            self.p.sample = first_sample as u32;
-            self.ctx
-                .queue
-                .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.p));
             let mut enc = self
                 .ctx
                 .device
@@ -708,6 +705,9 @@ impl Stepper for GpuStepper {
         self.ctx.queue.submit([enc.finish()]);
         self.frame += shift;
         self.p.base_origin += shift as i32;
+        self.ctx
+            .queue
+            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.p));
         Ok(())
     }
 
