@@ -184,6 +184,17 @@ fn shipped_configs_resolve() {
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             slidefric_gpu::config::resolve(&cfg, path.parent())
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            // A sweep config must also expand into runs that all resolve.
+            if cfg.sweep.is_some() {
+                let plan = slidefric_gpu::study::sweep::SweepPlan::load(&path, &[])
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert!(!plan.runs.is_empty(), "{}: no runs", path.display());
+                for r in &plan.runs {
+                    if let Err(e) = &r.config {
+                        panic!("{} {}: {e}", path.display(), r.id);
+                    }
+                }
+            }
         }
     }
 }

@@ -3,7 +3,7 @@
 # merge job. Submit both from the project folder:
 #
 #   J=$(sbatch --parsable --array=1-8 configs/slurm/sweep-array.sbatch CONFIG OUT)
-#   sbatch --dependency=afterok:$J --export=ALL,MODE=merge configs/slurm/sweep-array.sbatch CONFIG OUT
+#   sbatch --dependency=afterok:$J --kill-on-invalid-dep=yes --export=ALL,MODE=merge configs/slurm/sweep-array.sbatch CONFIG OUT
 #
 # Array task K of N runs `slidefric-gpu sweep CONFIG --shard K/N --resume`
 # into OUT/shard-K (a requeued task picks up where it stopped); the merge job

@@ -164,7 +164,13 @@ pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> 
                     match run_ensemble(c, chunk, opts) {
                         Ok(results) => results.into_iter().for_each(&count),
                         // The device failed: fall back to one run at a time.
-                        Err(_) => chunk.iter().for_each(|r| count(run_one(r, Some(c), opts))),
+                        Err(e) => {
+                            eprintln!(
+                                "ensemble of {} runs failed ({e}); running them one at a time",
+                                chunk.len()
+                            );
+                            chunk.iter().for_each(|r| count(run_one(r, Some(c), opts)))
+                        }
                     }
                 }
             }

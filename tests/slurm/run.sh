@@ -62,7 +62,7 @@ CFG=$WORK/sweep.toml
 OUT=$WORK/out
 export SLIDEFRIC_BIN=$BIN NODEVICE_SELECT=1
 J=$(sbatch --parsable --array=1-3 --chdir="$WORK" configs/slurm/sweep-array.sbatch "$CFG" "$OUT" --backend cpu --threads 1)
-M=$(sbatch --parsable --dependency=afterok:"$J" --export=ALL,MODE=merge --chdir="$WORK" configs/slurm/sweep-array.sbatch "$CFG" "$OUT")
+M=$(sbatch --parsable --dependency=afterok:"$J" --kill-on-invalid-dep=yes --export=ALL,MODE=merge --chdir="$WORK" configs/slurm/sweep-array.sbatch "$CFG" "$OUT")
 for _ in $(seq 600); do
   [ -z "$(squeue -h -j "$J","$M" 2>/dev/null)" ] && break
   sleep 0.5
