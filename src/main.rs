@@ -525,9 +525,9 @@ fn main() -> anyhow::Result<()> {
                     a.name, a.backend, a.device_type, a.driver, a.driver_info
                 );
                 println!(
-                    "    workgroup ≤ {} invocations, {} B workgroup memory, {} workgroups per dimension, storage binding ≤ {} B, buffer ≤ {} B, {} storage buffers per stage, f64 {}",
+                    "    workgroup ≤ {} invocations, {} B workgroup memory, {} workgroups per dimension, storage binding ≤ {} B, uniform binding ≤ {} B, buffer ≤ {} B, {} storage buffers per stage, f64 {}",
                     a.max_invocations_per_workgroup, a.max_workgroup_storage_bytes, a.max_workgroups_per_dimension,
-                    a.max_storage_binding_bytes, a.max_buffer_bytes, a.max_storage_buffers_per_stage, if a.shader_f64 { "yes" } else { "no" }
+                    a.max_storage_binding_bytes, a.max_uniform_binding_bytes, a.max_buffer_bytes, a.max_storage_buffers_per_stage, if a.shader_f64 { "yes" } else { "no" }
                 );
             }
             Ok(())
