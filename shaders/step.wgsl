@@ -1,8 +1,8 @@
 // step.wgsl — one time step of every sphere (MODEL §2, §5, §8): the lattice
 // bonds from the previous state, then finish_particle (common.wgsl).
 // Dispatch: one invocation per strip of STRIP columns × 2 rows, on a 2-D grid
-// (x = strip along a row, workgroups of 64; y = row pair), so no invocation
-// divides by nx. An invocation walks its strip column by column with a
+// (x = strip along a row, workgroups of 64; y = row pair from FIRST_PAIR),
+// so no invocation divides by nx. An invocation walks its strip column by column with a
 // window of three columns × four rows in registers and computes each bond
 // inside the strip once, for both ends: about 5.5 bond evaluations and 2
 // state loads per sphere instead of 8 and 9 (software adapters load storage
@@ -17,6 +17,11 @@
 // Columns per invocation (a pipeline constant; src/gpu/stepper.rs sizes the
 // grid with the same value).
 override STRIP: u32 = 8u;
+
+// The row pair of gid.y = 0: 0 for the pipeline that holds the base
+// contacts, 1 for the pipeline of the rows above them (CONTACTS = false;
+// common.wgsl).
+override FIRST_PAIR: u32 = 0u;
 
 fn load(col: u32, row: u32) -> vec4<f32> {
     return state_in[row * P.nx + col];
@@ -84,7 +89,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c0 = gid.x * STRIP;
     // Rows of the strip: a (lower) and b = a + 1; d = a − 1 below, u = a + 2
     // above (struct Column).
-    let a_row = gid.y * 2u;
+    let a_row = (gid.y + FIRST_PAIR) * 2u;
     if (c0 >= nx || a_row >= ny) {
         return;
     }

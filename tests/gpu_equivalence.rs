@@ -143,10 +143,19 @@ fn one_step_matches_per_sphere_and_field_in_both_modes() {
 #[test]
 fn strips_of_any_width_match_on_odd_sizes() {
     let Some(ctx) = gpu() else { return };
-    for (nx, ny) in [(13, 5), (9, 2), (24, 7), (5, 3)] {
+    // rows = "all" runs one pipeline over every row pair; "bottom" runs the
+    // bottom pair with contacts and the pairs above without (two passes).
+    for (nx, ny, rows) in [
+        (13, 5, "all"),
+        (9, 2, "all"),
+        (24, 7, "bottom"),
+        (5, 3, "bottom"),
+        (11, 6, "all"),
+        (8, 9, "bottom"),
+    ] {
         for strip in [1, 3, 8, 16] {
             let p = common::params(&format!(
-                "{}\n[contact]\nrows = \"all\"\n",
+                "{}\n[contact]\nrows = \"{rows}\"\n",
                 common::SMALL.replace("x = 16\ny = 4", &format!("x = {nx}\ny = {ny}"))
             ));
             let opts = GpuOptions {
@@ -166,12 +175,12 @@ fn strips_of_any_width_match_on_odd_sizes() {
                 let (a, b) = (sc.lattice, sg.lattice);
                 assert!(
                     (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
-                    "{nx}×{ny} strip {strip}: lattice energy cpu {a} vs gpu {b}"
+                    "{nx}×{ny} ({rows}) strip {strip}: lattice energy cpu {a} vs gpu {b}"
                 );
                 assert_eq!(oc.flush.trail_max as f32, og.flush.trail_max as f32);
             }
             compare(
-                &format!("{nx}×{ny}, strips of {strip}, 40 steps"),
+                &format!("{nx}×{ny} ({rows}), strips of {strip}, 40 steps"),
                 cpu.state_raw(),
                 &gpu.state_f32().unwrap(),
                 tol(&ctx, 40),

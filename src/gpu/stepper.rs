@@ -124,7 +124,6 @@ pub struct GpuStepper {
     mode: Mode,
     frame: i64,
     cur: usize,
-    step_grid: (u32, u32),
     index_stride: u64,
     params_buf: wgpu::Buffer,
     walls_buf: wgpu::Buffer,
@@ -136,7 +135,8 @@ pub struct GpuStepper {
     staging: wgpu::Buffer,
     state_staging: wgpu::Buffer,
     rebase_buf: wgpu::Buffer,
-    step_pipe: wgpu::ComputePipeline,
+    /// The step kernel's pipelines, each with its grid, in dispatch order.
+    step_passes: Vec<(wgpu::ComputePipeline, (u32, u32))>,
     step_bg: [wgpu::BindGroup; 2],
     reduce_pipe: wgpu::ComputePipeline,
     reduce_bgs: Vec<wgpu::BindGroup>,
@@ -347,23 +347,45 @@ impl GpuStepper {
                 ],
             })
         });
-        let step_pipe = match mode {
-            Mode::Loop { workgroup } => compute_pipeline(
-                dev,
-                "step_loop.wgsl",
-                &shaders::step_loop(),
-                &step_layout,
-                "step_loop",
-                &[("WG", workgroup as f64)],
-            ),
-            Mode::PerStep { strip } => compute_pipeline(
-                dev,
-                "step.wgsl",
-                &shaders::step(),
-                &step_layout,
-                "step",
-                &[("STRIP", strip as f64)],
-            ),
+        let step_passes = match mode {
+            Mode::Loop { workgroup } => vec![(
+                compute_pipeline(
+                    dev,
+                    "step_loop.wgsl",
+                    &shaders::step_loop(),
+                    &step_layout,
+                    "step_loop",
+                    &[("WG", workgroup as f64)],
+                ),
+                (1, 1),
+            )],
+            Mode::PerStep { strip } => {
+                // The bottom row pair with base contacts, then (unless every
+                // row meets the base) the pairs above it without: on
+                // software adapters the contact code costs every sphere that
+                // runs it, masked or not (common.wgsl, CONTACTS).
+                let source = shaders::step();
+                let pass = |contacts: bool, first: u32, pairs: u32| {
+                    let pipe = compute_pipeline(
+                        dev,
+                        "step.wgsl",
+                        &source,
+                        &step_layout,
+                        "step",
+                        &[
+                            ("STRIP", strip as f64),
+                            ("CONTACTS", contacts as u8 as f64),
+                            ("FIRST_PAIR", first as f64),
+                        ],
+                    );
+                    (pipe, (step_grid.0, pairs))
+                };
+                if p.all_rows != 0 || step_grid.1 == 1 {
+                    vec![pass(true, 0, step_grid.1)]
+                } else {
+                    vec![pass(true, 0, 1), pass(false, 1, step_grid.1 - 1)]
+                }
+            }
         };
 
         // Reductions: segments obs0, obs1, obs2, acc; ping-pong scratch.
@@ -504,7 +526,6 @@ impl GpuStepper {
             mode,
             frame: 0,
             cur: 0,
-            step_grid,
             index_stride: align,
             params_buf,
             walls_buf,
@@ -516,7 +537,7 @@ impl GpuStepper {
             staging,
             state_staging,
             rebase_buf,
-            step_pipe,
+            step_passes,
             step_bg,
             reduce_pipe,
             reduce_bgs,
@@ -590,22 +611,23 @@ impl Stepper for GpuStepper {
                     label: Some("steps"),
                     timestamp_writes: None,
                 });
-                pass.set_pipeline(&self.step_pipe);
-                match self.mode {
-                    Mode::Loop { .. } => {
-                        pass.set_bind_group(0, &self.step_bg[self.cur], &[0]);
-                        pass.dispatch_workgroups(1, 1, 1);
-                        self.cur ^= 1;
+                // The loop kernel runs the whole batch in one dispatch.
+                let steps = match self.mode {
+                    Mode::Loop { .. } => 1,
+                    Mode::PerStep { .. } => chunk.len(),
+                };
+                for k in 0..steps {
+                    let entry = if first_sample && k == 0 { MAX_BATCH } else { k };
+                    let off = match self.mode {
+                        Mode::Loop { .. } => 0,
+                        Mode::PerStep { .. } => (entry as u64 * self.index_stride) as u32,
+                    };
+                    pass.set_bind_group(0, &self.step_bg[self.cur], &[off]);
+                    for (pipe, grid) in &self.step_passes {
+                        pass.set_pipeline(pipe);
+                        pass.dispatch_workgroups(grid.0, grid.1, 1);
                     }
-                    Mode::PerStep { .. } => {
-                        for k in 0..chunk.len() {
-                            let entry = if first_sample && k == 0 { MAX_BATCH } else { k };
-                            let off = (entry as u64 * self.index_stride) as u32;
-                            pass.set_bind_group(0, &self.step_bg[self.cur], &[off]);
-                            pass.dispatch_workgroups(self.step_grid.0, self.step_grid.1, 1);
-                            self.cur ^= 1;
-                        }
-                    }
+                    self.cur ^= 1;
                 }
             }
             self.ctx.queue.submit([enc.finish()]);
