@@ -64,22 +64,28 @@ fn between(l: Column, r: Column, hb: bool, sample: bool) -> Between {
     return w;
 }
 
-// Finishes sphere (col, row) with bond sums `b` and writes its results.
-fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) {
+// Finishes sphere (col, row) with bond sums `b`, writes its results and
+// returns its x − wall (the caller keeps column 0's for the trail).
+fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) -> f32 {
     let i = row * P.nx + col;
     let o = finish_particle(col, row, me, b, wall, sample);
     state_out[i] = o.state;
     let a = acc[i];
     acc[i] = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
-    if (col == 0u) {
-        let t = trail[row];
-        trail[row] = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
-    }
     if (sample) {
         obs0[i] = o.obs0;
         obs1[i] = o.obs1;
         obs2[i] = o.obs2;
     }
+    return o.trail;
+}
+
+// Column 0's running extremes of x − wall, updated once per invocation
+// rather than under a branch for every sphere (software adapters run it,
+// masked, for all of them).
+fn update_trail(row: u32, x: f32) {
+    let t = trail[row];
+    trail[row] = vec2<f32>(max(t.x, x), min(t.y, x));
 }
 
 @compute @workgroup_size(64)
@@ -114,6 +120,9 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         p = between(l, m, hb, sample);
     }
 
+    // x − wall of the strip's first column, rows a and b.
+    var first_a = 0.0;
+    var first_b = 0.0;
     for (var c = c0; c < c1; c++) {
         let left = c > 0u;
         let right = c + 1u < nx;
@@ -137,7 +146,8 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (left && hd) { s = add_bond(s, m.a, l.d, -1.0, true, sample); }
         if (hd) { s = add_bond(s, m.a, m.d, 0.0, false, sample); }
         if (right && hd) { s = add_bond(s, m.a, r.d, 1.0, true, sample); }
-        emit(c, a_row, m.a, s, wall, sample);
+        let ta = emit(c, a_row, m.a, s, wall, sample);
+        if (c == c0) { first_a = ta; }
 
         // Sphere (c, b).
         if (hb) {
@@ -150,11 +160,16 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (left) { t = sub_pair(t, p.ab, sample); }
             t = sub_pair(t, v, sample);
             if (right) { t = add_pair(t, n.ba, sample); }
-            emit(c, b_row, m.b, t, wall, sample);
+            let tb = emit(c, b_row, m.b, t, wall, sample);
+            if (c == c0) { first_b = tb; }
         }
 
         l = m;
         m = r;
         p = n;
+    }
+    if (c0 == 0u) {
+        update_trail(a_row, first_a);
+        if (hb) { update_trail(b_row, first_b); }
     }
 }
