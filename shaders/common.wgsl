@@ -8,14 +8,6 @@
 // private copy of one entry of an array for the ensemble kernel) and
 // `base` (storage, read, array<vec2<f32>>: (δx, z) per base sphere).
 
-// Whether this pipeline computes base contacts at all. Software adapters run
-// every branch, masked, for every lane, so a sphere far above the base paid
-// for four contact candidates each step (a third of step.wgsl's time on
-// llvmpipe at 2048 × 512). step.wgsl therefore runs the bottom row pair and
-// the rows above it as two pipelines, the second with CONTACTS = false
-// (src/gpu/stepper.rs); the other kernels keep the default.
-override CONTACTS: bool = true;
-
 // Keep in sync with StepParams in src/gpu/layout.rs.
 struct StepParams {
     nx: u32,
@@ -158,8 +150,14 @@ struct Step {
 
 // Base contacts, piston, gravity, integration and measurement terms of sphere
 // (col, row) whose bond sums are `b`. Mirrors the second half of
-// step_particle in src/cpu/step.rs.
-fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) -> Step {
+// step_particle in src/cpu/step.rs. `contacts` = false leaves the base
+// contacts out; callers pass a constant, so the code is dropped at pipeline
+// creation. Software adapters run every branch, masked, for every lane, so
+// a sphere far above the base would otherwise pay for four contact
+// candidates each step (a third of step.wgsl's time on llvmpipe at
+// 2048 × 512): step.wgsl and step_columns.wgsl compile it only where a
+// sphere can meet the base.
+fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) -> Step {
     let ux = me.x;
     let y = me.y;
     let vx = me.z;
@@ -172,7 +170,7 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sampl
     var fby = 0.0;
     var n_contacts = 0.0;
     var pe_con = 0.0;
-    if (CONTACTS && (row == 0u || P.all_rows != 0u)) {
+    if (contacts && (row == 0u || P.all_rows != 0u)) {
         let j0 = i32(floor(x)) - 1;
         for (var m = 0; m < 4; m++) {
             let j_rel = j0 + m;

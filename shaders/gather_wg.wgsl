@@ -32,7 +32,7 @@ struct WgStep {
 fn step_wg(i: u32, oi: u32, col: u32, row: u32, left: bool, right: bool, down: bool, up: bool, a: vec4<f32>, t: vec2<f32>, wall: f32, sample: bool) -> WgStep {
     let me = cur[i];
     let b = gather_bonds(i, P.nx, me, left, right, down, up, sample);
-    let o = finish_particle(col, row, me, b, wall, sample);
+    let o = finish_particle(col, row, me, b, wall, sample, true);
     var r = WgStep(o.state, vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w), t);
     if (col == 0u) {
         r.trail = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));

@@ -18,9 +18,13 @@
 // grid with the same value).
 override STRIP: u32 = 8u;
 
+// Whether this pipeline holds the base contacts (finish_particle): the
+// bottom row pair's pipeline does, the one of the pairs above does not
+// (unless every row meets the base; src/gpu/stepper.rs).
+override CONTACTS: bool = true;
+
 // The row pair of gid.y = 0: 0 for the pipeline that holds the base
-// contacts, 1 for the pipeline of the rows above them (CONTACTS = false;
-// common.wgsl).
+// contacts, 1 for the pipeline of the rows above them (CONTACTS = false).
 override FIRST_PAIR: u32 = 0u;
 
 fn load(col: u32, row: u32) -> vec4<f32> {
@@ -68,7 +72,7 @@ fn between(l: Column, r: Column, hb: bool, sample: bool) -> Between {
 // returns its x − wall (the caller keeps column 0's for the trail).
 fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) -> f32 {
     let i = row * P.nx + col;
-    let o = finish_particle(col, row, me, b, wall, sample);
+    let o = finish_particle(col, row, me, b, wall, sample, CONTACTS);
     state_out[i] = o.state;
     let a = acc[i];
     acc[i] = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);

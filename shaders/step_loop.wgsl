@@ -4,7 +4,8 @@
 // barrier. Same per-sphere arithmetic as step.wgsl (common.wgsl), so the
 // results are bit-identical to it and to the CPU twin on llvmpipe.
 // Dispatch: one workgroup of WG ≥ n invocations (WG is a pipeline override,
-// n ≤ 1024), P.n_steps steps per dispatch.
+// n ≤ 1024), P.n_steps steps per dispatch. Hardware GPUs run this one;
+// software adapters run step_columns.wgsl (an invocation per column).
 // Mirrors src/cpu/step.rs (step_particle) and CpuStepper::step_once; the
 // bond gather is in gather_wg.wgsl.
 //

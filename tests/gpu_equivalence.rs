@@ -68,6 +68,10 @@ fn pair(
     (sys, cpu, gpu)
 }
 
+/// (force_per_step, per_sphere_loop): the default loop kernel (columns on
+/// software adapters), the per-sphere loop kernel, and the per-step kernel.
+const LOOP_AND_PER_STEP: [(bool, bool); 3] = [(false, false), (false, true), (true, false)];
+
 fn walls(sys: &System, k0: usize, n: usize) -> Vec<f64> {
     (k0..k0 + n)
         .map(|k| sys.schedule.position(k as f64 * sys.params.dt) + sys.params.x_p0 + 0.3)
@@ -77,7 +81,7 @@ fn walls(sys: &System, k0: usize, n: usize) -> Vec<f64> {
 #[test]
 fn one_step_matches_per_sphere_and_field_in_both_modes() {
     let Some(ctx) = gpu() else { return };
-    for force_per_step in [false, true] {
+    for (force_per_step, per_sphere_loop) in LOOP_AND_PER_STEP {
         for extra in [
             "",
             "[integrator]\nscheme = \"velocity-verlet\"\n",
@@ -88,6 +92,7 @@ fn one_step_matches_per_sphere_and_field_in_both_modes() {
                 &ctx,
                 GpuOptions {
                     force_per_step,
+                    per_sphere_loop,
                     ..Default::default()
                 },
                 true,
@@ -98,7 +103,7 @@ fn one_step_matches_per_sphere_and_field_in_both_modes() {
             gpu.advance(&w, true).unwrap();
             let t = tol(&ctx, 1);
             compare(
-                &format!("one step ({extra:?}, per-step {force_per_step})"),
+                &format!("one step ({extra:?}, {:?})", gpu.mode()),
                 cpu.state_raw(),
                 &gpu.state_f32().unwrap(),
                 t,
@@ -137,14 +142,62 @@ fn one_step_matches_per_sphere_and_field_in_both_modes() {
     }
 }
 
+/// 40 steps of an `nx` × `ny` slider (contact rows `rows`), observed every
+/// 20: the state bit for bit (on llvmpipe), the lattice energy and the
+/// trail. Returns the mode the stepper chose.
+fn forty_steps_match(
+    ctx: &Arc<GpuContext>,
+    nx: usize,
+    ny: usize,
+    rows: &str,
+    opts: GpuOptions,
+) -> Mode {
+    let p = common::params(&format!(
+        "{}\n[contact]\nrows = \"{rows}\"\n",
+        common::SMALL.replace("x = 16\ny = 4", &format!("x = {nx}\ny = {ny}"))
+    ));
+    let (sys, mut cpu, mut gpu) = pair(p, ctx, opts, true);
+    let what = format!("{nx}×{ny} ({rows}), {:?}", gpu.mode());
+    let w = walls(&sys, 0, 40);
+    for chunk in w.chunks(20) {
+        cpu.advance(chunk, true).unwrap();
+        gpu.advance(chunk, true).unwrap();
+        let (oc, og) = (cpu.observe(true).unwrap(), gpu.observe(true).unwrap());
+        let (sc, sg) = (oc.sample.unwrap(), og.sample.unwrap());
+        // The sums over spheres are reduced in another order on each
+        // side; the per-sphere terms agree (one_step_matches_…).
+        let (a, b) = (sc.lattice, sg.lattice);
+        assert!(
+            (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
+            "{what}: lattice energy cpu {a} vs gpu {b}"
+        );
+        assert_eq!(
+            oc.flush.trail_max as f32, og.flush.trail_max as f32,
+            "{what}: trail max"
+        );
+        assert_eq!(
+            oc.flush.trail_min as f32, og.flush.trail_min as f32,
+            "{what}: trail min"
+        );
+    }
+    compare(
+        &format!("{what}, 40 steps"),
+        cpu.state_raw(),
+        &gpu.state_f32().unwrap(),
+        tol(ctx, 40),
+        1.0,
+    );
+    gpu.mode()
+}
+
 /// The per-step kernel walks strips of `strip` columns × 2 rows and computes
 /// each bond inside a strip once; odd row counts, ragged last strips and
 /// strips wider than the slider must give the gather's bits all the same.
+/// rows = "all" runs one pipeline over every row pair; "bottom" runs the
+/// bottom pair with contacts and the pairs above without (two passes).
 #[test]
 fn strips_of_any_width_match_on_odd_sizes() {
     let Some(ctx) = gpu() else { return };
-    // rows = "all" runs one pipeline over every row pair; "bottom" runs the
-    // bottom pair with contacts and the pairs above without (two passes).
     for (nx, ny, rows) in [
         (13, 5, "all"),
         (9, 2, "all"),
@@ -154,39 +207,105 @@ fn strips_of_any_width_match_on_odd_sizes() {
         (8, 9, "bottom"),
     ] {
         for strip in [1, 3, 8, 16] {
-            let p = common::params(&format!(
-                "{}\n[contact]\nrows = \"{rows}\"\n",
-                common::SMALL.replace("x = 16\ny = 4", &format!("x = {nx}\ny = {ny}"))
-            ));
             let opts = GpuOptions {
                 force_per_step: true,
                 strip: Some(strip),
+                ..Default::default()
             };
-            let (sys, mut cpu, mut gpu) = pair(p, &ctx, opts, true);
-            assert_eq!(gpu.mode(), Mode::PerStep { strip });
-            let w = walls(&sys, 0, 40);
-            for chunk in w.chunks(20) {
-                cpu.advance(chunk, true).unwrap();
-                gpu.advance(chunk, true).unwrap();
-                let (oc, og) = (cpu.observe(true).unwrap(), gpu.observe(true).unwrap());
-                let (sc, sg) = (oc.sample.unwrap(), og.sample.unwrap());
-                // The sums over spheres are reduced in another order on each
-                // side; the per-sphere terms agree (one_step_matches_…).
-                let (a, b) = (sc.lattice, sg.lattice);
-                assert!(
-                    (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
-                    "{nx}×{ny} ({rows}) strip {strip}: lattice energy cpu {a} vs gpu {b}"
-                );
-                assert_eq!(oc.flush.trail_max as f32, og.flush.trail_max as f32);
-            }
-            compare(
-                &format!("{nx}×{ny} ({rows}), strips of {strip}, 40 steps"),
-                cpu.state_raw(),
-                &gpu.state_f32().unwrap(),
-                tol(&ctx, 40),
-                1.0,
+            assert_eq!(
+                forty_steps_match(&ctx, nx, ny, rows, opts),
+                Mode::PerStep { strip }
             );
         }
+    }
+}
+
+/// On software adapters small sliders run step_columns.wgsl: an invocation
+/// walks a column, reuses each vertical bond for both ends and compiles the
+/// contacts only into row 0 (or every row with rows = "all"). Single rows,
+/// single columns, odd sizes and the largest slider that fits must give the
+/// gather's bits all the same.
+#[test]
+fn column_walkers_match_on_odd_sizes() {
+    let Some(ctx) = gpu() else { return };
+    if ctx.info.device_type != wgpu::DeviceType::Cpu {
+        eprintln!(
+            "column walkers: {} is not a software adapter, skipped",
+            ctx.info.name
+        );
+        return;
+    }
+    for (nx, ny, rows) in [
+        (13, 5, "all"),
+        (9, 2, "bottom"),
+        (7, 1, "bottom"),
+        (1, 6, "all"),
+        (24, 7, "bottom"),
+        (26, 26, "bottom"),
+        (3, 40, "all"),
+    ] {
+        let mode = forty_steps_match(&ctx, nx, ny, rows, GpuOptions::default());
+        assert!(
+            matches!(mode, Mode::Columns { workgroup } if workgroup as usize >= nx),
+            "{nx}×{ny}: {mode:?}"
+        );
+    }
+}
+
+/// A slider sunk 2.3 l0 into the base, so that rows 1 and 2 are within
+/// reach of the base spheres: with rows = "all" every kernel must add those
+/// junctions (the per-step kernel and the column walker compile contacts
+/// into the rows above 0 only then) and match the CPU twin bit for bit.
+#[test]
+fn rows_above_the_bottom_meet_the_base_in_every_kernel() {
+    let Some(ctx) = gpu() else { return };
+    let with = |rows: &str| {
+        common::params(&format!(
+            "{}\n[contact]\nrows = \"{rows}\"\n",
+            common::SMALL.replace("x = 16\ny = 4", "x = 9\ny = 5")
+        ))
+    };
+    let junctions = |p: Params, opts: Option<GpuOptions>| {
+        let sys = System::new(p).unwrap();
+        let mut st = study::start_state(&sys);
+        for s in st.iter_mut() {
+            s[1] -= 2.3;
+        }
+        let w = walls(&sys, 0, 2);
+        let mut cpu = CpuStepper::<f32>::new(&sys, &st);
+        cpu.advance(&w, true).unwrap();
+        let j = cpu.observe(true).unwrap().sample.unwrap().junctions;
+        if let Some(opts) = opts {
+            let mut gpu = GpuStepper::new(ctx.clone(), &sys, &st, opts).unwrap();
+            gpu.advance(&w, true).unwrap();
+            let what = format!("sunk slider, {:?}", gpu.mode());
+            assert_eq!(
+                j,
+                gpu.observe(true).unwrap().sample.unwrap().junctions,
+                "{what}: junctions"
+            );
+            compare(
+                &what,
+                cpu.state_raw(),
+                &gpu.state_f32().unwrap(),
+                tol(&ctx, 2),
+                10.0,
+            );
+        }
+        j
+    };
+    let bottom = junctions(with("bottom"), None);
+    for (force_per_step, per_sphere_loop) in LOOP_AND_PER_STEP {
+        let opts = GpuOptions {
+            force_per_step,
+            per_sphere_loop,
+            ..Default::default()
+        };
+        let all = junctions(with("all"), Some(opts));
+        assert!(
+            all > bottom,
+            "rows above 0 add no junctions ({all} vs {bottom}): the test would not see them"
+        );
     }
 }
 
@@ -197,8 +316,9 @@ fn thousand_step_trajectories_match_on_jittered_and_sine_bases() {
         "[base]\njitter = 0.3\n",
         "[base]\njitter = 0.1\n[base.topography]\nkind = \"sine\"\namplitude = 0.3\nwavelength = 7.0\n",
     ] {
-        for force_per_step in [false, true] {
-            let (sys, mut cpu, mut gpu) = pair(params_with(extra), &ctx, GpuOptions { force_per_step, ..Default::default() }, false);
+        for (force_per_step, per_sphere_loop) in LOOP_AND_PER_STEP {
+            let opts = GpuOptions { force_per_step, per_sphere_loop, ..Default::default() };
+            let (sys, mut cpu, mut gpu) = pair(params_with(extra), &ctx, opts, false);
             let w = walls(&sys, 0, 1000);
             for chunk in w.chunks(250) {
                 cpu.advance(chunk, true).unwrap();
@@ -206,7 +326,7 @@ fn thousand_step_trajectories_match_on_jittered_and_sine_bases() {
                 cpu.observe(true).unwrap();
                 gpu.observe(true).unwrap();
             }
-            compare(&format!("1000 steps ({extra:?}, per-step {force_per_step})"), cpu.state_raw(), &gpu.state_f32().unwrap(), tol(&ctx, 1000), 10.0);
+            compare(&format!("1000 steps ({extra:?}, {:?})", gpu.mode()), cpu.state_raw(), &gpu.state_f32().unwrap(), tol(&ctx, 1000), 10.0);
         }
     }
 }

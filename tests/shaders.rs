@@ -32,6 +32,7 @@ fn struct_size(m: &naga::Module, name: &str) -> u32 {
 fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
     let step = module(&shaders::step(), "step.wgsl");
     let looped = module(&shaders::step_loop(), "step_loop.wgsl");
+    let columns = module(&shaders::step_columns(), "step_columns.wgsl");
     let reduce = module(&shaders::reduce(), "reduce.wgsl");
     let rebase = module(shaders::REBASE, "rebase.wgsl");
     let ensemble = module(&shaders::step_ensemble(), "step_ensemble.wgsl");
@@ -39,7 +40,7 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
         struct_size(&ensemble, "StepParams") as usize,
         std::mem::size_of::<StepParams>()
     );
-    for m in [&step, &looped] {
+    for m in [&step, &looped, &columns] {
         assert_eq!(
             struct_size(m, "StepParams") as usize,
             std::mem::size_of::<StepParams>()

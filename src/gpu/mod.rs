@@ -1,7 +1,8 @@
 //! The GPU backend: the same stepper as `crate::cpu` in WGSL through wgpu.
 //! Each kernel has its CPU twin (STYLE.md): shaders/common.wgsl ↔
-//! src/cpu/laws.rs + step.rs, step.wgsl and step_loop.wgsl ↔ src/cpu/step.rs,
-//! reduce.wgsl ↔ src/cpu/reduce.rs, rebase.wgsl ↔ src/cpu/rebase.rs.
+//! src/cpu/laws.rs + step.rs; step.wgsl, step_loop.wgsl and
+//! step_columns.wgsl ↔ src/cpu/step.rs; reduce.wgsl ↔ src/cpu/reduce.rs;
+//! rebase.wgsl ↔ src/cpu/rebase.rs.
 
 mod context;
 mod ensemble;
@@ -107,6 +108,7 @@ pub mod shaders {
     pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
     pub const STEP: &str = include_str!("../../shaders/step.wgsl");
     pub const STEP_LOOP: &str = include_str!("../../shaders/step_loop.wgsl");
+    pub const STEP_COLUMNS: &str = include_str!("../../shaders/step_columns.wgsl");
     pub const GATHER_WG: &str = include_str!("../../shaders/gather_wg.wgsl");
     pub const STEP_BINDINGS: &str = include_str!("../../shaders/step_bindings.wgsl");
     pub const TREE: &str = include_str!("../../shaders/tree.wgsl");
@@ -132,5 +134,11 @@ pub mod shaders {
     /// The full source of the one-workgroup step loop.
     pub fn step_loop() -> String {
         format!("{COMMON}\n{STEP_BINDINGS}\n{GATHER_WG}\n{STEP_LOOP}")
+    }
+
+    /// The full source of the one-workgroup step loop, a column per
+    /// invocation (software adapters).
+    pub fn step_columns() -> String {
+        format!("{COMMON}\n{STEP_BINDINGS}\n{STEP_COLUMNS}")
     }
 }

@@ -15,8 +15,13 @@ use wgpu::util::DeviceExt;
 /// How the step loop runs on the device.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
-    /// The whole batch inside one workgroup (sliders of ≤ 1024 spheres).
+    /// The whole batch inside one workgroup (sliders of ≤ 1024 spheres),
+    /// an invocation per sphere (step_loop.wgsl).
     Loop { workgroup: u32 },
+    /// The whole batch inside one workgroup, an invocation per column
+    /// walking it upwards (step_columns.wgsl; software adapters, sliders
+    /// whose state fits the workgroup memory three times over).
+    Columns { workgroup: u32 },
     /// One dispatch per step, one invocation per strip of `strip` columns
     /// × 2 rows.
     PerStep { strip: u32 },
@@ -29,6 +34,9 @@ pub struct GpuOptions {
     pub force_per_step: bool,
     /// Columns per step.wgsl invocation; `None` picks [`default_strip`].
     pub strip: Option<u32>,
+    /// Keep small sliders on step_loop.wgsl (an invocation per sphere) even
+    /// on software adapters, which otherwise take [`Mode::Columns`].
+    pub per_sphere_loop: bool,
 }
 
 /// Columns each step.wgsl invocation walks by default. Software adapters
@@ -203,7 +211,22 @@ impl GpuStepper {
                 nx, ny, ctx.info.name, step_grid.0, step_grid.1
             )));
         }
+        // step_columns.wgsl holds the state twice, the accumulators once
+        // and a trail entry per row in workgroup memory.
+        let columns_bytes = 48 * n + 8 * ny;
+        let columns_wg = (nx as u32).div_ceil(8) * 8;
         let mode = if !opts.force_per_step
+            && !opts.per_sphere_loop
+            && ctx.info.device_type == wgpu::DeviceType::Cpu
+            && n <= LOOP_MAX as u64
+            && columns_bytes <= lim.max_compute_workgroup_storage_size as u64
+            && columns_wg <= lim.max_compute_workgroup_size_x
+            && columns_wg <= lim.max_compute_invocations_per_workgroup
+        {
+            Mode::Columns {
+                workgroup: columns_wg,
+            }
+        } else if !opts.force_per_step
             && n <= LOOP_MAX as u64
             && n <= lim.max_compute_invocations_per_workgroup as u64
             && lim.max_compute_workgroup_storage_size >= 16 * LOOP_MAX
@@ -356,6 +379,23 @@ impl GpuStepper {
                     &step_layout,
                     "step_loop",
                     &[("WG", workgroup as f64)],
+                ),
+                (1, 1),
+            )],
+            Mode::Columns { workgroup } => vec![(
+                compute_pipeline(
+                    dev,
+                    "step_columns.wgsl",
+                    &shaders::step_columns(),
+                    &step_layout,
+                    "step_columns",
+                    &[
+                        ("WG", workgroup as f64),
+                        ("CAP", n as f64),
+                        ("CAP2", (2 * n) as f64),
+                        ("ROWS", ny as f64),
+                        ("REST_CONTACTS", p.all_rows as f64),
+                    ],
                 ),
                 (1, 1),
             )],
@@ -579,6 +619,9 @@ impl Stepper for GpuStepper {
             self.ctx.describe(),
             match self.mode {
                 Mode::Loop { workgroup } => format!("one-workgroup loop, {workgroup} invocations"),
+                Mode::Columns { workgroup } => {
+                    format!("one-workgroup loop, {workgroup} invocations walking columns")
+                }
                 Mode::PerStep { strip } => {
                     format!("a dispatch per step, strips of {strip} columns × 2 rows")
                 }
@@ -593,7 +636,7 @@ impl Stepper for GpuStepper {
             let w: Vec<f32> = chunk.iter().map(|&x| x as f32).collect();
             let q = &self.ctx.queue;
             q.write_buffer(&self.walls_buf, 0, bytemuck::cast_slice(&w));
-            if let Mode::Loop { .. } = self.mode {
+            if let Mode::Loop { .. } | Mode::Columns { .. } = self.mode {
                 // step.wgsl takes the step index and sample flag from S;
                 // its parameters change only on a rebase.
                 self.p.n_steps = chunk.len() as u32;
@@ -613,13 +656,13 @@ impl Stepper for GpuStepper {
                 });
                 // The loop kernel runs the whole batch in one dispatch.
                 let steps = match self.mode {
-                    Mode::Loop { .. } => 1,
+                    Mode::Loop { .. } | Mode::Columns { .. } => 1,
                     Mode::PerStep { .. } => chunk.len(),
                 };
                 for k in 0..steps {
                     let entry = if first_sample && k == 0 { MAX_BATCH } else { k };
                     let off = match self.mode {
-                        Mode::Loop { .. } => 0,
+                        Mode::Loop { .. } | Mode::Columns { .. } => 0,
                         Mode::PerStep { .. } => (entry as u64 * self.index_stride) as u32,
                     };
                     pass.set_bind_group(0, &self.step_bg[self.cur], &[off]);

@@ -1,0 +1,159 @@
+// step_columns.wgsl — the whole step loop of a small slider inside one
+// workgroup, one invocation per column, for software adapters (llvmpipe).
+// step_loop.wgsl gives each sphere an invocation; llvmpipe then runs every
+// sphere through the base-contact code (it executes all branches, masked),
+// loads nine neighbours from workgroup memory per sphere and switches
+// between 8-lane batches at two barriers a step. Here an invocation walks
+// its column upwards with a window of three rows × three columns in
+// registers: three loads per sphere, the vertical bond computed once for
+// both ends, contacts compiled only into the row-0 call (unless every row
+// meets the base), and one barrier a step (the state ping-pongs between
+// the two halves of `cur`). Every sphere still adds its eight bonds in the
+// gather order, so results are bit-identical to step_loop.wgsl, step.wgsl
+// and the CPU twin (step_particle in src/cpu/step.rs) on llvmpipe.
+//
+// Dispatch: one workgroup of WG ≥ nx invocations, P.n_steps steps.
+// Bindings: step_bindings.wgsl (S unused).
+
+override WG: u32 = 32u;
+// CAP = spheres (n), ROWS = rows (ny): the sizes of the workgroup arrays.
+override CAP: u32 = 256u;
+override CAP2: u32 = 512u;
+override ROWS: u32 = 8u;
+// Whether rows above 0 meet the base (contact.rows = "all").
+override REST_CONTACTS: bool = false;
+
+// The state, twice: step k reads half k % 2 and writes the other.
+var<workgroup> cur: array<vec4<f32>, CAP2>;
+// Running accumulators per sphere, and column 0's trail per row.
+var<workgroup> accs: array<vec4<f32>, CAP>;
+var<workgroup> trails: array<vec2<f32>, ROWS>;
+
+// One row of the window: columns c − 1, c, c + 1 (zero where absent).
+struct Row3 {
+    l: vec4<f32>,
+    m: vec4<f32>,
+    r: vec4<f32>,
+}
+
+fn load_row(h: u32, c: u32, row: u32, left: bool, right: bool) -> Row3 {
+    let i = h + row * P.nx + c;
+    var w = Row3(vec4<f32>(0.0), cur[i], vec4<f32>(0.0));
+    if (left) { w.l = cur[i - 1u]; }
+    if (right) { w.r = cur[i + 1u]; }
+    return w;
+}
+
+// Bond sums of the middle sphere of row m in the gather order; `below` is
+// the vertical bond from the sphere under it (seen from there). Also
+// returns the vertical bond to the sphere above, for the next row.
+struct Walk {
+    b: Bonds,
+    up: Bonds,
+}
+
+fn walk_bonds(d: Row3, m: Row3, u: Row3, below: Bonds, left: bool, right: bool, down: bool, up: bool, sample: bool) -> Walk {
+    let none = Bonds(vec4<f32>(0.0), 0.0);
+    var b = none;
+    var v = none;
+    if (right) { b = add_bond(b, m.m, m.r, 1.0, false, sample); }
+    if (right && up) { b = add_bond(b, m.m, u.r, 1.0, true, sample); }
+    if (up) {
+        v = bond(m.m, u.m, 0.0, false, sample);
+        b = add_pair(b, v, sample);
+    }
+    if (left && up) { b = add_bond(b, m.m, u.l, -1.0, true, sample); }
+    if (left) { b = add_bond(b, m.m, m.l, -1.0, false, sample); }
+    if (left && down) { b = add_bond(b, m.m, d.l, -1.0, true, sample); }
+    if (down) { b = sub_pair(b, below, sample); }
+    if (right && down) { b = add_bond(b, m.m, d.r, 1.0, true, sample); }
+    return Walk(b, v);
+}
+
+// Integrates sphere (c, row) from its bond sums and writes its next state
+// to half `dst`, its accumulators and (column 0) its trail.
+fn walk_finish(dst: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) {
+    let i = row * P.nx + c;
+    let o = finish_particle(c, row, me, b, wall, sample, contacts);
+    cur[dst + i] = o.state;
+    let a = accs[i];
+    accs[i] = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
+    if (c == 0u) {
+        let t = trails[row];
+        trails[row] = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
+    }
+    if (sample) {
+        obs0[i] = o.obs0;
+        obs1[i] = o.obs1;
+        obs2[i] = o.obs2;
+    }
+}
+
+// One step k of column c: reads half k % 2 of `cur`, writes the other.
+fn column_step(k: u32, c: u32, left: bool, right: bool, sample: bool) {
+    let ny = P.ny;
+    let none = Bonds(vec4<f32>(0.0), 0.0);
+    let no_row = Row3(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+    let wall = W.w[k / 4u][k % 4u];
+    let src = (k & 1u) * CAP;
+    let dst = CAP - src;
+    // Row 0, the one that meets the base.
+    var m = load_row(src, c, 0u, left, right);
+    var u = no_row;
+    let up0 = ny > 1u;
+    if (up0) { u = load_row(src, c, 1u, left, right); }
+    let w0 = walk_bonds(no_row, m, u, none, left, right, false, up0, sample);
+    walk_finish(dst, c, 0u, m.m, w0.b, wall, sample, true);
+    var below = w0.up;
+    // Rows 1 … ny − 1.
+    for (var r = 1u; r < ny; r++) {
+        let d = m;
+        m = u;
+        let up = r + 1u < ny;
+        u = no_row;
+        if (up) { u = load_row(src, c, r + 1u, left, right); }
+        let w = walk_bonds(d, m, u, below, left, right, true, up, sample);
+        walk_finish(dst, c, r, m.m, w.b, wall, sample, REST_CONTACTS);
+        below = w.up;
+    }
+}
+
+@compute @workgroup_size(WG)
+fn step_columns(@builtin(local_invocation_index) lid: u32) {
+    let nx = P.nx;
+    let ny = P.ny;
+    let n = P.n;
+    for (var i = lid; i < n; i += WG) {
+        cur[i] = state_in[i];
+        accs[i] = acc[i];
+    }
+    for (var r = lid; r < ny; r += WG) {
+        trails[r] = trail[r];
+    }
+    workgroupBarrier();
+
+    let c = lid;
+    let live = c < nx;
+    let left = c > 0u;
+    let right = c + 1u < nx;
+    // Only a batch's first step can sample: it is peeled off so that the
+    // other steps are compiled without the sample terms (software adapters
+    // would run them, masked, every step).
+    if (P.n_steps > 0u) {
+        if (live) { column_step(0u, c, left, right, P.sample != 0u); }
+        workgroupBarrier();
+    }
+    for (var k = 1u; k < P.n_steps; k++) {
+        if (live) { column_step(k, c, left, right, false); }
+        workgroupBarrier();
+    }
+
+    let last = (P.n_steps & 1u) * CAP;
+    for (var i = lid; i < n; i += WG) {
+        state_out[i] = cur[last + i];
+        acc[i] = accs[i];
+    }
+    for (var r = lid; r < ny; r += WG) {
+        trail[r] = trails[r];
+    }
+}
