@@ -16,10 +16,17 @@
 // Bindings: step_bindings.wgsl (S unused).
 
 override WG: u32 = 32u;
-// CAP = spheres (n), ROWS = rows (ny): the sizes of the workgroup arrays.
+// The slider's size as pipeline constants, not uniforms: CAP = spheres
+// (n), CAP2 = 2 n, ROWS = rows (ny), NX = columns. They size the
+// workgroup arrays and bound the row walk, which llvmpipe then unrolls
+// once at pipeline creation. Read from the uniform P they made lavapipe
+// re-specialise and recompile the shader at every dispatch (it inlines
+// uniforms that bound loops): ~8 ms a batch, 0.2e6 instead of 4.5e6
+// particle-steps/s at 10 steps a batch.
 override CAP: u32 = 256u;
 override CAP2: u32 = 512u;
 override ROWS: u32 = 8u;
+override NX: u32 = 32u;
 // Whether rows above 0 meet the base (contact.rows = "all").
 override REST_CONTACTS: bool = false;
 
@@ -37,7 +44,7 @@ struct Row3 {
 }
 
 fn load_row(h: u32, c: u32, row: u32, left: bool, right: bool) -> Row3 {
-    let i = h + row * P.nx + c;
+    let i = h + row * NX + c;
     var w = Row3(vec4<f32>(0.0), cur[i], vec4<f32>(0.0));
     if (left) { w.l = cur[i - 1u]; }
     if (right) { w.r = cur[i + 1u]; }
@@ -73,7 +80,7 @@ fn walk_bonds(d: Row3, m: Row3, u: Row3, below: Bonds, left: bool, right: bool, 
 // Integrates sphere (c, row) from its bond sums and writes its next state
 // to half `dst`, its accumulators and (column 0) its trail.
 fn walk_finish(dst: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) {
-    let i = row * P.nx + c;
+    let i = row * NX + c;
     let o = finish_particle(c, row, me, b, wall, sample, contacts);
     cur[dst + i] = o.state;
     let a = accs[i];
@@ -91,7 +98,7 @@ fn walk_finish(dst: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, s
 
 // One step k of column c: reads half k % 2 of `cur`, writes the other.
 fn column_step(k: u32, c: u32, left: bool, right: bool, sample: bool) {
-    let ny = P.ny;
+    let ny = ROWS;
     let none = Bonds(vec4<f32>(0.0), 0.0);
     let no_row = Row3(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
     let wall = W.w[k / 4u][k % 4u];
@@ -120,9 +127,9 @@ fn column_step(k: u32, c: u32, left: bool, right: bool, sample: bool) {
 
 @compute @workgroup_size(WG)
 fn step_columns(@builtin(local_invocation_index) lid: u32) {
-    let nx = P.nx;
-    let ny = P.ny;
-    let n = P.n;
+    let nx = NX;
+    let ny = ROWS;
+    let n = CAP;
     for (var i = lid; i < n; i += WG) {
         cur[i] = state_in[i];
         accs[i] = acc[i];

@@ -394,6 +394,7 @@ impl GpuStepper {
                         ("CAP", n as f64),
                         ("CAP2", (2 * n) as f64),
                         ("ROWS", ny as f64),
+                        ("NX", nx as f64),
                         ("REST_CONTACTS", p.all_rows as f64),
                     ],
                 ),
