@@ -13,7 +13,7 @@
 // and the CPU twin (step_particle in src/cpu/step.rs) on llvmpipe.
 //
 // Dispatch: one workgroup of WG ≥ nx invocations, P.n_steps steps.
-// Bindings: step_bindings.wgsl (S unused).
+// Bindings: step_bindings.wgsl (S unused); the walk: walk_wg.wgsl.
 
 override WG: u32 = 32u;
 // The slider's size as pipeline constants, not uniforms: CAP = spheres
@@ -35,95 +35,6 @@ var<workgroup> cur: array<vec4<f32>, CAP2>;
 // Running accumulators per sphere, and column 0's trail per row.
 var<workgroup> accs: array<vec4<f32>, CAP>;
 var<workgroup> trails: array<vec2<f32>, ROWS>;
-
-// One row of the window: columns c − 1, c, c + 1 (zero where absent).
-struct Row3 {
-    l: vec4<f32>,
-    m: vec4<f32>,
-    r: vec4<f32>,
-}
-
-fn load_row(h: u32, c: u32, row: u32, left: bool, right: bool) -> Row3 {
-    let i = h + row * NX + c;
-    var w = Row3(vec4<f32>(0.0), cur[i], vec4<f32>(0.0));
-    if (left) { w.l = cur[i - 1u]; }
-    if (right) { w.r = cur[i + 1u]; }
-    return w;
-}
-
-// Bond sums of the middle sphere of row m in the gather order; `below` is
-// the vertical bond from the sphere under it (seen from there). Also
-// returns the vertical bond to the sphere above, for the next row.
-struct Walk {
-    b: Bonds,
-    up: Bonds,
-}
-
-fn walk_bonds(d: Row3, m: Row3, u: Row3, below: Bonds, left: bool, right: bool, down: bool, up: bool, sample: bool) -> Walk {
-    let none = Bonds(vec4<f32>(0.0), 0.0);
-    var b = none;
-    var v = none;
-    if (right) { b = add_bond(b, m.m, m.r, 1.0, false, sample); }
-    if (right && up) { b = add_bond(b, m.m, u.r, 1.0, true, sample); }
-    if (up) {
-        v = bond(m.m, u.m, 0.0, false, sample);
-        b = add_pair(b, v, sample);
-    }
-    if (left && up) { b = add_bond(b, m.m, u.l, -1.0, true, sample); }
-    if (left) { b = add_bond(b, m.m, m.l, -1.0, false, sample); }
-    if (left && down) { b = add_bond(b, m.m, d.l, -1.0, true, sample); }
-    if (down) { b = sub_pair(b, below, sample); }
-    if (right && down) { b = add_bond(b, m.m, d.r, 1.0, true, sample); }
-    return Walk(b, v);
-}
-
-// Integrates sphere (c, row) from its bond sums and writes its next state
-// to half `dst`, its accumulators and (column 0) its trail.
-fn walk_finish(dst: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) {
-    let i = row * NX + c;
-    let o = finish_particle(c, row, me, b, wall, sample, contacts);
-    cur[dst + i] = o.state;
-    let a = accs[i];
-    accs[i] = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
-    if (c == 0u) {
-        let t = trails[row];
-        trails[row] = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
-    }
-    if (sample) {
-        obs0[i] = o.obs0;
-        obs1[i] = o.obs1;
-        obs2[i] = o.obs2;
-    }
-}
-
-// One step k of column c: reads half k % 2 of `cur`, writes the other.
-fn column_step(k: u32, c: u32, left: bool, right: bool, sample: bool) {
-    let ny = ROWS;
-    let none = Bonds(vec4<f32>(0.0), 0.0);
-    let no_row = Row3(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
-    let wall = W.w[k / 4u][k % 4u];
-    let src = (k & 1u) * CAP;
-    let dst = CAP - src;
-    // Row 0, the one that meets the base.
-    var m = load_row(src, c, 0u, left, right);
-    var u = no_row;
-    let up0 = ny > 1u;
-    if (up0) { u = load_row(src, c, 1u, left, right); }
-    let w0 = walk_bonds(no_row, m, u, none, left, right, false, up0, sample);
-    walk_finish(dst, c, 0u, m.m, w0.b, wall, sample, true);
-    var below = w0.up;
-    // Rows 1 … ny − 1.
-    for (var r = 1u; r < ny; r++) {
-        let d = m;
-        m = u;
-        let up = r + 1u < ny;
-        u = no_row;
-        if (up) { u = load_row(src, c, r + 1u, left, right); }
-        let w = walk_bonds(d, m, u, below, left, right, true, up, sample);
-        walk_finish(dst, c, r, m.m, w.b, wall, sample, REST_CONTACTS);
-        below = w.up;
-    }
-}
 
 @compute @workgroup_size(WG)
 fn step_columns(@builtin(local_invocation_index) lid: u32) {
@@ -147,11 +58,11 @@ fn step_columns(@builtin(local_invocation_index) lid: u32) {
     // other steps are compiled without the sample terms (software adapters
     // would run them, masked, every step).
     if (P.n_steps > 0u) {
-        if (live) { column_step(0u, c, left, right, P.sample != 0u); }
+        if (live) { column_step(0u, 0u, c, left, right, W.w[0][0], P.sample != 0u); }
         workgroupBarrier();
     }
     for (var k = 1u; k < P.n_steps; k++) {
-        if (live) { column_step(k, c, left, right, false); }
+        if (live) { column_step(k, 0u, c, left, right, W.w[k / 4u][k % 4u], false); }
         workgroupBarrier();
     }
 

@@ -9,32 +9,9 @@
 // Mirrors src/cpu/step.rs (step_particle), src/cpu/reduce.rs and
 // src/cpu/rebase.rs (the shift applied before the steps).
 //
-//   @binding(0) PS     storage read  StepParams per system (n_steps, sample,
-//                      observe, shift, base_start … per system)
-//   @binding(1) base   storage read  vec2 per base sphere, all systems
-//   @binding(2) state  storage rw    vec4 per sphere, system s at s·n
-//   @binding(3) acc    storage rw    vec4 accumulators per sphere
-//   @binding(4–6) obs0–2 storage rw  vec4 sample terms per sphere
-//   @binding(7) trail  storage rw    vec2 per row, system s at s·ny
-//   @binding(8) walls  storage read  f32, system s at s·1024
-//   @binding(9) out    storage rw    per system: 4 sums, nx bottom-row
-//                      accumulators, ny trail extremes (vec4 each)
+// Bindings: ensemble_bindings.wgsl.
 
 override WG: u32 = 256u;
-const WALLS_CAP: u32 = 1024u;
-
-@group(0) @binding(0) var<storage, read> PS: array<StepParams>;
-@group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
-@group(0) @binding(2) var<storage, read_write> state: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> acc: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> obs0: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> obs1: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read_write> obs2: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read_write> trail: array<vec2<f32>>;
-@group(0) @binding(8) var<storage, read> walls: array<f32>;
-@group(0) @binding(9) var<storage, read_write> out: array<vec4<f32>>;
-
-var<private> P: StepParams;
 var<workgroup> cur: array<vec4<f32>, 1024>;
 var<workgroup> part: array<vec4<f32>, 256>;
 var<workgroup> partial: array<vec4<f32>, 4>;

@@ -8,9 +8,17 @@ use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::gpu::{EnsReq, Ensemble};
 use slidefric_gpu::{study, Stepper, System};
 
+/// Both step kernels: the column walker (software adapters' default) and
+/// the invocation per sphere.
 #[test]
 fn ensemble_members_match_their_cpu_twins_step_for_step() {
     let Some(ctx) = gpu_common::gpu() else { return };
+    for per_sphere_loop in [false, true] {
+        members_match(&ctx, per_sphere_loop);
+    }
+}
+
+fn members_match(ctx: &std::sync::Arc<slidefric_gpu::gpu::GpuContext>, per_sphere_loop: bool) {
     let systems: Vec<System> = [
         ("0.1", "-1.0", 1, "bottom"),
         ("0.3", "-2.0", 2, "bottom"),
@@ -27,7 +35,7 @@ fn ensemble_members_match_their_cpu_twins_step_for_step() {
     .collect();
     let states: Vec<_> = systems.iter().map(study::start_state).collect();
     let refs: Vec<&System> = systems.iter().collect();
-    let mut ens = Ensemble::new(ctx.clone(), &refs, &states).unwrap();
+    let mut ens = Ensemble::with_kernel(ctx.clone(), &refs, &states, per_sphere_loop).unwrap();
     let mut cpus: Vec<CpuStepper<f32>> = systems
         .iter()
         .zip(&states)
@@ -75,7 +83,7 @@ fn ensemble_members_match_their_cpu_twins_step_for_step() {
                 assert_eq!(
                     oc.sample.unwrap().junctions,
                     og.sample.unwrap().junctions,
-                    "system {s} round {round}"
+                    "system {s} round {round} (per-sphere kernel {per_sphere_loop})"
                 );
                 assert!(
                     (oc.flush.piston_work - og.flush.piston_work).abs()
@@ -93,7 +101,10 @@ fn ensemble_members_match_their_cpu_twins_step_for_step() {
         let g = ens.state_f32(s).unwrap();
         for (i, (c, gg)) in cpu.state_raw().iter().zip(&g).enumerate() {
             if ctx.is_llvmpipe() {
-                assert_eq!(c, gg, "system {s} sphere {i}");
+                assert_eq!(
+                    c, gg,
+                    "system {s} sphere {i} (per-sphere kernel {per_sphere_loop})"
+                );
             } else {
                 for f in 0..4 {
                     assert!(

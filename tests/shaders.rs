@@ -36,10 +36,16 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
     let reduce = module(&shaders::reduce(), "reduce.wgsl");
     let rebase = module(shaders::REBASE, "rebase.wgsl");
     let ensemble = module(&shaders::step_ensemble(), "step_ensemble.wgsl");
-    assert_eq!(
-        struct_size(&ensemble, "StepParams") as usize,
-        std::mem::size_of::<StepParams>()
+    let ensemble_columns = module(
+        &shaders::step_ensemble_columns(),
+        "step_ensemble_columns.wgsl",
     );
+    for m in [&ensemble, &ensemble_columns] {
+        assert_eq!(
+            struct_size(m, "StepParams") as usize,
+            std::mem::size_of::<StepParams>()
+        );
+    }
     for m in [&step, &looped, &columns] {
         assert_eq!(
             struct_size(m, "StepParams") as usize,

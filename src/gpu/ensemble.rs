@@ -63,6 +63,18 @@ impl Ensemble {
         systems: &[&System],
         states: &[Vec<ParticleState>],
     ) -> Result<Self> {
+        Self::with_kernel(ctx, systems, states, false)
+    }
+
+    /// As [`Ensemble::new`]; `per_sphere_loop` keeps step_ensemble.wgsl (an
+    /// invocation per sphere) on software adapters, which otherwise run
+    /// step_ensemble_columns.wgsl (an invocation per column) where it fits.
+    pub fn with_kernel(
+        ctx: Arc<GpuContext>,
+        systems: &[&System],
+        states: &[Vec<ParticleState>],
+        per_sphere_loop: bool,
+    ) -> Result<Self> {
         let Some(first) = systems.first() else {
             return Err(Error::Gpu("an ensemble needs at least one system".into()));
         };
@@ -206,15 +218,42 @@ impl Ensemble {
             entries: &entries,
         });
         let source = shaders::step_ensemble();
-        let wg = n.next_power_of_two().clamp(32, 1024);
-        let step_pipe = compute_pipeline(
-            dev,
-            "step_ensemble",
-            &source,
-            &layout,
-            "step_ensemble",
-            &[("WG", wg as f64)],
-        );
+        // step_ensemble_columns.wgsl holds a system's state twice, its
+        // accumulators once and a trail entry per row in workgroup memory.
+        let columns_wg = nx.div_ceil(8) * 8;
+        let columns = !per_sphere_loop
+            && ctx.info.device_type == wgpu::DeviceType::Cpu
+            && 48 * n as u64 + 8 * ny as u64 <= lim.max_compute_workgroup_storage_size as u64
+            && columns_wg <= lim.max_compute_workgroup_size_x
+            && columns_wg <= lim.max_compute_invocations_per_workgroup;
+        let step_pipe = if columns {
+            let rest_contacts = params.iter().any(|p| p.all_rows != 0);
+            compute_pipeline(
+                dev,
+                "step_ensemble_columns",
+                &shaders::step_ensemble_columns(),
+                &layout,
+                "step_ensemble_columns",
+                &[
+                    ("WG", columns_wg as f64),
+                    ("CAP", n as f64),
+                    ("CAP2", (2 * n) as f64),
+                    ("ROWS", ny as f64),
+                    ("NX", nx as f64),
+                    ("REST_CONTACTS", rest_contacts as u8 as f64),
+                ],
+            )
+        } else {
+            let wg = n.next_power_of_two().clamp(32, 1024);
+            compute_pipeline(
+                dev,
+                "step_ensemble",
+                &source,
+                &layout,
+                "step_ensemble",
+                &[("WG", wg as f64)],
+            )
+        };
         let reduce_pipe = compute_pipeline(
             dev,
             "reduce_ensemble",

@@ -102,13 +102,17 @@ pub(crate) fn staging_buffer(dev: &wgpu::Device, label: &str, size: u64) -> wgpu
 }
 
 /// WGSL sources, composed by plain concatenation of the shared pieces
-/// (common.wgsl, step_bindings.wgsl, gather_wg.wgsl, tree.wgsl) and the stage
-/// file (STYLE.md: no preprocessor).
+/// (common.wgsl, step_bindings.wgsl, ensemble_bindings.wgsl, gather_wg.wgsl,
+/// walk_wg.wgsl, tree.wgsl) and the stage file (STYLE.md: no preprocessor).
 pub mod shaders {
     pub const COMMON: &str = include_str!("../../shaders/common.wgsl");
     pub const STEP: &str = include_str!("../../shaders/step.wgsl");
     pub const STEP_LOOP: &str = include_str!("../../shaders/step_loop.wgsl");
     pub const STEP_COLUMNS: &str = include_str!("../../shaders/step_columns.wgsl");
+    pub const WALK_WG: &str = include_str!("../../shaders/walk_wg.wgsl");
+    pub const ENSEMBLE_BINDINGS: &str = include_str!("../../shaders/ensemble_bindings.wgsl");
+    pub const STEP_ENSEMBLE_COLUMNS: &str =
+        include_str!("../../shaders/step_ensemble_columns.wgsl");
     pub const GATHER_WG: &str = include_str!("../../shaders/gather_wg.wgsl");
     pub const STEP_BINDINGS: &str = include_str!("../../shaders/step_bindings.wgsl");
     pub const TREE: &str = include_str!("../../shaders/tree.wgsl");
@@ -118,7 +122,12 @@ pub mod shaders {
 
     /// The full source of the ensemble kernels.
     pub fn step_ensemble() -> String {
-        format!("{COMMON}\n{GATHER_WG}\n{TREE}\n{STEP_ENSEMBLE}")
+        format!("{COMMON}\n{GATHER_WG}\n{TREE}\n{ENSEMBLE_BINDINGS}\n{STEP_ENSEMBLE}")
+    }
+
+    /// The full source of the ensemble's column-walking step loop.
+    pub fn step_ensemble_columns() -> String {
+        format!("{COMMON}\n{ENSEMBLE_BINDINGS}\n{WALK_WG}\n{STEP_ENSEMBLE_COLUMNS}")
     }
 
     /// The full source of the per-step kernel.
@@ -139,6 +148,6 @@ pub mod shaders {
     /// The full source of the one-workgroup step loop, a column per
     /// invocation (software adapters).
     pub fn step_columns() -> String {
-        format!("{COMMON}\n{STEP_BINDINGS}\n{STEP_COLUMNS}")
+        format!("{COMMON}\n{STEP_BINDINGS}\n{WALK_WG}\n{STEP_COLUMNS}")
     }
 }

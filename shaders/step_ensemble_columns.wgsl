@@ -1,0 +1,65 @@
+// step_ensemble_columns.wgsl — the ensemble's step loop for software
+// adapters: workgroup s runs system s exactly as step_columns.wgsl runs one
+// slider (an invocation per column walking it upwards, walk_wg.wgsl), so
+// the results are the same bits as step_ensemble.wgsl and the CPU twin.
+// Every system of an ensemble has the same X × Y, which the pipeline
+// constants carry; each has its own parameters, base and walls.
+// reduce_ensemble (step_ensemble.wgsl) then sums the observed systems.
+// Dispatch: one workgroup of WG ≥ X invocations per system.
+// Bindings: ensemble_bindings.wgsl.
+
+override WG: u32 = 32u;
+// CAP = spheres per system, CAP2 = 2 CAP, ROWS = Y, NX = X (see
+// step_columns.wgsl for why these are not read from P).
+override CAP: u32 = 256u;
+override CAP2: u32 = 512u;
+override ROWS: u32 = 8u;
+override NX: u32 = 32u;
+// Whether rows above 0 meet the base in any system (contact.rows = "all").
+override REST_CONTACTS: bool = false;
+
+var<workgroup> cur: array<vec4<f32>, CAP2>;
+var<workgroup> accs: array<vec4<f32>, CAP>;
+var<workgroup> trails: array<vec2<f32>, ROWS>;
+
+@compute @workgroup_size(WG)
+fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let sys = wid.x;
+    P = PS[sys];
+    let n = CAP;
+    let off = sys * n;
+    for (var i = lid; i < n; i += WG) {
+        let s = state[off + i];
+        cur[i] = vec4<f32>(s.x - P.shift, s.y, s.z, s.w);
+        accs[i] = acc[off + i];
+    }
+    for (var r = lid; r < ROWS; r += WG) {
+        trails[r] = trail[sys * ROWS + r];
+    }
+    workgroupBarrier();
+
+    let c = lid;
+    let live = c < NX;
+    let left = c > 0u;
+    let right = c + 1u < NX;
+    let w0 = sys * WALLS_CAP;
+    // The first step alone may sample (step_columns.wgsl).
+    let n_steps = P.n_steps;
+    if (n_steps > 0u) {
+        if (live) { column_step(0u, off, c, left, right, walls[w0], P.sample != 0u); }
+        workgroupBarrier();
+    }
+    for (var k = 1u; k < n_steps; k++) {
+        if (live) { column_step(k, off, c, left, right, walls[w0 + k], false); }
+        workgroupBarrier();
+    }
+
+    let last = (n_steps & 1u) * CAP;
+    for (var i = lid; i < n; i += WG) {
+        state[off + i] = cur[last + i];
+        acc[off + i] = accs[i];
+    }
+    for (var r = lid; r < ROWS; r += WG) {
+        trail[sys * ROWS + r] = trails[r];
+    }
+}

@@ -1,0 +1,101 @@
+// walk_wg.wgsl — one step of a small slider held in workgroup memory, an
+// invocation per column walking it upwards (step_columns.wgsl,
+// step_ensemble_columns.wgsl). The stage file declares `cur` (the state
+// twice: step k reads half k % 2 and writes the other), `accs`, `trails`,
+// obs0–2, `P`, and the pipeline constants NX, ROWS, CAP and REST_CONTACTS.
+// An invocation keeps a window of three rows × three columns in
+// registers: three loads per sphere, the vertical bond computed once for
+// both ends, contacts compiled only into the row-0 call unless
+// REST_CONTACTS. Every sphere adds its eight bonds in the gather order, so
+// results are bit-identical to gather_wg.wgsl and to the CPU twin
+// (step_particle in src/cpu/step.rs) on llvmpipe.
+
+// One row of the window: columns c − 1, c, c + 1 (zero where absent).
+struct Row3 {
+    l: vec4<f32>,
+    m: vec4<f32>,
+    r: vec4<f32>,
+}
+
+fn load_row(h: u32, c: u32, row: u32, left: bool, right: bool) -> Row3 {
+    let i = h + row * NX + c;
+    var w = Row3(vec4<f32>(0.0), cur[i], vec4<f32>(0.0));
+    if (left) { w.l = cur[i - 1u]; }
+    if (right) { w.r = cur[i + 1u]; }
+    return w;
+}
+
+// Bond sums of the middle sphere of row m in the gather order; `below` is
+// the vertical bond from the sphere under it (seen from there). Also
+// returns the vertical bond to the sphere above, for the next row.
+struct Walk {
+    b: Bonds,
+    up: Bonds,
+}
+
+fn walk_bonds(d: Row3, m: Row3, u: Row3, below: Bonds, left: bool, right: bool, down: bool, up: bool, sample: bool) -> Walk {
+    let none = Bonds(vec4<f32>(0.0), 0.0);
+    var b = none;
+    var v = none;
+    if (right) { b = add_bond(b, m.m, m.r, 1.0, false, sample); }
+    if (right && up) { b = add_bond(b, m.m, u.r, 1.0, true, sample); }
+    if (up) {
+        v = bond(m.m, u.m, 0.0, false, sample);
+        b = add_pair(b, v, sample);
+    }
+    if (left && up) { b = add_bond(b, m.m, u.l, -1.0, true, sample); }
+    if (left) { b = add_bond(b, m.m, m.l, -1.0, false, sample); }
+    if (left && down) { b = add_bond(b, m.m, d.l, -1.0, true, sample); }
+    if (down) { b = sub_pair(b, below, sample); }
+    if (right && down) { b = add_bond(b, m.m, d.r, 1.0, true, sample); }
+    return Walk(b, v);
+}
+
+// Integrates sphere (c, row) from its bond sums and writes its next state
+// to half `dst`, its accumulators, (column 0) its trail and, when
+// sampling, its sample terms at obs0–2[oi + sphere].
+fn walk_finish(dst: u32, oi: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) {
+    let i = row * NX + c;
+    let o = finish_particle(c, row, me, b, wall, sample, contacts);
+    cur[dst + i] = o.state;
+    let a = accs[i];
+    accs[i] = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
+    if (c == 0u) {
+        let t = trails[row];
+        trails[row] = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
+    }
+    if (sample) {
+        obs0[oi + i] = o.obs0;
+        obs1[oi + i] = o.obs1;
+        obs2[oi + i] = o.obs2;
+    }
+}
+
+// One step k of column c with the piston at `wall`: reads half k % 2 of
+// `cur`, writes the other.
+fn column_step(k: u32, oi: u32, c: u32, left: bool, right: bool, wall: f32, sample: bool) {
+    let ny = ROWS;
+    let none = Bonds(vec4<f32>(0.0), 0.0);
+    let no_row = Row3(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+    let src = (k & 1u) * CAP;
+    let dst = CAP - src;
+    // Row 0, the one that meets the base.
+    var m = load_row(src, c, 0u, left, right);
+    var u = no_row;
+    let up0 = ny > 1u;
+    if (up0) { u = load_row(src, c, 1u, left, right); }
+    let w0 = walk_bonds(no_row, m, u, none, left, right, false, up0, sample);
+    walk_finish(dst, oi, c, 0u, m.m, w0.b, wall, sample, true);
+    var below = w0.up;
+    // Rows 1 … ny − 1.
+    for (var r = 1u; r < ny; r++) {
+        let d = m;
+        m = u;
+        let up = r + 1u < ny;
+        u = no_row;
+        if (up) { u = load_row(src, c, r + 1u, left, right); }
+        let w = walk_bonds(d, m, u, below, left, right, true, up, sample);
+        walk_finish(dst, oi, c, r, m.m, w.b, wall, sample, REST_CONTACTS);
+        below = w.up;
+    }
+}
