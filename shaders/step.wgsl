@@ -9,8 +9,8 @@
 // one lane and one component at a time). Every sphere still adds its eight
 // bonds in the gather order, so the result is bit-identical to the gather
 // (step_particle in src/cpu/step.rs) and to CpuStepper::step_once.
-// One dispatch per step; the step index comes through a dynamic uniform
-// offset.
+// One dispatch per step (two with the bottom pair apart); the step index
+// comes through a dynamic uniform offset.
 //
 // Bindings: step_bindings.wgsl.
 
@@ -26,6 +26,12 @@ override CONTACTS: bool = true;
 // The row pair of gid.y = 0: 0 for the pipeline that holds the base
 // contacts, 1 for the pipeline of the rows above them (CONTACTS = false).
 override FIRST_PAIR: u32 = 0u;
+
+// Whether this step records the sample terms: the first step of a sampled
+// batch runs the pipelines with SAMPLE = true, every other step those
+// without, which leave the sample code out (a fifth of the time on
+// llvmpipe, which would run it masked).
+override SAMPLE: bool = false;
 
 fn load(col: u32, row: u32) -> vec4<f32> {
     return state_in[row * P.nx + col];
@@ -108,7 +114,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     let hb = b_row < ny;
     let hd = a_row > 0u;
     let hu = a_row + 2u < ny;
-    let sample = S.sample != 0u;
+    let sample = SAMPLE;
     let wall = W.w[S.k / 4u][S.k % 4u];
     let zero = vec4<f32>(0.0);
     let none = Bonds(zero, 0.0);

@@ -9,8 +9,8 @@
 //   @binding(5–7) obs0–2   storage rw    vec4 sample terms per sphere
 //   @binding(8) trail      storage rw    vec2 (max, min) of x − wall per row
 //   @binding(9) W          uniform       piston walls of the batch
-//   @binding(10) S         uniform, dynamic offset: step index, sample flag
-//                          (step.wgsl; the loop kernel counts its own steps)
+//   @binding(10) S         uniform, dynamic offset: the step's index in its
+//                          batch (step.wgsl; the loop kernels count their own)
 
 struct Walls {
     w: array<vec4<f32>, 256>,
@@ -18,9 +18,9 @@ struct Walls {
 
 struct StepIndex {
     k: u32,
-    sample: u32,
     pad0: u32,
     pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: StepParams;

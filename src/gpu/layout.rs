@@ -89,14 +89,16 @@ pub struct Walls {
 pub const MAX_BATCH: usize = 1024;
 const _: () = assert!(std::mem::size_of::<Walls>() == 4096);
 
-/// `StepIndex` in step.wgsl, one per step at the dynamic-offset stride.
+/// `StepIndex` in step.wgsl, one per step at the dynamic-offset stride: the
+/// step's index in its batch (whether it samples is the pipeline's
+/// `SAMPLE`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct StepIndex {
     pub k: u32,
-    pub sample: u32,
     pub pad0: u32,
     pub pad1: u32,
+    pub pad2: u32,
 }
 const _: () = assert!(std::mem::size_of::<StepIndex>() == 16);
 

@@ -52,6 +52,15 @@ pub fn default_strip(device_type: wgpu::DeviceType) -> u32 {
     }
 }
 
+/// One dispatch of a step: the pipeline for steps that sample and the one
+/// for steps that do not (the same for the loop kernels, which take the
+/// sample flag from P), and the grid.
+struct StepPass {
+    plain: wgpu::ComputePipeline,
+    sampling: wgpu::ComputePipeline,
+    grid: (u32, u32),
+}
+
 /// Where the final value of one reduction lands.
 #[derive(Debug, Clone, Copy)]
 struct ReduceStep {
@@ -143,8 +152,8 @@ pub struct GpuStepper {
     staging: wgpu::Buffer,
     state_staging: wgpu::Buffer,
     rebase_buf: wgpu::Buffer,
-    /// The step kernel's pipelines, each with its grid, in dispatch order.
-    step_passes: Vec<(wgpu::ComputePipeline, (u32, u32))>,
+    /// The step kernel's passes, in dispatch order.
+    step_passes: Vec<StepPass>,
     step_bg: [wgpu::BindGroup; 2],
     reduce_pipe: wgpu::ComputePipeline,
     reduce_bgs: Vec<wgpu::BindGroup>,
@@ -312,22 +321,13 @@ impl GpuStepper {
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         let align = lim.min_uniform_buffer_offset_alignment.max(16) as u64;
-        let mut index_bytes = vec![0u8; (align * (MAX_BATCH as u64 + 1)) as usize];
-        for k in 0..=MAX_BATCH {
-            let e = if k == MAX_BATCH {
-                StepIndex {
-                    k: 0,
-                    sample: 1,
-                    pad0: 0,
-                    pad1: 0,
-                }
-            } else {
-                StepIndex {
-                    k: k as u32,
-                    sample: 0,
-                    pad0: 0,
-                    pad1: 0,
-                }
+        let mut index_bytes = vec![0u8; (align * MAX_BATCH as u64) as usize];
+        for k in 0..MAX_BATCH {
+            let e = StepIndex {
+                k: k as u32,
+                pad0: 0,
+                pad1: 0,
+                pad2: 0,
             };
             let o = k * align as usize;
             index_bytes[o..o + 16].copy_from_slice(bytemuck::bytes_of(&e));
@@ -370,56 +370,65 @@ impl GpuStepper {
                 ],
             })
         });
+        let one = |pipe: wgpu::ComputePipeline| {
+            vec![StepPass {
+                plain: pipe.clone(),
+                sampling: pipe,
+                grid: (1, 1),
+            }]
+        };
         let step_passes = match mode {
-            Mode::Loop { workgroup } => vec![(
-                compute_pipeline(
-                    dev,
-                    "step_loop.wgsl",
-                    &shaders::step_loop(),
-                    &step_layout,
-                    "step_loop",
-                    &[("WG", workgroup as f64)],
-                ),
-                (1, 1),
-            )],
-            Mode::Columns { workgroup } => vec![(
-                compute_pipeline(
-                    dev,
-                    "step_columns.wgsl",
-                    &shaders::step_columns(),
-                    &step_layout,
-                    "step_columns",
-                    &[
-                        ("WG", workgroup as f64),
-                        ("CAP", n as f64),
-                        ("CAP2", (2 * n) as f64),
-                        ("ROWS", ny as f64),
-                        ("NX", nx as f64),
-                        ("REST_CONTACTS", p.all_rows as f64),
-                    ],
-                ),
-                (1, 1),
-            )],
+            Mode::Loop { workgroup } => one(compute_pipeline(
+                dev,
+                "step_loop.wgsl",
+                &shaders::step_loop(),
+                &step_layout,
+                "step_loop",
+                &[("WG", workgroup as f64)],
+            )),
+            Mode::Columns { workgroup } => one(compute_pipeline(
+                dev,
+                "step_columns.wgsl",
+                &shaders::step_columns(),
+                &step_layout,
+                "step_columns",
+                &[
+                    ("WG", workgroup as f64),
+                    ("CAP", n as f64),
+                    ("CAP2", (2 * n) as f64),
+                    ("ROWS", ny as f64),
+                    ("NX", nx as f64),
+                    ("REST_CONTACTS", p.all_rows as f64),
+                ],
+            )),
             Mode::PerStep { strip } => {
                 // The bottom row pair with base contacts, then (unless every
-                // row meets the base) the pairs above it without: on
-                // software adapters the contact code costs every sphere that
-                // runs it, masked or not (common.wgsl, CONTACTS).
+                // row meets the base) the pairs above it without; each with
+                // and without the sample terms. On software adapters code
+                // costs every sphere that runs it, masked or not
+                // (common.wgsl, finish_particle).
                 let source = shaders::step();
                 let pass = |contacts: bool, first: u32, pairs: u32| {
-                    let pipe = compute_pipeline(
-                        dev,
-                        "step.wgsl",
-                        &source,
-                        &step_layout,
-                        "step",
-                        &[
-                            ("STRIP", strip as f64),
-                            ("CONTACTS", contacts as u8 as f64),
-                            ("FIRST_PAIR", first as f64),
-                        ],
-                    );
-                    (pipe, (step_grid.0, pairs))
+                    let pipe = |sample: bool| {
+                        compute_pipeline(
+                            dev,
+                            "step.wgsl",
+                            &source,
+                            &step_layout,
+                            "step",
+                            &[
+                                ("STRIP", strip as f64),
+                                ("CONTACTS", contacts as u8 as f64),
+                                ("FIRST_PAIR", first as f64),
+                                ("SAMPLE", sample as u8 as f64),
+                            ],
+                        )
+                    };
+                    StepPass {
+                        plain: pipe(false),
+                        sampling: pipe(true),
+                        grid: (step_grid.0, pairs),
+                    }
                 };
                 if p.all_rows != 0 || step_grid.1 == 1 {
                     vec![pass(true, 0, step_grid.1)]
@@ -661,15 +670,15 @@ impl Stepper for GpuStepper {
                     Mode::PerStep { .. } => chunk.len(),
                 };
                 for k in 0..steps {
-                    let entry = if first_sample && k == 0 { MAX_BATCH } else { k };
                     let off = match self.mode {
                         Mode::Loop { .. } | Mode::Columns { .. } => 0,
-                        Mode::PerStep { .. } => (entry as u64 * self.index_stride) as u32,
+                        Mode::PerStep { .. } => (k as u64 * self.index_stride) as u32,
                     };
                     pass.set_bind_group(0, &self.step_bg[self.cur], &[off]);
-                    for (pipe, grid) in &self.step_passes {
-                        pass.set_pipeline(pipe);
-                        pass.dispatch_workgroups(grid.0, grid.1, 1);
+                    for sp in &self.step_passes {
+                        let sampling = first_sample && k == 0;
+                        pass.set_pipeline(if sampling { &sp.sampling } else { &sp.plain });
+                        pass.dispatch_workgroups(sp.grid.0, sp.grid.1, 1);
                     }
                     self.cur ^= 1;
                 }
