@@ -5,7 +5,7 @@ mod common;
 mod gpu_common;
 
 use slidefric_gpu::cpu::CpuStepper;
-use slidefric_gpu::gpu::{EnsReq, Ensemble};
+use slidefric_gpu::gpu::{Api, EnsReq, Ensemble, GpuContext};
 use slidefric_gpu::{study, Stepper, System};
 
 /// Both step kernels: the column walker (software adapters' default) and
@@ -157,4 +157,37 @@ fn a_batch_split_over_rounds_keeps_its_sample() {
     assert!((sw.kinetic - sg.kinetic).abs() <= 1e-4 * sw.kinetic);
     // A round with a request per system is required.
     assert!(ens.round(&[]).is_err());
+}
+
+/// An ensemble that does not fit the device's limits is refused with an
+/// error naming the limit (the sweep then runs its members one by one),
+/// never a wgpu validation panic. The limits are lowered on a context of
+/// our own; the device itself could hold these buffers.
+#[test]
+fn an_ensemble_beyond_the_device_limits_is_refused_naming_the_limit() {
+    if gpu_common::gpu().is_none() {
+        return;
+    }
+    let sys = System::new(common::params(common::SMALL)).unwrap();
+    let st = study::start_state(&sys);
+    let refused = |edit: &dyn Fn(&mut wgpu::Limits)| {
+        let mut c = GpuContext::new(Api::Any, None).unwrap();
+        edit(&mut c.limits);
+        let ctx = std::sync::Arc::new(c);
+        Ensemble::new(ctx, &[&sys, &sys], &[st.clone(), st.clone()])
+            .err()
+            .expect("refused")
+            .to_string()
+    };
+    // 2 × 64 spheres of state fit in 4 KiB; 2 × 4 KiB of walls do not.
+    let e = refused(&|l| l.max_storage_buffer_binding_size = 4096);
+    assert!(
+        e.contains("walls") && e.contains("max_storage_buffer_binding_size = 4096"),
+        "{e}"
+    );
+    let e = refused(&|l| l.max_storage_buffers_per_shader_stage = 8);
+    assert!(
+        e.contains("max_storage_buffers_per_shader_stage = 8"),
+        "{e}"
+    );
 }

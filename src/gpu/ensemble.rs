@@ -10,7 +10,7 @@ use super::context::GpuContext;
 use super::layout::StepParams;
 use super::shaders;
 use super::stepper::observation;
-use super::{compute_pipeline, staging_buffer, storage_entry, whole};
+use super::{check_storage, compute_pipeline, staging_buffer, storage_entry, whole};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;
@@ -134,8 +134,28 @@ impl Ensemble {
             return Err(Error::Gpu("one state per system is needed".into()));
         }
         let bytes = st32.len() as u64 * 16;
-        if bytes > lim.max_storage_buffer_binding_size {
-            return Err(Error::Gpu(format!("{count} systems need {bytes} B of state, above max_storage_buffer_binding_size = {}", lim.max_storage_buffer_binding_size)));
+        let out_size = (4 + nx + ny) as u64 * 16 * count as u64;
+        let subject = format!(
+            "an ensemble of {count} {nx} × {ny} sliders on {}",
+            ctx.info.name
+        );
+        for (what, b) in [
+            ("state (16 B per sphere)", bytes),
+            (
+                "parameters",
+                (params.len() * std::mem::size_of::<StepParams>()) as u64,
+            ),
+            ("bases (8 B per base sphere)", base32.len() as u64 * 8),
+            ("walls", (WALLS_CAP * 4) as u64 * count as u64),
+            ("observables", out_size),
+        ] {
+            check_storage(lim, &subject, what, b)?;
+        }
+        if lim.max_storage_buffers_per_shader_stage < 10 {
+            return Err(Error::Gpu(format!(
+                "{}: max_storage_buffers_per_shader_stage = {} < 10 needed by the ensemble kernel",
+                ctx.info.name, lim.max_storage_buffers_per_shader_stage
+            )));
         }
         let storage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
@@ -171,7 +191,6 @@ impl Ensemble {
             "ensemble walls",
             bytemuck::cast_slice(&vec![0f32; WALLS_CAP * count as usize]),
         );
-        let out_size = (4 + nx + ny) as u64 * 16 * count as u64;
         let out = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("ensemble observables"),
             size: out_size,

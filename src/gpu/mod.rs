@@ -59,6 +59,23 @@ pub(crate) fn sized(binding: u32, buf: &wgpu::Buffer, size: u64) -> wgpu::BindGr
     }
 }
 
+/// Fails, naming the limit, when a storage buffer of `bytes` (the `what` of
+/// `subject`) would exceed what the device binds or allocates.
+pub(crate) fn check_storage(
+    lim: &wgpu::Limits,
+    subject: &str,
+    what: &str,
+    bytes: u64,
+) -> crate::error::Result<()> {
+    if bytes > lim.max_storage_buffer_binding_size || bytes > lim.max_buffer_size {
+        return Err(crate::error::Error::Gpu(format!(
+            "{subject}: the {what} needs {bytes} bytes, above max_storage_buffer_binding_size = {} (max_buffer_size = {}); use a smaller slider or --backend cpu",
+            lim.max_storage_buffer_binding_size, lim.max_buffer_size
+        )));
+    }
+    Ok(())
+}
+
 /// A compute pipeline of entry point `entry` in WGSL `source`, with one
 /// bind-group layout and the given pipeline-overridable constants.
 pub(crate) fn compute_pipeline(

@@ -5,7 +5,9 @@
 use super::context::GpuContext;
 use super::layout::{RebaseParams, ReduceParams, StepIndex, StepParams, Walls, MAX_BATCH};
 use super::shaders;
-use super::{compute_pipeline, sized, staging_buffer, storage_entry, uniform_entry, whole};
+use super::{
+    check_storage, compute_pipeline, sized, staging_buffer, storage_entry, uniform_entry, whole,
+};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::{Flush, Observation, Sample, Stepper};
@@ -181,20 +183,9 @@ impl GpuStepper {
         let dev = &ctx.device;
         let bytes_state = n * 16;
         let base_len = system.base.len() as u64;
-        for (what, bytes) in [
-            ("state (16 B per sphere)", bytes_state),
-            ("base (8 B per base sphere)", base_len * 8),
-        ] {
-            if bytes > lim.max_storage_buffer_binding_size || bytes > lim.max_buffer_size {
-                return Err(Error::Gpu(format!(
-                    "{} on {}: the {what} needs {bytes} bytes, above max_storage_buffer_binding_size = {} (max_buffer_size = {}); use a smaller slider or --backend cpu",
-                    format_args!("{} × {} slider", nx, ny),
-                    ctx.info.name,
-                    lim.max_storage_buffer_binding_size,
-                    lim.max_buffer_size
-                )));
-            }
-        }
+        let subject = format!("{nx} × {ny} slider on {}", ctx.info.name);
+        check_storage(lim, &subject, "state (16 B per sphere)", bytes_state)?;
+        check_storage(lim, &subject, "base (8 B per base sphere)", base_len * 8)?;
         if lim.max_storage_buffers_per_shader_stage < 8 {
             return Err(Error::Gpu(format!(
                 "{}: max_storage_buffers_per_shader_stage = {} < 8 needed by the step kernel",
