@@ -13,28 +13,8 @@
 // and the CPU twin (step_particle in src/cpu/step.rs) on llvmpipe.
 //
 // Dispatch: one workgroup of WG ≥ nx invocations, P.n_steps steps.
-// Bindings: step_bindings.wgsl (S unused); the walk: walk_wg.wgsl.
-
-override WG: u32 = 32u;
-// The slider's size as pipeline constants, not uniforms: CAP = spheres
-// (n), CAP2 = 2 n, ROWS = rows (ny), NX = columns. They size the
-// workgroup arrays and bound the row walk, which llvmpipe then unrolls
-// once at pipeline creation. Read from the uniform P they made lavapipe
-// re-specialise and recompile the shader at every dispatch (it inlines
-// uniforms that bound loops): ~8 ms a batch, 0.2e6 instead of 4.5e6
-// particle-steps/s at 10 steps a batch.
-override CAP: u32 = 256u;
-override CAP2: u32 = 512u;
-override ROWS: u32 = 8u;
-override NX: u32 = 32u;
-// Whether rows above 0 meet the base (contact.rows = "all").
-override REST_CONTACTS: bool = false;
-
-// The state, twice: step k reads half k % 2 and writes the other.
-var<workgroup> cur: array<vec4<f32>, CAP2>;
-// Running accumulators per sphere, and column 0's trail per row.
-var<workgroup> accs: array<vec4<f32>, CAP>;
-var<workgroup> trails: array<vec2<f32>, ROWS>;
+// Bindings: step_bindings.wgsl (S unused); the walk, its pipeline
+// constants and workgroup arrays: walk_wg.wgsl.
 
 @compute @workgroup_size(WG)
 fn step_columns(@builtin(local_invocation_index) lid: u32) {

@@ -6,21 +6,9 @@
 // constants carry; each has its own parameters, base and walls.
 // reduce_ensemble (step_ensemble.wgsl) then sums the observed systems.
 // Dispatch: one workgroup of WG ≥ X invocations per system.
-// Bindings: ensemble_bindings.wgsl.
-
-override WG: u32 = 32u;
-// CAP = spheres per system, CAP2 = 2 CAP, ROWS = Y, NX = X (see
-// step_columns.wgsl for why these are not read from P).
-override CAP: u32 = 256u;
-override CAP2: u32 = 512u;
-override ROWS: u32 = 8u;
-override NX: u32 = 32u;
-// Whether rows above 0 meet the base in any system (contact.rows = "all").
-override REST_CONTACTS: bool = false;
-
-var<workgroup> cur: array<vec4<f32>, CAP2>;
-var<workgroup> accs: array<vec4<f32>, CAP>;
-var<workgroup> trails: array<vec2<f32>, ROWS>;
+// Bindings: ensemble_bindings.wgsl; the walk, its pipeline constants and
+// workgroup arrays: walk_wg.wgsl (CAP, ROWS, NX per system; REST_CONTACTS
+// when any system's rows above 0 meet the base).
 
 @compute @workgroup_size(WG)
 fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {

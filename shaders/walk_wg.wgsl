@@ -1,14 +1,36 @@
 // walk_wg.wgsl — one step of a small slider held in workgroup memory, an
 // invocation per column walking it upwards (step_columns.wgsl,
-// step_ensemble_columns.wgsl). The stage file declares `cur` (the state
-// twice: step k reads half k % 2 and writes the other), `accs`, `trails`,
-// obs0–2, `P`, and the pipeline constants NX, ROWS, CAP and REST_CONTACTS.
+// step_ensemble_columns.wgsl), with the pipeline constants and workgroup
+// arrays both use; the stage file declares obs0–2 and `P`.
 // An invocation keeps a window of three rows × three columns in
 // registers: three loads per sphere, the vertical bond computed once for
 // both ends, contacts compiled only into the row-0 call unless
 // REST_CONTACTS. Every sphere adds its eight bonds in the gather order, so
 // results are bit-identical to gather_wg.wgsl and to the CPU twin
 // (step_particle in src/cpu/step.rs) on llvmpipe.
+
+// Invocations per workgroup, ≥ NX.
+override WG: u32 = 32u;
+// The slider's size as pipeline constants, not uniforms: CAP = spheres
+// (n), CAP2 = 2 n, ROWS = rows (ny), NX = columns. They size the
+// workgroup arrays and bound the row walk, which llvmpipe then unrolls
+// once at pipeline creation. Read from the uniform P they made lavapipe
+// re-specialise and recompile the shader at every dispatch (it inlines
+// uniforms that bound loops): ~8 ms a batch, 0.2e6 instead of 4.5e6
+// particle-steps/s at 10 steps a batch.
+override CAP: u32 = 256u;
+override CAP2: u32 = 512u;
+override ROWS: u32 = 8u;
+override NX: u32 = 32u;
+// Whether rows above 0 meet the base (contact.rows = "all"; in the
+// ensemble, in any system).
+override REST_CONTACTS: bool = false;
+
+// The state, twice: step k reads half k % 2 and writes the other.
+var<workgroup> cur: array<vec4<f32>, CAP2>;
+// Running accumulators per sphere, and column 0's trail per row.
+var<workgroup> accs: array<vec4<f32>, CAP>;
+var<workgroup> trails: array<vec2<f32>, ROWS>;
 
 // One row of the window: columns c − 1, c, c + 1 (zero where absent).
 struct Row3 {

@@ -10,7 +10,10 @@ use super::context::GpuContext;
 use super::layout::StepParams;
 use super::shaders;
 use super::stepper::observation;
-use super::{check_storage, compute_pipeline, staging_buffer, storage_entry, whole};
+use super::{
+    check_storage, columns_constants, columns_fit, compute_pipeline, staging_buffer, storage_entry,
+    whole,
+};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;
@@ -237,14 +240,9 @@ impl Ensemble {
             entries: &entries,
         });
         let source = shaders::step_ensemble();
-        // step_ensemble_columns.wgsl holds a system's state twice, its
-        // accumulators once and a trail entry per row in workgroup memory.
-        let columns_wg = nx.div_ceil(8) * 8;
         let columns = !per_sphere_loop
             && ctx.info.device_type == wgpu::DeviceType::Cpu
-            && 48 * n as u64 + 8 * ny as u64 <= lim.max_compute_workgroup_storage_size as u64
-            && columns_wg <= lim.max_compute_workgroup_size_x
-            && columns_wg <= lim.max_compute_invocations_per_workgroup;
+            && columns_fit(lim, nx, ny);
         let step_pipe = if columns {
             let rest_contacts = params.iter().any(|p| p.all_rows != 0);
             compute_pipeline(
@@ -253,14 +251,7 @@ impl Ensemble {
                 &shaders::step_ensemble_columns(),
                 &layout,
                 "step_ensemble_columns",
-                &[
-                    ("WG", columns_wg as f64),
-                    ("CAP", n as f64),
-                    ("CAP2", (2 * n) as f64),
-                    ("ROWS", ny as f64),
-                    ("NX", nx as f64),
-                    ("REST_CONTACTS", rest_contacts as u8 as f64),
-                ],
+                &columns_constants(nx, ny, rest_contacts),
             )
         } else {
             let wg = n.next_power_of_two().clamp(32, 1024);

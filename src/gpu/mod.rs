@@ -76,6 +76,37 @@ pub(crate) fn check_storage(
     Ok(())
 }
 
+/// The pipeline constants of walk_wg.wgsl's column walkers for `nx` × `ny`
+/// sliders: invocations per workgroup (`nx` rounded up to the 8 lanes of
+/// llvmpipe's SIMD), sizes, and whether rows above 0 meet the base.
+pub(crate) fn columns_constants(nx: u32, ny: u32, rest_contacts: bool) -> [(&'static str, f64); 6] {
+    let n = (nx * ny) as f64;
+    [
+        ("WG", columns_workgroup(nx) as f64),
+        ("CAP", n),
+        ("CAP2", 2.0 * n),
+        ("ROWS", ny as f64),
+        ("NX", nx as f64),
+        ("REST_CONTACTS", rest_contacts as u8 as f64),
+    ]
+}
+
+/// Invocations per workgroup of a column walker: a column each, rounded up
+/// to 8.
+pub(crate) fn columns_workgroup(nx: u32) -> u32 {
+    nx.div_ceil(8) * 8
+}
+
+/// Whether a column walker for `nx` × `ny` sliders fits the device: the
+/// state twice, the accumulators once and a trail entry per row in
+/// workgroup memory, and an invocation per column.
+pub(crate) fn columns_fit(lim: &wgpu::Limits, nx: u32, ny: u32) -> bool {
+    let wg = columns_workgroup(nx);
+    48 * (nx as u64 * ny as u64) + 8 * ny as u64 <= lim.max_compute_workgroup_storage_size as u64
+        && wg <= lim.max_compute_workgroup_size_x
+        && wg <= lim.max_compute_invocations_per_workgroup
+}
+
 /// A compute pipeline of entry point `entry` in WGSL `source`, with one
 /// bind-group layout and the given pipeline-overridable constants.
 pub(crate) fn compute_pipeline(

@@ -6,7 +6,8 @@ use super::context::GpuContext;
 use super::layout::{RebaseParams, ReduceParams, StepIndex, StepParams, Walls, MAX_BATCH};
 use super::shaders;
 use super::{
-    check_storage, compute_pipeline, sized, staging_buffer, storage_entry, uniform_entry, whole,
+    check_storage, columns_constants, columns_fit, columns_workgroup, compute_pipeline, sized,
+    staging_buffer, storage_entry, uniform_entry, whole,
 };
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
@@ -211,20 +212,14 @@ impl GpuStepper {
                 nx, ny, ctx.info.name, step_grid.0, step_grid.1
             )));
         }
-        // step_columns.wgsl holds the state twice, the accumulators once
-        // and a trail entry per row in workgroup memory.
-        let columns_bytes = 48 * n + 8 * ny;
-        let columns_wg = (nx as u32).div_ceil(8) * 8;
         let mode = if !opts.force_per_step
             && !opts.per_sphere_loop
             && ctx.info.device_type == wgpu::DeviceType::Cpu
             && n <= LOOP_MAX as u64
-            && columns_bytes <= lim.max_compute_workgroup_storage_size as u64
-            && columns_wg <= lim.max_compute_workgroup_size_x
-            && columns_wg <= lim.max_compute_invocations_per_workgroup
+            && columns_fit(lim, nx as u32, ny as u32)
         {
             Mode::Columns {
-                workgroup: columns_wg,
+                workgroup: columns_workgroup(nx as u32),
             }
         } else if !opts.force_per_step
             && n <= LOOP_MAX as u64
@@ -377,20 +372,13 @@ impl GpuStepper {
                 "step_loop",
                 &[("WG", workgroup as f64)],
             )),
-            Mode::Columns { workgroup } => one(compute_pipeline(
+            Mode::Columns { .. } => one(compute_pipeline(
                 dev,
                 "step_columns.wgsl",
                 &shaders::step_columns(),
                 &step_layout,
                 "step_columns",
-                &[
-                    ("WG", workgroup as f64),
-                    ("CAP", n as f64),
-                    ("CAP2", (2 * n) as f64),
-                    ("ROWS", ny as f64),
-                    ("NX", nx as f64),
-                    ("REST_CONTACTS", p.all_rows as f64),
-                ],
+                &columns_constants(nx as u32, ny as u32, p.all_rows != 0),
             )),
             Mode::PerStep { strip } => {
                 // The bottom row pair with base contacts, then (unless every
