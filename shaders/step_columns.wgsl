@@ -16,9 +16,13 @@
 // Bindings: step_bindings.wgsl (S unused); the walk, its pipeline
 // constants and workgroup arrays: walk_wg.wgsl.
 
+// The piston wall of step k (walk_wg.wgsl); one slider, so `sys` is 0.
+fn wall_at(sys: u32, k: u32) -> f32 {
+    return W.w[k / 4u][k % 4u];
+}
+
 @compute @workgroup_size(WG)
 fn step_columns(@builtin(local_invocation_index) lid: u32) {
-    let nx = NX;
     let ny = ROWS;
     let n = CAP;
     for (var i = lid; i < n; i += WG) {
@@ -30,21 +34,7 @@ fn step_columns(@builtin(local_invocation_index) lid: u32) {
     }
     workgroupBarrier();
 
-    let c = lid;
-    let live = c < nx;
-    let left = c > 0u;
-    let right = c + 1u < nx;
-    // Only a batch's first step can sample: it is peeled off so that the
-    // other steps are compiled without the sample terms (software adapters
-    // would run them, masked, every step).
-    if (P.n_steps > 0u) {
-        if (live) { column_step(0u, 0u, c, left, right, W.w[0][0], P.sample != 0u); }
-        workgroupBarrier();
-    }
-    for (var k = 1u; k < P.n_steps; k++) {
-        if (live) { column_step(k, 0u, c, left, right, W.w[k / 4u][k % 4u], false); }
-        workgroupBarrier();
-    }
+    walk_steps(lid, 0u, P.n_steps, P.sample != 0u);
 
     let last = (P.n_steps & 1u) * CAP;
     for (var i = lid; i < n; i += WG) {

@@ -10,6 +10,11 @@
 // workgroup arrays: walk_wg.wgsl (CAP, ROWS, NX per system; REST_CONTACTS
 // when any system's rows above 0 meet the base).
 
+// The piston wall of system sys's step k (walk_wg.wgsl).
+fn wall_at(sys: u32, k: u32) -> f32 {
+    return walls[sys * WALLS_CAP + k];
+}
+
 @compute @workgroup_size(WG)
 fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let sys = wid.x;
@@ -26,21 +31,8 @@ fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_i
     }
     workgroupBarrier();
 
-    let c = lid;
-    let live = c < NX;
-    let left = c > 0u;
-    let right = c + 1u < NX;
-    let w0 = sys * WALLS_CAP;
-    // The first step alone may sample (step_columns.wgsl).
     let n_steps = P.n_steps;
-    if (n_steps > 0u) {
-        if (live) { column_step(0u, off, c, left, right, walls[w0], P.sample != 0u); }
-        workgroupBarrier();
-    }
-    for (var k = 1u; k < n_steps; k++) {
-        if (live) { column_step(k, off, c, left, right, walls[w0 + k], false); }
-        workgroupBarrier();
-    }
+    walk_steps(lid, sys, n_steps, P.sample != 0u);
 
     let last = (n_steps & 1u) * CAP;
     for (var i = lid; i < n; i += WG) {

@@ -1,7 +1,8 @@
 // walk_wg.wgsl — one step of a small slider held in workgroup memory, an
 // invocation per column walking it upwards (step_columns.wgsl,
 // step_ensemble_columns.wgsl), with the pipeline constants and workgroup
-// arrays both use; the stage file declares obs0–2 and `P`.
+// arrays both use; the stage file declares obs0–2, `P` and
+// `fn wall_at(sys: u32, k: u32) -> f32`, the piston wall of step k.
 // An invocation keeps a window of three rows × three columns in
 // registers: three loads per sphere, the vertical bond computed once for
 // both ends, contacts compiled only into the row-0 call unless
@@ -119,5 +120,25 @@ fn column_step(k: u32, oi: u32, c: u32, left: bool, right: bool, wall: f32, samp
         let w = walk_bonds(d, m, u, below, left, right, true, up, sample);
         walk_finish(dst, oi, c, r, m.m, w.b, wall, sample, REST_CONTACTS);
         below = w.up;
+    }
+}
+
+// A batch of n_steps steps of system `sys` (0 for a single slider; its
+// sample terms go to obs0–2 from sys · CAP), invocation c walking column c.
+// Only the first step may sample (`sample0`): it is peeled off so that the
+// other steps are compiled without the sample terms, which software
+// adapters would otherwise run, masked, every step.
+fn walk_steps(c: u32, sys: u32, n_steps: u32, sample0: bool) {
+    let live = c < NX;
+    let left = c > 0u;
+    let right = c + 1u < NX;
+    let oi = sys * CAP;
+    if (n_steps > 0u) {
+        if (live) { column_step(0u, oi, c, left, right, wall_at(sys, 0u), sample0); }
+        workgroupBarrier();
+    }
+    for (var k = 1u; k < n_steps; k++) {
+        if (live) { column_step(k, oi, c, left, right, wall_at(sys, k), false); }
+        workgroupBarrier();
     }
 }
