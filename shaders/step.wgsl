@@ -2,11 +2,12 @@
 // bonds from the previous state, then finish_particle (common.wgsl).
 // Dispatch: one invocation per strip of STRIP columns × 2 rows, on a 2-D grid
 // (x = strip along a row, workgroups of 64; y = row pair from FIRST_PAIR),
-// so no invocation divides by nx. An invocation walks its strip column by column with a
-// window of three columns × four rows in registers and computes each bond
-// inside the strip once, for both ends: about 5.5 bond evaluations and 2
-// state loads per sphere instead of 8 and 9 (software adapters load storage
-// one lane and one component at a time). Every sphere still adds its eight
+// so no invocation divides by nx. An invocation walks its strip column by
+// column with a window of three columns × four rows in registers and
+// computes each bond inside the strip once, for both ends: with 8 columns,
+// about 5.75 bond evaluations and 2.5 state loads per sphere instead of 8
+// and 9 (software adapters load storage one lane and one component at a
+// time). Every sphere still adds its eight
 // bonds in the gather order, so the result is bit-identical to the gather
 // (step_particle in src/cpu/step.rs) and to CpuStepper::step_once.
 // One dispatch per step (two with the bottom pair apart); the step index

@@ -15,10 +15,10 @@ override WG: u32 = 32u;
 // The slider's size as pipeline constants, not uniforms: CAP = spheres
 // (n), CAP2 = 2 n, ROWS = rows (ny), NX = columns. They size the
 // workgroup arrays and bound the row walk, which llvmpipe then unrolls
-// once at pipeline creation. Read from the uniform P they made lavapipe
-// re-specialise and recompile the shader at every dispatch (it inlines
-// uniforms that bound loops): ~8 ms a batch, 0.2e6 instead of 4.5e6
-// particle-steps/s at 10 steps a batch.
+// once at pipeline creation. Read from the uniform P they cost ~10 ms a
+// batch in lavapipe's compiler (perf), 0.2e6 instead of 4.5e6
+// particle-steps/s at 10 steps a batch: apparently it re-specialises a
+// shader on uniform values that bound loops (DEVELOPERS.md).
 override CAP: u32 = 256u;
 override CAP2: u32 = 512u;
 override ROWS: u32 = 8u;

@@ -2,9 +2,20 @@
 //! sphere i from the previous state, then its integration (MODEL §2, §5) and
 //! its per-step measurement terms (MODEL §8).
 //! step_particle is mirrored line for line by shaders/gather_wg.wgsl
-//! (+ finish_particle in common.wgsl); shaders/step.wgsl computes each bond
-//! once for both ends, like CpuStepper::step_once, and adds them in the same
-//! gather order, so all of them give the same bits.
+//! (+ finish_particle in common.wgsl); shaders/step.wgsl and walk_wg.wgsl
+//! compute each bond inside a strip or column once for both ends, like
+//! CpuStepper::step_once, and add them in the same gather order, so all of
+//! them give the same bits.
+//!
+//! The shaders' compile-time switches have no counterpart here because they
+//! only drop code whose condition is false where they drop it:
+//! finish_particle's `contacts` (and the pipeline constants CONTACTS and
+//! REST_CONTACTS that feed it) is false only for rows above 0 when
+//! contact.rows = "bottom", where `row == 0 || all_rows` below is false too;
+//! SAMPLE and the column walkers' peeled first step drop the sample terms
+//! only on steps that do not sample. tests/gpu_equivalence.rs
+//! (rows_above_the_bottom_meet_the_base_in_every_kernel and the sampling
+//! checks) fails when a switch drops more.
 
 use super::laws::{contact_force, pair_damping, piston_force, spring_force};
 use super::Real;

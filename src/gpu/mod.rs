@@ -1,8 +1,9 @@
 //! The GPU backend: the same stepper as `crate::cpu` in WGSL through wgpu.
 //! Each kernel has its CPU twin (STYLE.md): shaders/common.wgsl ↔
-//! src/cpu/laws.rs + step.rs; step.wgsl, step_loop.wgsl and
-//! step_columns.wgsl ↔ src/cpu/step.rs; reduce.wgsl ↔ src/cpu/reduce.rs;
-//! rebase.wgsl ↔ src/cpu/rebase.rs.
+//! src/cpu/laws.rs + step.rs; every step kernel (step.wgsl, step_loop.wgsl,
+//! step_columns.wgsl, step_ensemble.wgsl, step_ensemble_columns.wgsl) ↔
+//! src/cpu/step.rs; reduce.wgsl ↔ src/cpu/reduce.rs; rebase.wgsl ↔
+//! src/cpu/rebase.rs (src/cpu/mod.rs has the full map).
 
 mod context;
 mod ensemble;

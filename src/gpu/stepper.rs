@@ -44,7 +44,7 @@ pub struct GpuOptions {
 
 /// Columns each step.wgsl invocation walks by default. Software adapters
 /// (llvmpipe) load storage one lane and one component at a time, so long
-/// strips that load each sphere's state about twice instead of nine times
+/// strips that load each sphere's state 2.5 times instead of nine times
 /// win there (BENCHMARKS.md); hardware GPUs want many invocations, so one
 /// column (two spheres) each.
 pub fn default_strip(device_type: wgpu::DeviceType) -> u32 {
