@@ -1,17 +1,25 @@
 // step.wgsl — one time step of every sphere (MODEL §2, §5, §8): the lattice
 // bonds from the previous state, then finish_particle (common.wgsl).
-// Dispatch: one invocation per strip of STRIP columns × 2 rows, on a 2-D grid
-// (x = strip along a row, workgroups of 64; y = row pair from FIRST_PAIR),
-// so no invocation divides by nx. An invocation walks its strip column by
-// column with a window of three columns × four rows in registers and
-// computes each bond inside the strip once, for both ends: with 8 columns,
-// about 5.75 bond evaluations and 2.5 state loads per sphere instead of 8
-// and 9 (software adapters load storage one lane and one component at a
-// time). Every sphere still adds its eight
-// bonds in the gather order, so the result is bit-identical to the gather
-// (step_particle in src/cpu/step.rs) and to CpuStepper::step_once.
-// One dispatch per step (two with the bottom pair apart); the step index
-// comes through a dynamic uniform offset.
+// Dispatch: one invocation per strip of STRIP columns × ROWS rows, on a 2-D
+// grid (x = strip along a row, workgroups of 64; y = band of ROWS rows from
+// FIRST_ROW), so no invocation divides by nx. Two passes a step: row 0 alone
+// with the base contacts (FIRST_ROW = 0, ROWS = 1), then the rows above in
+// bands (FIRST_ROW = 1; contacts only with rows = "all").
+// An invocation walks its strip column by column with a window of three
+// columns × ROWS + 2 rows in registers and computes each bond inside the
+// strip once, for both ends: with 8 × 4 strips about 4.75 bond evaluations
+// and 1.5 state loads per sphere instead of 8 and 9 (software adapters load
+// storage one lane and one component at a time, each load a loop of its
+// own). Every sphere still adds its eight bonds in the gather order, so the
+// state is bit-identical to the gather (step_particle in src/cpu/step.rs)
+// and to CpuStepper::step_once.
+// Accumulators (MODEL §8): row 0 keeps one vec4 per sphere (bottom_work and
+// bottom_dx are per bottom sphere); the rows above add their terms, in the
+// walk's order, into one vec4 per strip: acc[nx + band · strips + strip]
+// (see acc_len in src/gpu/stepper.rs). Only the flush's sums over spheres
+// change order, as a reduction's do; each sphere's terms are the twin's.
+// One dispatch per pass; the step index comes through a dynamic uniform
+// offset.
 //
 // Bindings: step_bindings.wgsl.
 
@@ -19,14 +27,17 @@
 // grid with the same value).
 override STRIP: u32 = 8u;
 
-// Whether this pipeline holds the base contacts (finish_particle): the
-// bottom row pair's pipeline does, the one of the pairs above does not
-// (unless every row meets the base; src/gpu/stepper.rs).
+// Rows per invocation, 1 … 4 (src/gpu/stepper.rs: MAX_STRIP_ROWS). The
+// rows are written out one by one below, not looped over: llvmpipe keeps a
+// looped-over array in memory and ran such a kernel 15× slower.
+override ROWS: u32 = 4u;
+
+// Whether this pipeline holds the base contacts (finish_particle): row 0's
+// pass does, the pass of the rows above only when every row meets the base.
 override CONTACTS: bool = true;
 
-// The row pair of gid.y = 0: 0 for the pipeline that holds the base
-// contacts, 1 for the pipeline of the rows above them (CONTACTS = false).
-override FIRST_PAIR: u32 = 0u;
+// The first row of band gid.y = 0: 0 for row 0's pass, 1 for the rows above.
+override FIRST_ROW: u32 = 0u;
 
 // Whether this step records the sample terms: the first step of a sampled
 // batch runs the pipelines with SAMPLE = true, every other step those
@@ -38,57 +49,120 @@ fn load(col: u32, row: u32) -> vec4<f32> {
     return state_in[row * P.nx + col];
 }
 
-// The states of one column in rows d = a − 1, a, b = a + 1, u = a + 2
-// (zero where a row does not exist).
+// One column of the window: rows a − 1 (d), a … a + 3 (r0 … r3; those
+// below a + ROWS) and a + ROWS (u), zero where a row does not exist.
 struct Column {
     d: vec4<f32>,
-    a: vec4<f32>,
-    b: vec4<f32>,
+    r0: vec4<f32>,
+    r1: vec4<f32>,
+    r2: vec4<f32>,
+    r3: vec4<f32>,
     u: vec4<f32>,
 }
 
-fn load_column(col: u32, a_row: u32, hd: bool, hb: bool, hu: bool) -> Column {
-    var k = Column(vec4<f32>(0.0), load(col, a_row), vec4<f32>(0.0), vec4<f32>(0.0));
-    if (hd) { k.d = load(col, a_row - 1u); }
-    if (hb) { k.b = load(col, a_row + 1u); }
-    if (hu) { k.u = load(col, a_row + 2u); }
+// Whether row a + j exists, for j ≤ ROWS (j = ROWS is row u).
+fn has(a: u32, j: u32) -> bool {
+    return a + j < P.ny;
+}
+
+fn load_column(col: u32, a: u32) -> Column {
+    let z = vec4<f32>(0.0);
+    var k = Column(z, load(col, a), z, z, z, z);
+    if (a > 0u) { k.d = load(col, a - 1u); }
+    if (ROWS > 1u && has(a, 1u)) { k.r1 = load(col, a + 1u); }
+    if (ROWS > 2u && has(a, 2u)) { k.r2 = load(col, a + 2u); }
+    if (ROWS > 3u && has(a, 3u)) { k.r3 = load(col, a + 3u); }
+    if (has(a, ROWS)) { k.u = load(col, a + ROWS); }
     return k;
 }
 
-// The four bonds between column l and the next column r inside the strip,
-// seen from l: a→a, b→b, a→b, b→a (none where row b does not exist).
+// The bonds between column l and the next column r inside the strip, seen
+// from l: h_j = l_j → r_j, up_j = l_j → r_{j+1}, dn_j = l_{j+1} → r_j
+// (none where a row does not exist).
 struct Between {
-    aa: Bonds,
-    bb: Bonds,
-    ab: Bonds,
-    ba: Bonds,
+    h0: Bonds,
+    h1: Bonds,
+    h2: Bonds,
+    h3: Bonds,
+    up0: Bonds,
+    up1: Bonds,
+    up2: Bonds,
+    dn0: Bonds,
+    dn1: Bonds,
+    dn2: Bonds,
 }
 
-fn between(l: Column, r: Column, hb: bool, sample: bool) -> Between {
-    let none = Bonds(vec4<f32>(0.0), 0.0);
-    var w = Between(bond(l.a, r.a, 1.0, false, sample), none, none, none);
-    if (hb) {
-        w.bb = bond(l.b, r.b, 1.0, false, sample);
-        w.ab = bond(l.a, r.b, 1.0, true, sample);
-        w.ba = bond(l.b, r.a, 1.0, true, sample);
+fn between(l: Column, r: Column, a: u32, sample: bool) -> Between {
+    let z = Bonds(vec4<f32>(0.0), 0.0);
+    var w = Between(bond(l.r0, r.r0, 1.0, false, sample), z, z, z, z, z, z, z, z, z);
+    if (ROWS > 1u && has(a, 1u)) {
+        w.h1 = bond(l.r1, r.r1, 1.0, false, sample);
+        w.up0 = bond(l.r0, r.r1, 1.0, true, sample);
+        w.dn0 = bond(l.r1, r.r0, 1.0, true, sample);
+    }
+    if (ROWS > 2u && has(a, 2u)) {
+        w.h2 = bond(l.r2, r.r2, 1.0, false, sample);
+        w.up1 = bond(l.r1, r.r2, 1.0, true, sample);
+        w.dn1 = bond(l.r2, r.r1, 1.0, true, sample);
+    }
+    if (ROWS > 3u && has(a, 3u)) {
+        w.h3 = bond(l.r3, r.r3, 1.0, false, sample);
+        w.up2 = bond(l.r2, r.r3, 1.0, true, sample);
+        w.dn2 = bond(l.r3, r.r2, 1.0, true, sample);
     }
     return w;
 }
 
-// Finishes sphere (col, row) with bond sums `b`, writes its results and
-// returns its x − wall (the caller keeps column 0's for the trail).
-fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) -> f32 {
+// The strip's neighbours of one sphere `me` in the gather order (1,0)
+// (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1). Bonds inside the strip
+// come computed (seen from their left or lower end): h_r, up_r, dn_rb from
+// between(m, r), dn_l, h_l, up_lb from between(l, m), v_u and v_b the
+// vertical ones above and below. `top` (the strip's top row: the bonds
+// upwards go to row u) and `bottom` (its bottom row: downwards to row d)
+// are constants at every call, so each call keeps one branch of each.
+fn sums(me: vec4<f32>, right: bool, left: bool, up: bool, down: bool, top: bool, bottom: bool,
+        h_r: Bonds, up_r: Bonds, v_u: Bonds, dn_l: Bonds, h_l: Bonds, up_lb: Bonds, v_b: Bonds,
+        dn_rb: Bonds, l: Column, m: Column, r: Column, sample: bool) -> Bonds {
+    var s = Bonds(vec4<f32>(0.0), 0.0);
+    if (right) { s = add_pair(s, h_r, sample); }
+    if (right && up) {
+        if (top) { s = add_bond(s, me, r.u, 1.0, true, sample); } else { s = add_pair(s, up_r, sample); }
+    }
+    if (up) {
+        if (top) { s = add_bond(s, me, m.u, 0.0, false, sample); } else { s = add_pair(s, v_u, sample); }
+    }
+    if (left && up) {
+        if (top) { s = add_bond(s, me, l.u, -1.0, true, sample); } else { s = sub_pair(s, dn_l, sample); }
+    }
+    if (left) { s = sub_pair(s, h_l, sample); }
+    if (left && down) {
+        if (bottom) { s = add_bond(s, me, l.d, -1.0, true, sample); } else { s = sub_pair(s, up_lb, sample); }
+    }
+    if (down) {
+        if (bottom) { s = add_bond(s, me, m.d, 0.0, false, sample); } else { s = sub_pair(s, v_b, sample); }
+    }
+    if (right && down) {
+        if (bottom) { s = add_bond(s, me, r.d, 1.0, true, sample); } else { s = add_pair(s, dn_rb, sample); }
+    }
+    return s;
+}
+
+// Finishes sphere (col, row) with bond sums `b` and writes its state (and
+// sample terms); returns its step for the accumulators and the trail.
+fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) -> Step {
     let i = row * P.nx + col;
     let o = finish_particle(col, row, me, b, wall, sample, CONTACTS);
     state_out[i] = o.state;
-    let a = acc[i];
-    acc[i] = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
     if (sample) {
         obs0[i] = o.obs0;
         obs1[i] = o.obs1;
         obs2[i] = o.obs2;
     }
-    return o.trail;
+    return o;
+}
+
+fn add4(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
+    return vec4<f32>(a.x + b.x, a.y + b.y, a.z + b.z, a.w + b.w);
 }
 
 // Column 0's running extremes of x − wall, updated once per invocation
@@ -102,85 +176,105 @@ fn update_trail(row: u32, x: f32) {
 @compute @workgroup_size(64)
 fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     let nx = P.nx;
-    let ny = P.ny;
     let c0 = gid.x * STRIP;
-    // Rows of the strip: a (lower) and b = a + 1; d = a − 1 below, u = a + 2
-    // above (struct Column).
-    let a_row = (gid.y + FIRST_PAIR) * 2u;
-    if (c0 >= nx || a_row >= ny) {
+    let a = FIRST_ROW + gid.y * ROWS;
+    if (c0 >= nx || a >= P.ny) {
         return;
     }
     let c1 = min(c0 + STRIP, nx);
-    let b_row = a_row + 1u;
-    let hb = b_row < ny;
-    let hd = a_row > 0u;
-    let hu = a_row + 2u < ny;
+    let hd = a > 0u;
+    let h1 = ROWS > 1u && has(a, 1u);
+    let h2 = ROWS > 2u && has(a, 2u);
+    let h3 = ROWS > 3u && has(a, 3u);
+    let hu = has(a, ROWS);
     let sample = SAMPLE;
     let wall = W.w[S.k / 4u][S.k % 4u];
     let zero = vec4<f32>(0.0);
-    let none = Bonds(zero, 0.0);
-    let no_column = Column(zero, zero, zero, zero);
-    let no_bonds = Between(none, none, none, none);
+    let z = Bonds(zero, 0.0);
+    let no_column = Column(zero, zero, zero, zero, zero, zero);
+    let no_bonds = Between(z, z, z, z, z, z, z, z, z, z);
 
     // Window: columns c − 1 (l), c (m), c + 1 (r); p = between(l, m).
     var l = no_column;
-    var m = load_column(c0, a_row, hd, hb, hu);
+    var m = load_column(c0, a);
     var p = no_bonds;
     if (c0 > 0u) {
-        l = load_column(c0 - 1u, a_row, hd, hb, hu);
-        p = between(l, m, hb, sample);
+        l = load_column(c0 - 1u, a);
+        p = between(l, m, a, sample);
     }
 
-    // x − wall of the strip's first column, rows a and b.
-    var first_a = 0.0;
-    var first_b = 0.0;
+    // x − wall of the strip's first column, per row, and the strip's sum of
+    // the accumulator terms (rows above 0).
+    var t0 = 0.0;
+    var t1 = 0.0;
+    var t2 = 0.0;
+    var t3 = 0.0;
+    var part = zero;
     for (var c = c0; c < c1; c++) {
         let left = c > 0u;
         let right = c + 1u < nx;
         var r = no_column;
         var n = no_bonds;
         if (right) {
-            r = load_column(c + 1u, a_row, hd, hb, hu);
-            n = between(m, r, hb, sample);
+            r = load_column(c + 1u, a);
+            n = between(m, r, a, sample);
         }
-        var v = none;
-        if (hb) { v = bond(m.a, m.b, 0.0, false, sample); }
+        // Vertical bonds inside the strip: v_j = m_j → m_{j+1}.
+        var v0 = z;
+        var v1 = z;
+        var v2 = z;
+        if (h1) { v0 = bond(m.r0, m.r1, 0.0, false, sample); }
+        if (h2) { v1 = bond(m.r1, m.r2, 0.0, false, sample); }
+        if (h3) { v2 = bond(m.r2, m.r3, 0.0, false, sample); }
 
-        // Sphere (c, a), gather order (1,0) (1,1) (0,1) (−1,1) (−1,0)
-        // (−1,−1) (0,−1) (1,−1).
-        var s = none;
-        if (right) { s = add_pair(s, n.aa, sample); }
-        if (right && hb) { s = add_pair(s, n.ab, sample); }
-        if (hb) { s = add_pair(s, v, sample); }
-        if (left && hb) { s = sub_pair(s, p.ba, sample); }
-        if (left) { s = sub_pair(s, p.aa, sample); }
-        if (left && hd) { s = add_bond(s, m.a, l.d, -1.0, true, sample); }
-        if (hd) { s = add_bond(s, m.a, m.d, 0.0, false, sample); }
-        if (right && hd) { s = add_bond(s, m.a, r.d, 1.0, true, sample); }
-        let ta = emit(c, a_row, m.a, s, wall, sample);
-        if (c == c0) { first_a = ta; }
-
-        // Sphere (c, b).
-        if (hb) {
-            var t = none;
-            if (right) { t = add_pair(t, n.bb, sample); }
-            if (right && hu) { t = add_bond(t, m.b, r.u, 1.0, true, sample); }
-            if (hu) { t = add_bond(t, m.b, m.u, 0.0, false, sample); }
-            if (left && hu) { t = add_bond(t, m.b, l.u, -1.0, true, sample); }
-            if (left) { t = sub_pair(t, p.bb, sample); }
-            if (left) { t = sub_pair(t, p.ab, sample); }
-            t = sub_pair(t, v, sample);
-            if (right) { t = add_pair(t, n.ba, sample); }
-            let tb = emit(c, b_row, m.b, t, wall, sample);
-            if (c == c0) { first_b = tb; }
+        // Row a; the arguments of a row's unused branches are z.
+        let up0 = select(h1, hu, ROWS == 1u);
+        let s0 = sums(m.r0, right, left, up0, hd, ROWS == 1u, true,
+                      n.h0, n.up0, v0, p.dn0, p.h0, z, z, z, l, m, r, sample);
+        let o0 = emit(c, a, m.r0, s0, wall, sample);
+        if (c == c0) { t0 = o0.trail; }
+        if (FIRST_ROW == 0u) {
+            acc[c] = add4(acc[c], o0.acc);
+        } else {
+            part = add4(part, o0.acc);
+        }
+        if (h1) {
+            let up1 = select(h2, hu, ROWS == 2u);
+            let s1 = sums(m.r1, right, left, up1, true, ROWS == 2u, false,
+                          n.h1, n.up1, v1, p.dn1, p.h1, p.up0, v0, n.dn0, l, m, r, sample);
+            let o1 = emit(c, a + 1u, m.r1, s1, wall, sample);
+            if (c == c0) { t1 = o1.trail; }
+            part = add4(part, o1.acc);
+        }
+        if (h2) {
+            let up2 = select(h3, hu, ROWS == 3u);
+            let s2 = sums(m.r2, right, left, up2, true, ROWS == 3u, false,
+                          n.h2, n.up2, v2, p.dn2, p.h2, p.up1, v1, n.dn1, l, m, r, sample);
+            let o2 = emit(c, a + 2u, m.r2, s2, wall, sample);
+            if (c == c0) { t2 = o2.trail; }
+            part = add4(part, o2.acc);
+        }
+        if (h3) {
+            let s3 = sums(m.r3, right, left, hu, true, true, false,
+                          n.h3, z, z, z, p.h3, p.up2, v2, n.dn2, l, m, r, sample);
+            let o3 = emit(c, a + 3u, m.r3, s3, wall, sample);
+            if (c == c0) { t3 = o3.trail; }
+            part = add4(part, o3.acc);
         }
 
         l = m;
         m = r;
         p = n;
     }
+    if (FIRST_ROW != 0u) {
+        let strips = (nx + STRIP - 1u) / STRIP;
+        let k = nx + gid.y * strips + gid.x;
+        acc[k] = add4(acc[k], part);
+    }
     if (c0 == 0u) {
-        update_trail(a_row, first_a);
-        if (hb) { update_trail(b_row, first_b); }
+        update_trail(a, t0);
+        if (h1) { update_trail(a + 1u, t1); }
+        if (h2) { update_trail(a + 2u, t2); }
+        if (h3) { update_trail(a + 3u, t3); }
     }
 }

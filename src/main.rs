@@ -202,6 +202,10 @@ enum Cmd {
         /// (default: 8 on software adapters, 1 on hardware GPUs).
         #[arg(long, value_delimiter = ',')]
         strip: Vec<u32>,
+        /// Rows per invocation of the per-step kernel above row 0, 1 to 4,
+        /// e.g. 2,4 to compare (default: 4).
+        #[arg(long, value_delimiter = ',')]
+        rows: Vec<u32>,
     },
 }
 
@@ -444,6 +448,7 @@ fn bench_cmd(
     batch: usize,
     no_cpu: bool,
     strips: &[u32],
+    rows: &[u32],
 ) -> anyhow::Result<()> {
     if seconds.is_nan() || seconds <= 0.0 || batch == 0 {
         bail!("--seconds must be > 0 and --batch ≥ 1 (got {seconds}, {batch})");
@@ -451,12 +456,22 @@ fn bench_cmd(
     if let Some(s) = strips.iter().find(|&&s| s == 0) {
         bail!("--strip {s}: a strip has at least 1 column (e.g. --strip 1,8)");
     }
-    // None = the adapter's default strip.
-    let strips: Vec<Option<u32>> = if strips.is_empty() {
-        vec![None]
-    } else {
-        strips.iter().map(|&s| Some(s)).collect()
+    let max_rows = slidefric_gpu::gpu::MAX_STRIP_ROWS;
+    if let Some(r) = rows.iter().find(|&&r| r == 0 || r > max_rows) {
+        bail!("--rows {r}: a strip has 1 to {max_rows} rows (e.g. --rows 2,4)");
+    }
+    // None = the adapter's default strip and rows.
+    let some = |v: &[u32]| -> Vec<Option<u32>> {
+        if v.is_empty() {
+            vec![None]
+        } else {
+            v.iter().map(|&s| Some(s)).collect()
+        }
     };
+    let shapes: Vec<(Option<u32>, Option<u32>)> = some(strips)
+        .into_iter()
+        .flat_map(|s| some(rows).into_iter().map(move |r| (s, r)))
+        .collect();
     let dev = Device::open(device)?;
     let min = std::time::Duration::from_secs_f64(seconds);
     let label = match &dev {
@@ -481,9 +496,10 @@ fn bench_cmd(
             let mut c = CpuStepper::<f64>::new(&sys, &st);
             Some(study::bench::throughput(&sys, &mut c, batch, min)?)
         };
-        for &strip in &strips {
+        for &(strip, rows) in &shapes {
             let opts = GpuOptions {
                 strip,
+                rows,
                 ..Default::default()
             };
             let mut g = dev.stepper(&sys, &st, opts)?;
@@ -539,7 +555,8 @@ fn main() -> anyhow::Result<()> {
             batch,
             no_cpu,
             strip,
-        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu, &strip),
+            rows,
+        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu, &strip, &rows),
         Cmd::Check { config, cfg } => {
             let c = Config::load(&config, &cfg.set)?;
             if c.sweep.is_some() {

@@ -150,7 +150,7 @@ fn adapters_lists_what_the_gpu_tests_use() {
 }
 
 #[test]
-fn bench_refuses_a_strip_of_zero_columns_and_compares_the_ones_asked_for() {
+fn bench_refuses_bad_strip_shapes_and_compares_the_ones_asked_for() {
     let out = bin()
         .args(["bench", "--backend", "cpu", "--strip", "1,0"])
         .output()
@@ -158,7 +158,19 @@ fn bench_refuses_a_strip_of_zero_columns_and_compares_the_ones_asked_for() {
     assert!(!out.status.success());
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(e.contains("--strip 0") && e.contains("at least 1"), "{e}");
-    // One row per strip width on the CPU reference (which ignores it).
+    for bad in ["0", "5"] {
+        let out = bin()
+            .args(["bench", "--backend", "cpu", "--rows", bad])
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            e.contains(&format!("--rows {bad}")) && e.contains("1 to 4 rows"),
+            "{e}"
+        );
+    }
+    // One row per strip shape on the CPU reference (which ignores it).
     let out = bin()
         .args([
             "bench",
@@ -172,6 +184,8 @@ fn bench_refuses_a_strip_of_zero_columns_and_compares_the_ones_asked_for() {
             "10",
             "--strip",
             "1,8",
+            "--rows",
+            "2,4",
             "--no-cpu",
         ])
         .output()
@@ -184,7 +198,7 @@ fn bench_refuses_a_strip_of_zero_columns_and_compares_the_ones_asked_for() {
     let o = String::from_utf8_lossy(&out.stdout);
     assert_eq!(
         o.lines().filter(|l| l.starts_with("| 16×4 |")).count(),
-        2,
+        4,
         "{o}"
     );
 }

@@ -171,6 +171,27 @@ fn forty_steps_match(
             (a - b).abs() <= 1e-5 * (1.0 + a.abs()),
             "{what}: lattice energy cpu {a} vs gpu {b}"
         );
+        // The flush sums: the per-step kernel adds the rows above 0 per
+        // strip, the CPU per sphere, so only the order of the f32 sums
+        // differs; a strip left out or added twice would not be close.
+        for (name, a, b) in [
+            ("piston work", oc.flush.piston_work, og.flush.piston_work),
+            ("dissipation", oc.flush.dissipation, og.flush.dissipation),
+        ] {
+            assert!(
+                (a - b).abs() <= 1e-5 * a.abs() && a != 0.0,
+                "{what}: {name} cpu {a} vs gpu {b}"
+            );
+        }
+        for (k, (a, b)) in oc
+            .flush
+            .bottom_work
+            .iter()
+            .zip(&og.flush.bottom_work)
+            .enumerate()
+        {
+            assert_eq!(*a as f32, *b as f32, "{what}: bottom_work[{k}]");
+        }
         assert_eq!(
             oc.flush.trail_max as f32, og.flush.trail_max as f32,
             "{what}: trail max"
@@ -206,15 +227,19 @@ fn strips_of_any_width_match_on_odd_sizes() {
         (11, 6, "all"),
         (8, 9, "bottom"),
     ] {
-        for strip in [1, 3, 8, 16] {
+        for (strip, strip_rows) in [(1, 4), (3, 1), (8, 4), (16, 3), (8, 2), (3, 4)] {
             let opts = GpuOptions {
                 force_per_step: true,
                 strip: Some(strip),
+                rows: Some(strip_rows),
                 ..Default::default()
             };
             assert_eq!(
                 forty_steps_match(&ctx, nx, ny, rows, opts),
-                Mode::PerStep { strip }
+                Mode::PerStep {
+                    strip,
+                    rows: strip_rows
+                }
             );
         }
     }

@@ -46,7 +46,11 @@ struct Outputs<T> {
 }
 
 impl<T: Real> Outputs<T> {
-    /// Stores sphere i's step (the accumulators add up, as in step.wgsl).
+    /// Stores sphere i's step (the accumulators add up per sphere; the loop
+    /// kernels do the same, while step.wgsl adds the rows above 0 into one
+    /// accumulator per strip: only the order of the flush's f32 sums over
+    /// spheres differs, as a reduction's would, and tests/gpu_equivalence.rs
+    /// compares those sums to rounding, the bottom row's bit for bit).
     fn store(&mut self, i: usize, row: usize, first_col: bool, r: &ParticleStep<T>, sample: bool) {
         self.next[i] = r.state;
         for (ak, rk) in self.acc[i].iter_mut().zip(r.acc) {

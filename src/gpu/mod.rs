@@ -12,7 +12,7 @@ mod stepper;
 
 pub use context::{list_adapters, AdapterReport, Api, GpuContext, NO_ADAPTER_HINT};
 pub use ensemble::{EnsReq, Ensemble, ENSEMBLE_MAX_SPHERES, WALLS_CAP};
-pub use stepper::{GpuOptions, GpuStepper, Mode};
+pub use stepper::{GpuOptions, GpuStepper, Mode, DEFAULT_STRIP_ROWS, MAX_STRIP_ROWS};
 
 // Bind-group and buffer helpers shared by the GPU stepper and the ensemble.
 

@@ -25,9 +25,10 @@ pub enum Mode {
     /// walking it upwards (step_columns.wgsl; software adapters, sliders
     /// whose state fits the workgroup memory three times over).
     Columns { workgroup: u32 },
-    /// One dispatch per step, one invocation per strip of `strip` columns
-    /// × 2 rows.
-    PerStep { strip: u32 },
+    /// A dispatch per step for row 0 and one for the rows above it, one
+    /// invocation per strip of `strip` columns × `rows` rows (row 0's pass:
+    /// × 1 row).
+    PerStep { strip: u32, rows: u32 },
 }
 
 /// Options of the GPU stepper.
@@ -37,6 +38,9 @@ pub struct GpuOptions {
     pub force_per_step: bool,
     /// Columns per step.wgsl invocation; `None` picks [`default_strip`].
     pub strip: Option<u32>,
+    /// Rows per step.wgsl invocation above row 0, 1 ..= [`MAX_STRIP_ROWS`];
+    /// `None` picks [`DEFAULT_STRIP_ROWS`].
+    pub rows: Option<u32>,
     /// Keep small sliders on step_loop.wgsl (an invocation per sphere) even
     /// on software adapters, which otherwise take [`Mode::Columns`].
     pub per_sphere_loop: bool,
@@ -53,6 +57,21 @@ pub fn default_strip(device_type: wgpu::DeviceType) -> u32 {
     } else {
         1
     }
+}
+
+/// Rows per step.wgsl invocation by default: each sphere's state is loaded
+/// (rows + 2) / rows times, and the strip's accumulator terms go to one
+/// vec4 (step.wgsl).
+pub const DEFAULT_STRIP_ROWS: u32 = 4;
+
+/// The most rows a step.wgsl invocation holds (its MAX_ROWS).
+pub const MAX_STRIP_ROWS: u32 = 4;
+
+/// Entries of the accumulator buffer the per-step kernel uses for an
+/// `nx` × `ny` slider: one per sphere of row 0, then one per strip of
+/// `strip` × `rows` spheres above it (step.wgsl).
+pub fn acc_len(nx: u64, ny: u64, strip: u32, rows: u32) -> u64 {
+    nx + nx.div_ceil(strip as u64) * (ny - 1).div_ceil(rows as u64)
 }
 
 /// One dispatch of a step: the pipeline for steps that sample and the one
@@ -200,11 +219,17 @@ impl GpuStepper {
         if strip == 0 {
             return Err(Error::Gpu("GpuOptions::strip must be ≥ 1 column".into()));
         }
+        let rows = opts.rows.unwrap_or(DEFAULT_STRIP_ROWS);
+        if !(1..=MAX_STRIP_ROWS).contains(&rows) {
+            return Err(Error::Gpu(format!(
+                "GpuOptions::rows = {rows}: must be 1 ..= {MAX_STRIP_ROWS} rows"
+            )));
+        }
         // step.wgsl: x = strip of `strip` columns in workgroups of 64,
-        // y = pair of rows.
+        // y = band of `rows` rows above row 0.
         let step_grid = (
             nx.div_ceil(strip as u64).div_ceil(64) as u32,
-            ny.div_ceil(2) as u32,
+            (ny - 1).div_ceil(rows as u64).max(1) as u32,
         );
         if step_grid.0 > max_dim || step_grid.1 > max_dim {
             return Err(Error::Gpu(format!(
@@ -232,10 +257,15 @@ impl GpuStepper {
             {
                 Mode::Loop { workgroup: wg }
             } else {
-                Mode::PerStep { strip }
+                Mode::PerStep { strip, rows }
             }
         } else {
-            Mode::PerStep { strip }
+            Mode::PerStep { strip, rows }
+        };
+        // Accumulator entries the flush sums (all n for the loop kernels).
+        let n_acc = match mode {
+            Mode::PerStep { strip, rows } => acc_len(nx, ny, strip, rows),
+            _ => n,
         };
 
         let base_origin = -system.base.j_min;
@@ -380,14 +410,14 @@ impl GpuStepper {
                 "step_columns",
                 &columns_constants(nx as u32, ny as u32, p.all_rows != 0),
             )),
-            Mode::PerStep { strip } => {
-                // The bottom row pair with base contacts, then (unless every
-                // row meets the base) the pairs above it without; each with
-                // and without the sample terms. On software adapters code
-                // costs every sphere that runs it, masked or not
-                // (common.wgsl, finish_particle).
+            Mode::PerStep { strip, rows } => {
+                // Row 0 with base contacts, then the rows above it, without
+                // them unless every row meets the base; each with and
+                // without the sample terms. On software adapters code costs
+                // every sphere that runs it, masked or not (common.wgsl,
+                // finish_particle).
                 let source = shaders::step();
-                let pass = |contacts: bool, first: u32, pairs: u32| {
+                let pass = |contacts: bool, first: u32, rows: u32, bands: u32| {
                     let pipe = |sample: bool| {
                         compute_pipeline(
                             dev,
@@ -397,8 +427,9 @@ impl GpuStepper {
                             "step",
                             &[
                                 ("STRIP", strip as f64),
+                                ("ROWS", rows as f64),
                                 ("CONTACTS", contacts as u8 as f64),
-                                ("FIRST_PAIR", first as f64),
+                                ("FIRST_ROW", first as f64),
                                 ("SAMPLE", sample as u8 as f64),
                             ],
                         )
@@ -406,14 +437,14 @@ impl GpuStepper {
                     StepPass {
                         plain: pipe(false),
                         sampling: pipe(true),
-                        grid: (step_grid.0, pairs),
+                        grid: (step_grid.0, bands),
                     }
                 };
-                if p.all_rows != 0 || step_grid.1 == 1 {
-                    vec![pass(true, 0, step_grid.1)]
-                } else {
-                    vec![pass(true, 0, 1), pass(false, 1, step_grid.1 - 1)]
+                let mut passes = vec![pass(true, 0, 1, 1)];
+                if ny > 1 {
+                    passes.push(pass(p.all_rows != 0, 1, rows, step_grid.1));
                 }
+                passes
             }
         };
 
@@ -446,7 +477,7 @@ impl GpuStepper {
             let mut steps = Vec::new();
             let mut finals = Vec::new();
             for (slot, &seg) in segments.iter().enumerate() {
-                let mut count = n;
+                let mut count = if seg == 4 { n_acc } else { n };
                 let mut src_bg = seg;
                 let mut in_off = 0u64;
                 let mut level = 0;
@@ -611,8 +642,9 @@ impl Stepper for GpuStepper {
                 Mode::Columns { workgroup } => {
                     format!("one-workgroup loop, {workgroup} invocations walking columns")
                 }
-                Mode::PerStep { strip } => {
-                    format!("a dispatch per step, strips of {strip} columns × 2 rows")
+                Mode::PerStep { strip, rows } => {
+                    let s = if rows == 1 { "" } else { "s" };
+                    format!("a dispatch per step, strips of {strip} columns × {rows} row{s}")
                 }
             }
         )
