@@ -23,7 +23,6 @@ fn benches(c: &mut Criterion) {
         }
     };
     eprintln!("gpu: {}", ctx.describe());
-    eprintln!("gpu memory: 16 B state × 2 + 16 B accumulators + 48 B sample terms + 16 B state read-back = 112 bytes per particle");
     let mut g = c.benchmark_group("stepper");
     g.sample_size(10)
         .measurement_time(Duration::from_secs(4))
@@ -37,6 +36,11 @@ fn benches(c: &mut Criterion) {
         let settle = (20_000_000 / n as usize).clamp(BATCH, 3000) / BATCH;
         g.throughput(Throughput::Elements(n * BATCH as u64));
         let mut gpu = GpuStepper::new(ctx.clone(), &sys, &st, GpuOptions::default()).unwrap();
+        eprintln!(
+            "gpu {nx}x{ny} ({:?}): {:.1} bytes per particle on the device",
+            gpu.mode(),
+            gpu.device_bytes() as f64 / n as f64
+        );
         for _ in 0..settle {
             gpu.advance(&walls, false).unwrap();
         }

@@ -185,6 +185,7 @@ pub struct GpuStepper {
     rebase_pipe: wgpu::ComputePipeline,
     rebase_bg: [wgpu::BindGroup; 2],
     rebase_grid: (u32, u32),
+    device_bytes: u64,
 }
 
 impl GpuStepper {
@@ -302,7 +303,11 @@ impl GpuStepper {
             wgpu::BufferUsages::STORAGE,
         );
         let zeros = vec![[0f32; 4]; n as usize];
-        let acc = mk("accumulators", bytemuck::cast_slice(&zeros), usage_state);
+        let acc = mk(
+            "accumulators",
+            bytemuck::cast_slice(&zeros[..n_acc as usize]),
+            usage_state,
+        );
         let obs: Vec<wgpu::Buffer> = (0..3)
             .map(|k| {
                 mk(
@@ -580,8 +585,32 @@ impl GpuStepper {
         let staging_size = 64 + nx * 16 + ny * 8;
         let staging = staging_buffer(dev, "observables staging", staging_size);
         let state_staging = staging_buffer(dev, "state staging", bytes_state);
+        let device_bytes = [
+            &state_bufs[0],
+            &state_bufs[1],
+            &base_buf,
+            &acc,
+            &obs[0],
+            &obs[1],
+            &obs[2],
+            &trail,
+            &trail_init,
+            &params_buf,
+            &walls_buf,
+            &index_buf,
+            &scratch[0],
+            &scratch[1],
+            &reduce_params,
+            &rebase_buf,
+            &staging,
+            &state_staging,
+        ]
+        .iter()
+        .map(|b| b.size())
+        .sum();
 
         Ok(GpuStepper {
+            device_bytes,
             p,
             mode,
             frame: 0,
@@ -614,6 +643,12 @@ impl GpuStepper {
     /// Loop or per-step.
     pub fn mode(&self) -> Mode {
         self.mode
+    }
+
+    /// Bytes of every buffer this stepper holds on the device (state,
+    /// accumulators, sample terms, reduction scratch, read-back staging).
+    pub fn device_bytes(&self) -> u64 {
+        self.device_bytes
     }
 
     /// The raw f32 state.
