@@ -31,8 +31,8 @@ else
     SIZES=32x8,128x32,512x128,2048x512,4096x1024; SECONDS_PER=3; CFG_SET=""
 fi
 "$B" adapters 2>&1 | tee "$OUT/adapters.txt"
-# Throughput, both strip widths of the per-step kernel (issue 3).
-"$B" bench --backend vulkan --sizes "$SIZES" --seconds "$SECONDS_PER" --strip 1,8 \
+# Throughput, two strip widths and heights of the per-step kernel (issue 3).
+"$B" bench --backend vulkan --sizes "$SIZES" --seconds "$SECONDS_PER" --strip 1,8 --rows 2,4 \
     2>&1 | tee "$OUT/bench.txt"
 # Batched against one-at-a-time sweeps of 64 small runs (issue 4). The
 # times include process start, adapter setup and each run's files, the same
