@@ -7,8 +7,9 @@
 // bands (FIRST_ROW = 1; contacts only with rows = "all").
 // An invocation walks its strip column by column with a window of three
 // columns × ROWS + 2 rows in registers and computes each bond inside the
-// strip once, for both ends: with 8 × 4 strips about 4.75 bond evaluations
-// and 1.5 state loads per sphere instead of 8 and 9 (software adapters load
+// strip once, for both ends: with 8 × 4 strips, counting the strip's edge
+// columns, about 5.1 bond evaluations and 1.9 state loads per sphere
+// instead of 8 and 9 (software adapters load
 // storage one lane and one component at a time, each load a loop of its
 // own). Every sphere still adds its eight bonds in the gather order, so the
 // state is bit-identical to the gather (step_particle in src/cpu/step.rs)
@@ -60,19 +61,32 @@ struct Column {
     u: vec4<f32>,
 }
 
-// Whether row a + j exists, for j ≤ ROWS (j = ROWS is row u).
-fn has(a: u32, j: u32) -> bool {
-    return a + j < P.ny;
+// Which rows of the window exist for a strip from row a: d, r1 … r3 (only
+// those below a + ROWS) and u; r0 always does. The same for every column.
+struct Rows {
+    a: u32,
+    d: bool,
+    r1: bool,
+    r2: bool,
+    r3: bool,
+    u: bool,
 }
 
-fn load_column(col: u32, a: u32) -> Column {
+fn strip_rows(a: u32) -> Rows {
+    let ny = P.ny;
+    return Rows(a, a > 0u, ROWS > 1u && a + 1u < ny, ROWS > 2u && a + 2u < ny,
+                ROWS > 3u && a + 3u < ny, a + ROWS < ny);
+}
+
+fn load_column(col: u32, h: Rows) -> Column {
     let z = vec4<f32>(0.0);
+    let a = h.a;
     var k = Column(z, load(col, a), z, z, z, z);
-    if (a > 0u) { k.d = load(col, a - 1u); }
-    if (ROWS > 1u && has(a, 1u)) { k.r1 = load(col, a + 1u); }
-    if (ROWS > 2u && has(a, 2u)) { k.r2 = load(col, a + 2u); }
-    if (ROWS > 3u && has(a, 3u)) { k.r3 = load(col, a + 3u); }
-    if (has(a, ROWS)) { k.u = load(col, a + ROWS); }
+    if (h.d) { k.d = load(col, a - 1u); }
+    if (h.r1) { k.r1 = load(col, a + 1u); }
+    if (h.r2) { k.r2 = load(col, a + 2u); }
+    if (h.r3) { k.r3 = load(col, a + 3u); }
+    if (h.u) { k.u = load(col, a + ROWS); }
     return k;
 }
 
@@ -92,20 +106,20 @@ struct Between {
     dn2: Bonds,
 }
 
-fn between(l: Column, r: Column, a: u32, sample: bool) -> Between {
+fn between(l: Column, r: Column, h: Rows, sample: bool) -> Between {
     let z = Bonds(vec4<f32>(0.0), 0.0);
     var w = Between(bond(l.r0, r.r0, 1.0, false, sample), z, z, z, z, z, z, z, z, z);
-    if (ROWS > 1u && has(a, 1u)) {
+    if (h.r1) {
         w.h1 = bond(l.r1, r.r1, 1.0, false, sample);
         w.up0 = bond(l.r0, r.r1, 1.0, true, sample);
         w.dn0 = bond(l.r1, r.r0, 1.0, true, sample);
     }
-    if (ROWS > 2u && has(a, 2u)) {
+    if (h.r2) {
         w.h2 = bond(l.r2, r.r2, 1.0, false, sample);
         w.up1 = bond(l.r1, r.r2, 1.0, true, sample);
         w.dn1 = bond(l.r2, r.r1, 1.0, true, sample);
     }
-    if (ROWS > 3u && has(a, 3u)) {
+    if (h.r3) {
         w.h3 = bond(l.r3, r.r3, 1.0, false, sample);
         w.up2 = bond(l.r2, r.r3, 1.0, true, sample);
         w.dn2 = bond(l.r3, r.r2, 1.0, true, sample);
@@ -182,11 +196,12 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let c1 = min(c0 + STRIP, nx);
-    let hd = a > 0u;
-    let h1 = ROWS > 1u && has(a, 1u);
-    let h2 = ROWS > 2u && has(a, 2u);
-    let h3 = ROWS > 3u && has(a, 3u);
-    let hu = has(a, ROWS);
+    let h = strip_rows(a);
+    let hd = h.d;
+    let h1 = h.r1;
+    let h2 = h.r2;
+    let h3 = h.r3;
+    let hu = h.u;
     let sample = SAMPLE;
     let wall = W.w[S.k / 4u][S.k % 4u];
     let zero = vec4<f32>(0.0);
@@ -196,11 +211,11 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     // Window: columns c − 1 (l), c (m), c + 1 (r); p = between(l, m).
     var l = no_column;
-    var m = load_column(c0, a);
+    var m = load_column(c0, h);
     var p = no_bonds;
     if (c0 > 0u) {
-        l = load_column(c0 - 1u, a);
-        p = between(l, m, a, sample);
+        l = load_column(c0 - 1u, h);
+        p = between(l, m, h, sample);
     }
 
     // x − wall of the strip's first column, per row, and the strip's sum of
@@ -216,8 +231,8 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         var r = no_column;
         var n = no_bonds;
         if (right) {
-            r = load_column(c + 1u, a);
-            n = between(m, r, a, sample);
+            r = load_column(c + 1u, h);
+            n = between(m, r, h, sample);
         }
         // Vertical bonds inside the strip: v_j = m_j → m_{j+1}.
         var v0 = z;

@@ -14,8 +14,8 @@
 override WG: u32 = 32u;
 // The slider's size as pipeline constants, not uniforms: CAP = spheres
 // (n), CAP2 = 2 n, ROWS = rows (ny), NX = columns. They size the
-// workgroup arrays and bound the row walk, which llvmpipe then unrolls
-// once at pipeline creation. Read from the uniform P they cost ~10 ms a
+// workgroup arrays and bound the row walk, so both are constants at
+// pipeline creation. Read from the uniform P they cost ~10 ms a
 // batch in lavapipe's compiler (perf), 0.2e6 instead of 4.5e6
 // particle-steps/s at 10 steps a batch: apparently it re-specialises a
 // shader on uniform values that bound loops (DEVELOPERS.md).

@@ -48,9 +48,9 @@ pub struct GpuOptions {
 
 /// Columns each step.wgsl invocation walks by default. Software adapters
 /// (llvmpipe) load storage one lane and one component at a time, so long
-/// strips that load each sphere's state 2.5 times instead of nine times
+/// strips that load each sphere's state ~1.9 times instead of nine times
 /// win there (BENCHMARKS.md); hardware GPUs want many invocations, so one
-/// column (two spheres) each.
+/// column (of [`DEFAULT_STRIP_ROWS`] spheres) each.
 pub fn default_strip(device_type: wgpu::DeviceType) -> u32 {
     if device_type == wgpu::DeviceType::Cpu {
         8
@@ -59,9 +59,9 @@ pub fn default_strip(device_type: wgpu::DeviceType) -> u32 {
     }
 }
 
-/// Rows per step.wgsl invocation by default: each sphere's state is loaded
-/// (rows + 2) / rows times, and the strip's accumulator terms go to one
-/// vec4 (step.wgsl).
+/// Rows per step.wgsl invocation by default: a strip of s columns × r rows
+/// loads (s + 2)(r + 2) states for its s·r spheres, and its accumulator
+/// terms go to one vec4 (step.wgsl).
 pub const DEFAULT_STRIP_ROWS: u32 = 4;
 
 /// The most rows a step.wgsl invocation holds (its MAX_ROWS).
@@ -692,9 +692,12 @@ impl Stepper for GpuStepper {
             let w: Vec<f32> = chunk.iter().map(|&x| x as f32).collect();
             let q = &self.ctx.queue;
             q.write_buffer(&self.walls_buf, 0, bytemuck::cast_slice(&w));
-            if let Mode::Loop { .. } | Mode::Columns { .. } = self.mode {
-                // step.wgsl takes the step index and sample flag from S;
-                // its parameters change only on a rebase.
+            let per_step = matches!(self.mode, Mode::PerStep { .. });
+            if !per_step {
+                // The loop kernels take the step count and sample flag
+                // from P; step.wgsl takes the step index from S and the
+                // sample flag from its pipeline, and P changes only on a
+                // rebase.
                 self.p.n_steps = chunk.len() as u32;
                 self.p.sample = first_sample as u32;
                 q.write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.p));
@@ -710,19 +713,13 @@ impl Stepper for GpuStepper {
                     label: Some("steps"),
                     timestamp_writes: None,
                 });
-                // The loop kernel runs the whole batch in one dispatch.
-                let steps = match self.mode {
-                    Mode::Loop { .. } | Mode::Columns { .. } => 1,
-                    Mode::PerStep { .. } => chunk.len(),
-                };
+                // The loop kernels run the whole batch in one dispatch.
+                let steps = if per_step { chunk.len() } else { 1 };
                 for k in 0..steps {
-                    let off = match self.mode {
-                        Mode::Loop { .. } | Mode::Columns { .. } => 0,
-                        Mode::PerStep { .. } => (k as u64 * self.index_stride) as u32,
-                    };
+                    let off = (k as u64 * self.index_stride) as u32;
                     pass.set_bind_group(0, &self.step_bg[self.cur], &[off]);
+                    let sampling = first_sample && k == 0;
                     for sp in &self.step_passes {
-                        let sampling = first_sample && k == 0;
                         pass.set_pipeline(if sampling { &sp.sampling } else { &sp.plain });
                         pass.dispatch_workgroups(sp.grid.0, sp.grid.1, 1);
                     }
