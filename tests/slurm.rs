@@ -29,7 +29,12 @@ lin = { from = -0.5, to = -2.0, points = 3 }
 #[test]
 fn sbatch_array_and_merge_equal_the_unsharded_sweep() {
     if std::env::var("SLIDEFRIC_SLURM_TEST").as_deref() != Ok("1") {
-        eprintln!("\n*** SKIPPING SLURM TEST: set SLIDEFRIC_SLURM_TEST=1 with slurm-wlm and munge installed (.ci/run does) ***\n");
+        // Straight to stderr: libtest would capture eprintln! of a passing test.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr().lock(),
+            "\n*** SKIPPED the SLURM test: set SLIDEFRIC_SLURM_TEST=1 with slurm-wlm and munge installed (.ci/run does) ***\n"
+        );
         return;
     }
     let work = tempfile::tempdir().unwrap();

@@ -27,7 +27,7 @@ impl Api {
 
     fn name(self) -> &'static str {
         match self {
-            Api::Any => "any",
+            Api::Any => "GPU",
             Api::Vulkan => "Vulkan",
             Api::Metal => "Metal",
             Api::Dx12 => "DX12",
@@ -74,22 +74,31 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
     }
 }
 
-/// An instance for `api`. With `Api::Any` the WGPU_BACKEND environment
-/// variable (e.g. `vulkan`) still narrows the search.
+/// An instance for `api`. `Api::Any` searches the native APIs (Vulkan,
+/// Metal, DX12) and not GL: wgpu's GLES path through EGL is a software
+/// fallback with no f64, and several GL contexts in one process (parallel
+/// tests) abort with "Could not lock adapter context". GL is used when asked
+/// for (`--backend gl`, or WGPU_BACKEND=gl, which also narrows `Api::Any`).
 fn adapters(api: Api) -> (wgpu::Instance, Vec<wgpu::Adapter>) {
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-    if api != Api::Any {
-        desc.backends = api.backends();
-    }
+    desc.backends = match api {
+        Api::Any => wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY),
+        other => other.backends(),
+    };
     let backends = desc.backends;
     let inst = wgpu::Instance::new(desc);
     let list = pollster::block_on(inst.enumerate_adapters(backends));
     (inst, list)
 }
 
-/// Every adapter wgpu can see, on every API.
+/// Every adapter wgpu can see on the APIs `--backend auto` searches, then
+/// those of GL (used only with `--backend gl`).
 pub fn list_adapters() -> Vec<AdapterReport> {
-    adapters(Api::Any).1.iter().map(report).collect()
+    let mut v: Vec<AdapterReport> = adapters(Api::Any).1.iter().map(report).collect();
+    if wgpu::Backends::from_env().is_none() {
+        v.extend(adapters(Api::Gl).1.iter().map(report));
+    }
+    v
 }
 
 /// Preference order for `auto`: discrete, integrated, virtual, other, then
@@ -112,6 +121,24 @@ pub const NO_ADAPTER_HINT: &str =
     "for software Vulkan on Debian/Ubuntu: apt-get install mesa-vulkan-drivers \
 (lavapipe); on other systems install your GPU's Vulkan driver, or use --backend cpu";
 
+/// What to do when no adapter of `api` is found, for the system this
+/// program was built for.
+pub fn no_adapter_hint(api: Api) -> String {
+    let os = std::env::consts::OS;
+    match api {
+        Api::Metal if !matches!(os, "macos" | "ios") => format!(
+            "Metal exists only on macOS and iOS, and this is {os}: use --backend vulkan (or auto), or --backend cpu"
+        ),
+        Api::Dx12 if os != "windows" => format!(
+            "DX12 exists only on Windows, and this is {os}: use --backend vulkan (or auto), or --backend cpu"
+        ),
+        Api::Gl if os == "linux" => "GL needs an OpenGL ES 3.1 driver through EGL (Debian/Ubuntu: apt-get install libegl-mesa0 libgl1-mesa-dri); Vulkan is the better choice: --backend vulkan, or --backend cpu".into(),
+        Api::Vulkan | Api::Any if os == "linux" => NO_ADAPTER_HINT.into(),
+        Api::Vulkan | Api::Any if os == "macos" => "install the Vulkan SDK's MoltenVK for --backend vulkan, or use --backend metal, or --backend cpu".into(),
+        _ => "install or update your GPU's driver, or use --backend cpu".into(),
+    }
+}
+
 /// A device ready for the steppers.
 pub struct GpuContext {
     pub device: wgpu::Device,
@@ -131,17 +158,18 @@ impl GpuContext {
             if list.is_empty() {
                 return Err(Error::Gpu(format!(
                     "--adapter {n:?}: no {} adapter has that in its name (found: {}); see `slidefric-gpu adapters`",
-                    api.name(),
+                    if api == Api::Any { "GPU" } else { api.name() },
                     if all.is_empty() { "none".into() } else { all.join(", ") }
                 )));
             }
         }
         list.sort_by_key(rank);
         let Some(adapter) = list.into_iter().next() else {
-            return Err(Error::Gpu(format!(
-                "no {} GPU adapter found; {NO_ADAPTER_HINT}",
-                api.name()
-            )));
+            let what = match api {
+                Api::Any => "no GPU adapter found".to_string(),
+                other => format!("no {} GPU adapter found", other.name()),
+            };
+            return Err(Error::Gpu(format!("{what}; {}", no_adapter_hint(api))));
         };
         let limits = adapter.limits();
         let info = adapter.get_info();

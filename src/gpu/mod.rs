@@ -10,7 +10,9 @@ mod ensemble;
 pub mod layout;
 mod stepper;
 
-pub use context::{list_adapters, AdapterReport, Api, GpuContext, NO_ADAPTER_HINT};
+pub use context::{
+    list_adapters, no_adapter_hint, AdapterReport, Api, GpuContext, NO_ADAPTER_HINT,
+};
 pub use ensemble::{EnsReq, Ensemble, ENSEMBLE_MAX_SPHERES, WALLS_CAP};
 pub use stepper::{GpuOptions, GpuStepper, Mode, DEFAULT_STRIP_ROWS, MAX_STRIP_ROWS};
 
