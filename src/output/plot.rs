@@ -401,39 +401,41 @@ fn err_extent(points: &[ErrPoint]) -> impl Iterator<Item = f64> + '_ {
     points.iter().flat_map(|p| [p.y, p.lo, p.hi])
 }
 
-/// The stretches of consecutive finite points of one series, thinned to
-/// about `MAX_SAMPLES` points each by keeping each bucket's extremes.
+/// The stretches of consecutive finite points of one series, each thinned
+/// to about `MAX_SAMPLES` points in all by keeping, per time bucket, its
+/// extremes and the stretch's own ends. A stretch never spans a non-finite
+/// value, and one of two or more samples keeps two or more points, so only
+/// a genuinely lone sample is drawn as a dot.
 fn finite_runs(t: &[f64], values: &[f64]) -> Vec<Polyline> {
     let bucket = t.len().div_ceil(MAX_SAMPLES / 2).max(1);
     let mut runs = vec![];
-    let mut run: Vec<(f64, f64)> = vec![];
-    for (chunk_t, chunk_v) in t.chunks(bucket).zip(values.chunks(bucket)) {
-        let mut lo: Option<(f64, f64)> = None;
-        let mut hi: Option<(f64, f64)> = None;
-        let mut broken = false;
-        for (&x, &y) in chunk_t.iter().zip(chunk_v) {
-            if !(x.is_finite() && y.is_finite()) {
-                broken = true;
-                continue;
-            }
-            if lo.is_none_or(|p| y < p.1) {
-                lo = Some((x, y));
-            }
-            if hi.is_none_or(|p| y > p.1) {
-                hi = Some((x, y));
-            }
+    let mut stretch: Vec<(usize, f64, f64)> = vec![];
+    let mut flush = |stretch: &mut Vec<(usize, f64, f64)>| {
+        if stretch.is_empty() {
+            return;
         }
-        let mut pts: Vec<(f64, f64)> = lo.into_iter().chain(hi).collect();
+        let mut pts: Vec<(f64, f64)> = vec![];
+        let (first, last) = (stretch[0], stretch[stretch.len() - 1]);
+        for chunk in stretch.chunk_by(|a, b| a.0 / bucket == b.0 / bucket) {
+            let lo = chunk.iter().min_by(|a, b| a.2.total_cmp(&b.2));
+            let hi = chunk.iter().max_by(|a, b| a.2.total_cmp(&b.2));
+            pts.extend(lo.into_iter().chain(hi).map(|p| (p.1, p.2)));
+        }
+        pts.push((first.1, first.2));
+        pts.push((last.1, last.2));
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         pts.dedup();
-        run.extend(pts);
-        if broken && !run.is_empty() {
-            runs.push(std::mem::take(&mut run));
+        runs.push(pts);
+        stretch.clear();
+    };
+    for (i, (&x, &y)) in t.iter().zip(values).enumerate() {
+        if x.is_finite() && y.is_finite() {
+            stretch.push((i, x, y));
+        } else {
+            flush(&mut stretch);
         }
     }
-    if !run.is_empty() {
-        runs.push(run);
-    }
+    flush(&mut stretch);
     runs
 }
 
@@ -848,4 +850,72 @@ where
         .label(panel.points_label)
         .legend(move |(x, y)| Circle::new((x + 12, y), 5, color.filled()));
     draw_legend(chart)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::finite_runs;
+
+    /// Thinning never joins points across a gap, and never leaves a stretch
+    /// of several samples as a single dot.
+    #[test]
+    fn finite_runs_split_at_gaps_and_keep_lines_lines() {
+        let n = 20_000;
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        // Gaps at the starts, middles and ends of buckets (bucket = 10
+        // samples here), one lone sample, and a two-sample stretch.
+        let gaps = [0, 15, 16, 41, 43, 99, 100, 4_321, 12_345, 12_347, 19_999];
+        let v: Vec<f64> = t
+            .iter()
+            .map(|&x| {
+                if gaps.contains(&(x as usize)) {
+                    f64::NAN
+                } else {
+                    (x * 0.37).sin()
+                }
+            })
+            .collect();
+        let runs = finite_runs(&t, &v);
+        // The stretches, by index: between consecutive gaps.
+        let mut bounds = vec![];
+        let mut start = None;
+        for (i, y) in v.iter().enumerate() {
+            match (y.is_finite(), start) {
+                (true, None) => start = Some(i),
+                (false, Some(s)) => {
+                    bounds.push((s, i - 1));
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+        if let Some(s) = start {
+            bounds.push((s, n - 1));
+        }
+        assert_eq!(runs.len(), bounds.len());
+        for (run, (a, b)) in runs.iter().zip(&bounds) {
+            assert_eq!(
+                run.first().unwrap().0,
+                *a as f64,
+                "stretch {a}..{b} starts at its first sample"
+            );
+            assert_eq!(
+                run.last().unwrap().0,
+                *b as f64,
+                "stretch {a}..{b} ends at its last sample"
+            );
+            assert_eq!(
+                run.len() == 1,
+                a == b,
+                "stretch {a}..{b} has {} points",
+                run.len()
+            );
+            assert!(run.iter().all(|p| p.0 >= *a as f64 && p.0 <= *b as f64));
+        }
+        let total: usize = runs.iter().map(Vec::len).sum();
+        assert!(
+            total <= 2 * (4000 + runs.len()),
+            "thinned to {total} points"
+        );
+    }
 }
