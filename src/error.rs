@@ -17,9 +17,13 @@ pub enum Error {
     /// The config text could not be parsed (syntax, unknown key, wrong type).
     #[error("config {path}: {message}")]
     Parse { path: String, message: String },
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    /// A `--set key=value` override that the config schema refuses.
+    #[error("--set {assignment}: {message}")]
+    Override { assignment: String, message: String },
+    /// A file or folder could not be read, written or created.
+    #[error("{action} {path}: {source}{}", io_hint(source))]
     Io {
+        action: &'static str,
         path: PathBuf,
         #[source]
         source: std::io::Error,
@@ -33,9 +37,23 @@ pub enum Error {
     /// No GPU adapter could be used.
     #[error("{0}")]
     Gpu(String),
-    /// Writing a CSV/JSON output failed.
+    /// Writing a CSV/JSON output failed, or an output folder cannot be used.
     #[error("output {path}: {message}")]
     Output { path: PathBuf, message: String },
+}
+
+/// What to do about the common I/O failures, appended to their message.
+fn io_hint(e: &std::io::Error) -> &'static str {
+    match e.raw_os_error() {
+        Some(28) => " (the disk is full: free some space or choose another --out)",
+        Some(27) => " (a file size limit was reached: see `ulimit -f`)",
+        Some(30) => " (read-only file system: choose another --out)",
+        Some(122) => " (disk quota exceeded: free some space or choose another --out)",
+        _ => match e.kind() {
+            std::io::ErrorKind::PermissionDenied => " (permission denied: choose another --out)",
+            _ => "",
+        },
+    }
 }
 
 impl Error {
@@ -54,11 +72,47 @@ impl Error {
         }
     }
 
-    /// Wraps an I/O error with the path it concerns.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    /// Reading `path` failed.
+    pub fn read(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
+            action: "cannot read",
             path: path.into(),
             source,
+        }
+    }
+
+    /// Writing (or renaming into place) `path` failed.
+    pub fn write(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            action: "cannot write",
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// Creating the folder `path` failed.
+    pub fn mkdir(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            action: "cannot create the folder",
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// Removing `path` (clearing an output folder) failed.
+    pub fn remove(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            action: "cannot remove",
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// Shorthand for an [`Error::Output`].
+    pub fn output(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        Error::Output {
+            path: path.into(),
+            message: message.into(),
         }
     }
 }

@@ -3,20 +3,29 @@
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand, ValueEnum};
-use slidefric_gpu::config::{resolve, Config, Params};
+use slidefric_gpu::config::{human_duration, resolve, Config, Params, REFERENCE_RATE};
 use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::gpu::{list_adapters, Api, GpuContext, GpuOptions, GpuStepper, NO_ADAPTER_HINT};
 use slidefric_gpu::model::ParticleState;
+use slidefric_gpu::study::estimate::{self, Engine};
 use slidefric_gpu::study::sweep::SweepPlan;
 use slidefric_gpu::study::sweep_exec::{
-    aggregate, merge, plot_run, run_sweep, Executor, SweepOptions,
+    aggregate, merge, plot_run, run_sweep, Executor, MergeOptions, SweepOptions,
 };
 use slidefric_gpu::study::{self, Progress, RunOptions, Status};
 use slidefric_gpu::{Stepper, System};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+
+/// Exit status of a run or sweep stopped by Ctrl-C (128 + SIGINT, as a
+/// shell reports it); its files are valid and hold everything so far.
+const EXIT_INTERRUPTED: u8 = 130;
+/// Exit status of a sweep that finished with some runs failed (runs.csv
+/// and their summary.json say why).
+const EXIT_RUNS_FAILED: u8 = 3;
 
 const DEFAULT_CONFIG: &str = "configs/default.toml";
 
@@ -64,9 +73,27 @@ struct DeviceArgs {
     /// Pick the GPU adapter whose name contains this (see `adapters`).
     #[arg(long)]
     adapter: Option<String>,
-    /// Float precision of the CPU reference.
-    #[arg(long, value_enum, default_value = "f64")]
-    precision: Precision,
+    /// Float precision of the CPU reference (default f64); the GPU path is
+    /// always f32.
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
+}
+
+impl DeviceArgs {
+    /// Refuses flags that the chosen backend would ignore.
+    fn check(&self) -> anyhow::Result<()> {
+        if self.backend == Backend::Cpu {
+            if let Some(a) = &self.adapter {
+                bail!("--adapter {a:?}: the CPU backend has no adapters; drop --adapter, or pick a GPU backend (--backend auto|vulkan|metal|dx12|gl)");
+            }
+        } else if self.precision == Some(Precision::F64) {
+            bail!(
+                "--precision f64 with --backend {}: the GPU path is f32 (and auto takes a GPU when there is one); use --backend cpu for the f64 reference, or drop --precision",
+                format!("{:?}", self.backend).to_lowercase()
+            );
+        }
+        Ok(())
+    }
 }
 
 /// The device a run uses: a GPU context, or the CPU reference.
@@ -77,16 +104,27 @@ enum Device {
 
 impl Device {
     fn open(d: &DeviceArgs) -> anyhow::Result<Self> {
+        d.check()?;
+        let precision = d.precision.unwrap_or(Precision::F64);
         let Some(api) = d.backend.api() else {
-            return Ok(Device::Cpu(d.precision));
+            return Ok(Device::Cpu(precision));
         };
         match GpuContext::new(api, d.adapter.as_deref()) {
             Ok(c) => Ok(Device::Gpu(Arc::new(c))),
             Err(e) if d.backend == Backend::Auto && d.adapter.is_none() => {
                 eprintln!("backend auto: {e}\nbackend auto: using the CPU reference");
-                Ok(Device::Cpu(d.precision))
+                Ok(Device::Cpu(precision))
             }
             Err(e) => Err(e.into()),
+        }
+    }
+
+    /// What a memory estimate is made for.
+    fn engine(&self) -> Engine {
+        match self {
+            Device::Gpu(_) => Engine::Gpu,
+            Device::Cpu(Precision::F64) => Engine::CpuF64,
+            Device::Cpu(Precision::F32) => Engine::CpuF32,
         }
     }
 
@@ -130,6 +168,10 @@ enum Cmd {
         out: Option<PathBuf>,
         #[command(flatten)]
         cfg: ConfigArgs,
+        /// Replace the run already in the output folder (only its own files;
+        /// a folder with other files is refused).
+        #[arg(long)]
+        overwrite: bool,
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
@@ -150,9 +192,13 @@ enum Cmd {
         out: Option<PathBuf>,
         #[command(flatten)]
         cfg: ConfigArgs,
-        /// Skip runs that already completed in the output folder.
-        #[arg(long)]
+        /// Continue the sweep in the output folder: skip its completed runs of
+        /// the same config, rerun the rest; runs of another config are refused.
+        #[arg(long, conflicts_with = "overwrite")]
         resume: bool,
+        /// Replace the sweep already in the output folder (its own files only).
+        #[arg(long)]
+        overwrite: bool,
         /// Run only shard K of N (1-based), e.g. --shard 2/4; merge afterwards.
         #[arg(long, default_value = "1/1")]
         shard: String,
@@ -167,9 +213,16 @@ enum Cmd {
     },
     /// Combine shard folders of one sweep into one result.
     Merge {
-        /// Output folder.
+        /// Output folder (not one of the shards, nor inside one).
         #[arg(long)]
         out: PathBuf,
+        /// Merge although shards or runs are missing (sweep.json then says
+        /// "complete": false).
+        #[arg(long)]
+        partial: bool,
+        /// Replace the results of an earlier merge in the output folder.
+        #[arg(long)]
+        overwrite: bool,
         /// The shard folders.
         #[arg(required = true)]
         shards: Vec<PathBuf>,
@@ -307,13 +360,24 @@ fn print_check(p: &Params) {
     }
 }
 
+/// Where a config's outputs go by default: out/<config name>.
+fn default_out(config: &Path, fallback: &str) -> PathBuf {
+    PathBuf::from("out").join(
+        config
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| fallback.into()),
+    )
+}
+
 fn run_cmd(
     config: Option<PathBuf>,
     device: &DeviceArgs,
     out: Option<PathBuf>,
     set: &[String],
+    overwrite: bool,
     quiet: bool,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<ExitCode> {
     let path = config.unwrap_or_else(|| PathBuf::from(DEFAULT_CONFIG));
     if !path.exists() {
         bail!(
@@ -326,6 +390,7 @@ fn run_cmd(
             }
         );
     }
+    device.check()?;
     let (cfg, params) = load(&path, set)?;
     for w in &params.warnings {
         eprintln!("warning: {w}");
@@ -336,16 +401,12 @@ fn run_cmd(
             path.display()
         );
     }
-    let out = out.unwrap_or_else(|| {
-        let stem = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "run".into());
-        PathBuf::from("out").join(stem)
-    });
+    let out = out.unwrap_or_else(|| default_out(&path, "run"));
+    let dev = Device::open(device)?;
+    estimate::check_memory(&params, dev.engine(), 1)?;
     let system = System::new(params)?;
     let state = study::start_state(&system);
-    let mut stepper = Device::open(device)?.stepper(&system, &state, GpuOptions::default())?;
+    let mut stepper = dev.stepper(&system, &state, GpuOptions::default())?;
     let interrupt = ctrl_c_flag()?;
     let p = &system.params;
     let progress = progress_mode(quiet);
@@ -367,8 +428,10 @@ fn run_cmd(
         interrupt: Some(interrupt),
         config: Some(cfg),
         keep_rows: false,
+        overwrite,
     };
     let o = study::run(&system, stepper.as_mut(), &opts)?;
+    let plotted = plot_run(&out);
     let r = &o.results;
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.5}")).unwrap_or_else(|| "n/a".into());
     println!("status            {:?}", o.status);
@@ -402,11 +465,13 @@ fn run_cmd(
         fmt(r.v_cm.std)
     );
     println!(
-        "energy balance    |ΔE − W + D| / W = {}",
+        "energy balance    |ΔE − W + D| / W = {} (flagged above {} for {:?})",
         r.energy
             .balance_error
             .map(|v| format!("{v:.3e}"))
-            .unwrap_or_else(|| "n/a".into())
+            .unwrap_or_else(|| "n/a".into()),
+        study::balance_threshold(p.scheme),
+        p.scheme
     );
     println!(
         "run time          {:.2} s, {:.3e} particle-steps/s",
@@ -414,17 +479,28 @@ fn run_cmd(
         p.n_particles() as f64 * o.steps_done as f64 / o.wall_time.max(1e-9)
     );
     println!(
-        "written           {}/summary.json, {}/timeseries.csv",
+        "written           {}/summary.json, timeseries.csv{}",
         out.display(),
-        out.display()
+        if plotted.is_ok() {
+            ", mu_t.png, mu_t.svg"
+        } else {
+            ""
+        }
     );
+    if let Err(e) = plotted {
+        eprintln!("warning: no µ(t) plot: {e}");
+    }
+    for w in &o.warnings {
+        eprintln!("warning: {w}");
+    }
     if o.status == Status::Interrupted {
         eprintln!(
             "interrupted: the files hold everything up to t = {:.4}",
             o.steps_done as f64 * p.dt
         );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
     }
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
 fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
@@ -472,6 +548,10 @@ fn bench_cmd(
         .into_iter()
         .flat_map(|s| some(rows).into_iter().map(move |r| (s, r)))
         .collect();
+    let sizes: Vec<(u32, u32)> = sizes
+        .iter()
+        .map(|s| parse_size(s))
+        .collect::<anyhow::Result<_>>()?;
     let dev = Device::open(device)?;
     let min = std::time::Duration::from_secs_f64(seconds);
     let label = match &dev {
@@ -486,8 +566,7 @@ fn bench_cmd(
     println!();
     println!("| slider | spheres | CPU reference f64, 1 thread | {label} | GPU mode | GPU / CPU |");
     println!("|---|---|---|---|---|---|");
-    for s in sizes {
-        let (nx, ny) = parse_size(s)?;
+    for &(nx, ny) in &sizes {
         let sys = study::bench::bench_system(nx, ny)?;
         let st = study::start_state(&sys);
         let cpu = if no_cpu {
@@ -520,16 +599,238 @@ fn bench_cmd(
     Ok(())
 }
 
-fn main() -> anyhow::Result<()> {
+/// Prints an error and its causes on one line, each cause once (an I/O
+/// error's message already holds its OS error), without a backtrace.
+fn report(e: &anyhow::Error) {
+    let mut line = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !line.contains(&c) {
+            line = format!("{line}: {c}");
+        }
+    }
+    eprintln!("error: {line}");
+}
+
+fn main() -> ExitCode {
+    // Mesa's device-select Vulkan layer prints "XDG_RUNTIME_DIR is invalid"
+    // twice per instance when there is no desktop session; adapters are
+    // ranked here, so the layer is not needed (WGPU-NOTES.md).
+    if std::env::var_os("NODEVICE_SELECT").is_none() {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
     let cli = Cli::parse();
-    match cli.cmd {
+    match dispatch(cli.cmd) {
+        Ok(code) => code,
+        Err(e) => {
+            report(&e);
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn check_cmd(config: &Path, set: &[String]) -> anyhow::Result<ExitCode> {
+    let c = Config::load(config, set)?;
+    if c.sweep.is_some() {
+        let plan = SweepPlan::load(config, set)?;
+        println!(
+            "sweep             {} point(s) × {} replica(s) = {} runs over {}",
+            plan.points.len(),
+            plan.replicas,
+            plan.runs.len(),
+            plan.keys.join(", ")
+        );
+        println!(
+            "particle-steps    {:.4e} in all (about {} on one core of the CPU reference)",
+            plan.particle_steps() as f64,
+            human_duration(plan.particle_steps() as f64 / REFERENCE_RATE)
+        );
+        for r in &plan.runs {
+            match &r.config {
+                Ok((_, p)) => println!(
+                    "  {}  {:?} seed {}: {}×{}, {} steps, {:.3e} particle-steps",
+                    r.id,
+                    r.values,
+                    r.seed,
+                    p.nx,
+                    p.ny,
+                    p.steps,
+                    p.particle_steps() as f64
+                ),
+                Err(e) => {
+                    println!("  {}  {:?} seed {}: error: {e}", r.id, r.values, r.seed)
+                }
+            }
+        }
+        if let Some(Ok((_, p))) = plan.runs.first().map(|r| &r.config) {
+            println!("\nfirst run:");
+            print_check(p);
+            return memory_check(p);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let p = resolve(&c, config.parent())?;
+    print_check(&p);
+    memory_check(&p)
+}
+
+/// Prints the memory and wall-time estimates of one run; fails (as `run`
+/// would) when the memory is not there.
+fn memory_check(p: &Params) -> anyhow::Result<ExitCode> {
+    let need = estimate::host_bytes(p, Engine::CpuF64);
+    let avail = estimate::available_bytes();
+    println!(
+        "memory            about {} on the CPU reference f64 ({} f32, {} host on a GPU){}",
+        estimate::human_bytes(need),
+        estimate::human_bytes(estimate::host_bytes(p, Engine::CpuF32)),
+        estimate::human_bytes(estimate::host_bytes(p, Engine::Gpu)),
+        avail
+            .map(|a| format!("; {} available", estimate::human_bytes(a)))
+            .unwrap_or_default()
+    );
+    estimate::check_memory(p, Engine::CpuF64, 1)?;
+    match estimate::measure_reference_rate(p, 0.2)? {
+        Some(rate) => println!(
+            "wall time         about {} on one core of the CPU reference (measured here: {rate:.2e} particle-steps/s); `bench` measures this machine's GPU",
+            human_duration(p.particle_steps() as f64 / rate)
+        ),
+        None => println!(
+            "wall time         about {} on one core of the CPU reference (at a typical {REFERENCE_RATE:.0e} particle-steps/s); `bench` measures this machine's GPU",
+            human_duration(p.reference_seconds())
+        ),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn sweep_cmd(
+    config: &Path,
+    device: &DeviceArgs,
+    out: Option<PathBuf>,
+    set: &[String],
+    (resume, overwrite): (bool, bool),
+    shard: &str,
+    threads: Option<usize>,
+    no_batch: bool,
+    quiet: bool,
+) -> anyhow::Result<ExitCode> {
+    device.check()?;
+    let plan = SweepPlan::load(config, set)?;
+    let (k, n) = shard
+        .split_once('/')
+        .and_then(|(a, b)| {
+            Some((
+                a.trim().parse::<usize>().ok()?,
+                b.trim().parse::<usize>().ok()?,
+            ))
+        })
+        .with_context(|| format!("--shard {shard:?}: expected K/N, e.g. 2/4"))?;
+    let in_shard = plan.shard(k, n)?.len();
+    if threads == Some(0) {
+        bail!("--threads 0: a sweep runs at least 1 run at a time (e.g. --threads 2)");
+    }
+    let out = out.unwrap_or_else(|| default_out(config, "sweep"));
+    let dev = Device::open(device)?;
+    let executor = match dev {
+        Device::Gpu(c) => Executor::Gpu(c),
+        Device::Cpu(Precision::F32) => bail!(
+            "--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)"
+        ),
+        Device::Cpu(Precision::F64) => Executor::Cpu {
+            threads: threads.unwrap_or_else(|| {
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            }),
+        },
+    };
+    match &executor {
+        Executor::Gpu(c) if threads.is_some() => bail!(
+            "--threads: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so --threads does nothing there; drop it, or use --backend cpu",
+            c.describe()
+        ),
+        Executor::Cpu { .. } if no_batch => bail!(
+            "--no-batch: sweeps on the CPU run one run per thread and never batch; drop it (it is for GPU sweeps)"
+        ),
+        _ => {}
+    }
+    // The largest run, as many at a time as the executor runs.
+    let (engine, concurrent) = match &executor {
+        Executor::Gpu(_) => (Engine::Gpu, 1),
+        Executor::Cpu { threads } => (Engine::CpuF64, (*threads).min(in_shard.max(1))),
+    };
+    if let Some(p) = plan
+        .shard(k, n)?
+        .iter()
+        .filter_map(|r| r.config.as_ref().ok().map(|(_, p)| p))
+        .max_by_key(|p| estimate::host_bytes(p, engine))
+    {
+        estimate::check_memory(p, engine, concurrent)?;
+    }
+    let interrupt = ctrl_c_flag()?;
+    let progress = progress_mode(quiet);
+    if !quiet {
+        eprintln!(
+            "sweep {}: {} runs ({} in shard {k}/{n}), {:.3e} particle-steps → {}",
+            config.display(),
+            plan.runs.len(),
+            in_shard,
+            plan.particle_steps() as f64,
+            out.display()
+        );
+    }
+    let started = std::time::Instant::now();
+    let o = run_sweep(
+        &plan,
+        &SweepOptions {
+            out: out.clone(),
+            executor,
+            resume,
+            overwrite,
+            shard: (k, n),
+            interrupt: Some(interrupt),
+            progress,
+            batch: !no_batch,
+        },
+    )?;
+    println!(
+        "sweep: {} completed, {} failed, {} skipped (already done){} in {:.1} s",
+        o.completed,
+        o.failed,
+        o.skipped,
+        if o.interrupted { ", interrupted" } else { "" },
+        started.elapsed().as_secs_f64()
+    );
+    println!(
+        "written           {}/runs.csv, {}/sweep.json, plots, runs/*/",
+        out.display(),
+        out.display()
+    );
+    if o.interrupted {
+        eprintln!("interrupted: finished runs are kept; `sweep --resume` continues");
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    if o.failed > 0 {
+        eprintln!(
+            "{} run(s) failed: their error is in {}/runs.csv and their summary.json",
+            o.failed,
+            out.display()
+        );
+        return Ok(ExitCode::from(EXIT_RUNS_FAILED));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn dispatch(cmd: Cmd) -> anyhow::Result<ExitCode> {
+    match cmd {
         Cmd::Run {
             config,
             device,
             out,
             cfg,
+            overwrite,
             quiet,
-        } => run_cmd(config, &device, out, &cfg.set, quiet),
+        } => run_cmd(config, &device, out, &cfg.set, overwrite, quiet),
         Cmd::Adapters => {
             let list = list_adapters();
             if list.is_empty() {
@@ -537,8 +838,17 @@ fn main() -> anyhow::Result<()> {
             }
             for a in list {
                 println!(
-                    "{} — {} {}, driver {} {}",
-                    a.name, a.backend, a.device_type, a.driver, a.driver_info
+                    "{} — {} {}, driver {} {}{}",
+                    a.name,
+                    a.backend,
+                    a.device_type,
+                    a.driver,
+                    a.driver_info,
+                    if a.backend == "Gl" {
+                        " (GL: used only with --backend gl)"
+                    } else {
+                        ""
+                    }
                 );
                 println!(
                     "    workgroup ≤ {} invocations, {} B workgroup memory, {} workgroups per dimension, storage binding ≤ {} B, uniform binding ≤ {} B, buffer ≤ {} B, {} storage buffers per stage, f64 {}",
@@ -546,7 +856,7 @@ fn main() -> anyhow::Result<()> {
                     a.max_storage_binding_bytes, a.max_uniform_binding_bytes, a.max_buffer_bytes, a.max_storage_buffers_per_stage, if a.shader_f64 { "yes" } else { "no" }
                 );
             }
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
         Cmd::Bench {
             device,
@@ -556,143 +866,53 @@ fn main() -> anyhow::Result<()> {
             no_cpu,
             strip,
             rows,
-        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu, &strip, &rows),
-        Cmd::Check { config, cfg } => {
-            let c = Config::load(&config, &cfg.set)?;
-            if c.sweep.is_some() {
-                let plan = SweepPlan::load(&config, &cfg.set)?;
-                println!(
-                    "sweep             {} point(s) × {} replica(s) = {} runs over {}",
-                    plan.points.len(),
-                    plan.replicas,
-                    plan.runs.len(),
-                    plan.keys.join(", ")
-                );
-                println!(
-                    "particle-steps    {:.4e} in all",
-                    plan.particle_steps() as f64
-                );
-                for r in &plan.runs {
-                    match &r.config {
-                        Ok((_, p)) => println!(
-                            "  {}  {:?} seed {}: {}×{}, {} steps, {:.3e} particle-steps",
-                            r.id,
-                            r.values,
-                            r.seed,
-                            p.nx,
-                            p.ny,
-                            p.steps,
-                            p.particle_steps() as f64
-                        ),
-                        Err(e) => {
-                            println!("  {}  {:?} seed {}: error: {e}", r.id, r.values, r.seed)
-                        }
-                    }
-                }
-                if let Some(Ok((_, p))) = plan.runs.first().map(|r| &r.config) {
-                    println!("\nfirst run:");
-                    print_check(p);
-                }
-                return Ok(());
-            }
-            let p = resolve(&c, config.parent())?;
-            print_check(&p);
-            Ok(())
-        }
+        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu, &strip, &rows)
+            .map(|()| ExitCode::SUCCESS),
+        Cmd::Check { config, cfg } => check_cmd(&config, &cfg.set),
         Cmd::Sweep {
             config,
             device,
             out,
             cfg,
             resume,
+            overwrite,
             shard,
             threads,
             no_batch,
             quiet,
+        } => sweep_cmd(
+            &config,
+            &device,
+            out,
+            &cfg.set,
+            (resume, overwrite),
+            &shard,
+            threads,
+            no_batch,
+            quiet,
+        ),
+        Cmd::Merge {
+            out,
+            partial,
+            overwrite,
+            shards,
         } => {
-            let plan = SweepPlan::load(&config, &cfg.set)?;
-            let (k, n) = shard
-                .split_once('/')
-                .and_then(|(a, b)| {
-                    Some((
-                        a.trim().parse::<usize>().ok()?,
-                        b.trim().parse::<usize>().ok()?,
-                    ))
-                })
-                .with_context(|| format!("--shard {shard:?}: expected K/N, e.g. 2/4"))?;
-            let in_shard = plan.shard(k, n)?.len();
-            if threads == Some(0) {
-                bail!("--threads 0: a sweep runs at least 1 run at a time (e.g. --threads 2)");
-            }
-            let out = out.unwrap_or_else(|| {
-                PathBuf::from("out").join(
-                    config
-                        .file_stem()
-                        .map(|s| s.to_string_lossy().into_owned())
-                        .unwrap_or_else(|| "sweep".into()),
-                )
-            });
-            let executor = match Device::open(&device)? {
-                Device::Gpu(c) => Executor::Gpu(c),
-                Device::Cpu(Precision::F32) => bail!(
-                    "--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)"
-                ),
-                Device::Cpu(Precision::F64) => Executor::Cpu {
-                    threads: threads.unwrap_or_else(|| {
-                        std::thread::available_parallelism()
-                            .map(|n| n.get())
-                            .unwrap_or(1)
-                    }),
-                },
-            };
-            let interrupt = ctrl_c_flag()?;
-            let progress = progress_mode(quiet);
-            if !quiet {
-                eprintln!(
-                    "sweep {}: {} runs ({} in shard {k}/{n}), {:.3e} particle-steps → {}",
-                    config.display(),
-                    plan.runs.len(),
-                    in_shard,
-                    plan.particle_steps() as f64,
-                    out.display()
-                );
-            }
-            let started = std::time::Instant::now();
-            let o = run_sweep(
-                &plan,
-                &SweepOptions {
-                    out: out.clone(),
-                    executor,
-                    resume,
-                    shard: (k, n),
-                    interrupt: Some(interrupt),
-                    progress,
-                    batch: !no_batch,
-                },
-            )?;
+            let m = merge(&out, &shards, MergeOptions { partial, overwrite })?;
             println!(
-                "sweep: {} completed, {} failed, {} skipped (already done){} in {:.1} s",
-                o.completed,
-                o.failed,
-                o.skipped,
-                if o.interrupted { ", interrupted" } else { "" },
-                started.elapsed().as_secs_f64()
-            );
-            println!(
-                "written           {}/runs.csv, {}/sweep.json, plots, runs/*/",
-                out.display(),
-                out.display()
-            );
-            Ok(())
-        }
-        Cmd::Merge { out, shards } => {
-            merge(&out, &shards)?;
-            println!(
-                "merged {} shard folder(s) into {}",
+                "merged {} shard folder(s) into {}: {} runs{}",
                 shards.len(),
-                out.display()
+                out.display(),
+                m.runs,
+                if m.missing > 0 {
+                    format!(
+                        ", {} missing (--partial: sweep.json says \"complete\": false)",
+                        m.missing
+                    )
+                } else {
+                    String::new()
+                }
             );
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
         Cmd::Plot { dir } => {
             if dir.join("sweep_plan.json").exists() {
@@ -705,11 +925,16 @@ fn main() -> anyhow::Result<()> {
                         plot_run(&e.path())?;
                     }
                 }
-            } else {
+            } else if dir.join("timeseries.csv").exists() {
                 plot_run(&dir)?;
+            } else {
+                bail!(
+                    "plot {}: neither a run folder (no timeseries.csv) nor a sweep folder (no sweep_plan.json); give the --out of a run or a sweep",
+                    dir.display()
+                );
             }
             println!("plots written in {}", dir.display());
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
     }
 }

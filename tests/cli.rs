@@ -130,6 +130,10 @@ fn auto_backend_without_a_driver_falls_back_to_the_cpu_and_says_so() {
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{e}");
     assert!(e.contains("using the CPU reference"), "{e}");
+    assert!(
+        e.contains("no GPU adapter found") && !e.contains("no any"),
+        "{e}"
+    );
     let s = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
     assert!(s.contains("\"backend\": \"cpu (f64 reference)\""));
 }

@@ -198,3 +198,34 @@ fn shipped_configs_resolve() {
         }
     }
 }
+
+#[test]
+fn the_fingerprint_follows_every_resolved_number_and_the_height_file() {
+    let a = params(SMALL);
+    assert_eq!(a.fingerprint(), params(SMALL).fingerprint());
+    let mut b = a.clone();
+    b.warnings.push("a warning changes nothing".into());
+    assert_eq!(a.fingerprint(), b.fingerprint());
+    for sets in [["material.q=0.11"], ["base.seed=2"], ["run.window=1.5"]] {
+        let cfg =
+            slidefric_gpu::Config::from_text_with_overrides(SMALL, "t", &sets.map(String::from))
+                .unwrap();
+        let p = slidefric_gpu::config::resolve(&cfg, None).unwrap();
+        assert_ne!(a.fingerprint(), p.fingerprint(), "{sets:?}");
+    }
+    // The same file name with other heights is another config.
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("h.csv");
+    let text = format!("{SMALL}[base.topography]\nkind = \"file\"\npath = \"h.csv\"\n");
+    let cfg = slidefric_gpu::Config::from_toml_str(&text, "t").unwrap();
+    let mut prints = vec![];
+    for h in ["0.0", "0.1"] {
+        std::fs::write(&csv, format!("{h}\n").repeat(100)).unwrap();
+        prints.push(
+            slidefric_gpu::config::resolve(&cfg, Some(dir.path()))
+                .unwrap()
+                .fingerprint(),
+        );
+    }
+    assert_ne!(prints[0], prints[1]);
+}

@@ -4,7 +4,7 @@
 mod gpu_common;
 
 use slidefric_gpu::study::sweep::SweepPlan;
-use slidefric_gpu::study::sweep_exec::{merge, run_sweep, Executor, SweepOptions};
+use slidefric_gpu::study::sweep_exec::{merge, run_sweep, Executor, MergeOptions, SweepOptions};
 use slidefric_gpu::study::Progress;
 mod common;
 
@@ -42,6 +42,7 @@ fn opts(out: &Path) -> SweepOptions {
         executor: Executor::Cpu { threads: 2 },
         batch: true,
         resume: false,
+        overwrite: false,
         shard: (1, 1),
         interrupt: None,
         progress: Progress::Quiet,
@@ -139,6 +140,7 @@ fn shards_merged_equal_the_whole_sweep_and_resume_skips_done_runs() {
     merge(
         merged.path(),
         &[s1.path().to_path_buf(), s2.path().to_path_buf()],
+        MergeOptions::default(),
     )
     .unwrap();
     assert_eq!(
@@ -292,4 +294,173 @@ fn batched_gpu_sweep_equals_one_run_at_a_time() {
     );
     let s = std::fs::read_to_string(a.path().join("runs/run_0002/summary.json")).unwrap();
     assert!(s.contains("ensemble of 6"), "ran batched");
+}
+
+/// Every file under `dir` with its size and modification time.
+fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, u64, std::time::SystemTime)> {
+    let mut out = vec![];
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let m = e.metadata().unwrap();
+            if m.is_dir() {
+                stack.push(e.path());
+            }
+            out.push((e.path(), m.len(), m.modified().unwrap()));
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn resume_refuses_runs_of_another_config_and_stale_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let four = TINY.replace("replicas = 2", "replicas = 4");
+    let o = run_sweep(&plan(&four), &opts(dir.path())).unwrap();
+    assert_eq!(o.completed, 12);
+    let before = snapshot(dir.path());
+    // Two replicas: run_0002 is now point 1, replica 0 (another v and seed),
+    // and run_0006 … run_0011 are no runs of the plan.
+    let e = run_sweep(
+        &plan(TINY),
+        &SweepOptions {
+            resume: true,
+            ..opts(dir.path())
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("runs/run_0002 ran another config")
+            && e.contains("base.seed: 13 → 11")
+            && e.contains("piston.v")
+            && e.contains("not a run of this sweep")
+            && e.contains("--overwrite"),
+        "{e}"
+    );
+    assert_eq!(snapshot(dir.path()), before, "nothing was changed");
+    // Without --resume the folder is refused; with --overwrite it is redone.
+    let e = run_sweep(&plan(TINY), &opts(dir.path()))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("already holds a sweep"), "{e}");
+    let o = run_sweep(
+        &plan(TINY),
+        &SweepOptions {
+            overwrite: true,
+            ..opts(dir.path())
+        },
+    )
+    .unwrap();
+    assert_eq!((o.completed, o.skipped), (6, 0));
+    assert!(!dir.path().join("runs/run_0006").exists());
+    // A run whose summary was tampered with is not aggregated.
+    let p = dir.path().join("runs/run_0001/summary.json");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let h = serde_json::from_str::<serde_json::Value>(&text).unwrap()["config_hash"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    std::fs::write(&p, text.replace(&h, "0000000000000000")).unwrap();
+    let e = slidefric_gpu::study::sweep_exec::aggregate(dir.path())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("run_0001") && e.contains("ran config"), "{e}");
+}
+
+#[test]
+fn merge_checks_the_shard_set_and_never_touches_its_inputs() {
+    let p = plan(TINY);
+    let (s1, s2, other) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
+    for (d, k) in [(&s1, 1), (&s2, 2)] {
+        run_sweep(
+            &p,
+            &SweepOptions {
+                shard: (k, 2),
+                ..opts(d.path())
+            },
+        )
+        .unwrap();
+    }
+    let heavier = SweepPlan::from_text(TINY, "t", &["load.g=-2.0".into()], None).unwrap();
+    run_sweep(
+        &heavier,
+        &SweepOptions {
+            shard: (2, 2),
+            ..opts(other.path())
+        },
+    )
+    .unwrap();
+    let inputs = (snapshot(s1.path()), snapshot(s2.path()));
+    let shards = |v: &[&tempfile::TempDir]| -> Vec<std::path::PathBuf> {
+        v.iter().map(|d| d.path().to_path_buf()).collect()
+    };
+    let out = tempfile::tempdir().unwrap();
+    // Into a shard, one of two shards, shards of two sweeps: refused.
+    let e = merge(s1.path(), &shards(&[&s1, &s2]), MergeOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("never writes into its inputs"), "{e}");
+    let e = merge(out.path(), &shards(&[&s1]), MergeOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("2/2 not given") && e.contains("3 of 6 runs"),
+        "{e}"
+    );
+    let e = merge(out.path(), &shards(&[&s1, &other]), MergeOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("another sweep") && e.contains("base_config.load"),
+        "{e}"
+    );
+    // --partial merges half a sweep and says so.
+    let m = merge(
+        out.path(),
+        &shards(&[&s1]),
+        MergeOptions {
+            partial: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!((m.runs, m.missing), (3, 3));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        (s["complete"].as_bool(), s["runs_missing"].as_u64()),
+        (Some(false), Some(3))
+    );
+    // The whole set over it needs --overwrite, and then equals the sweep.
+    let e = merge(out.path(), &shards(&[&s1, &s2]), MergeOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("already holds sweep results"), "{e}");
+    merge(
+        out.path(),
+        &shards(&[&s1, &s2]),
+        MergeOptions {
+            overwrite: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let whole = tempfile::tempdir().unwrap();
+    run_sweep(&p, &opts(whole.path())).unwrap();
+    assert_eq!(
+        common::sweep_results(whole.path()),
+        common::sweep_results(out.path())
+    );
+    assert_eq!(
+        (snapshot(s1.path()), snapshot(s2.path())),
+        inputs,
+        "inputs untouched"
+    );
 }

@@ -7,7 +7,9 @@
 #
 # Array task K of N runs `slidefric-gpu sweep CONFIG --shard K/N --resume`
 # into OUT/shard-K (a requeued task picks up where it stopped); the merge job
-# combines OUT/shard-* into OUT, identical to an unsharded sweep. Extra
+# combines OUT/shard-* into OUT, identical to an unsharded sweep, and fails
+# when a shard is missing or unfinished. --array may be any one range, also
+# stepped (--array=0-14:2). Extra
 # arguments after OUT go to `sweep` (e.g. --backend vulkan, --set k=v).
 # SLIDEFRIC_BIN names the binary (default: slidefric-gpu on PATH).
 #
@@ -26,11 +28,30 @@ shift 2
 BIN=${SLIDEFRIC_BIN:-slidefric-gpu}
 
 if [ "${MODE:-shard}" = merge ]; then
-  exec "$BIN" merge --out "$OUT" "$OUT"/shard-*
+  # The merge is a function of the shards alone: a requeued merge job may
+  # replace the result of an earlier attempt.
+  exec "$BIN" merge --overwrite --out "$OUT" "$OUT"/shard-*
 fi
 
-# Array task ids may start anywhere (--array=0-7 or 1-8): shard K is 1-based.
+# Array task ids may start anywhere and step (--array=1-8, 0-7, 0-14:2):
+# shard K (1-based) is the task's place in the range.
+ID=${SLURM_ARRAY_TASK_ID:-1}
 MIN=${SLURM_ARRAY_TASK_MIN:-1}
-K=$(( ${SLURM_ARRAY_TASK_ID:-1} - MIN + 1 ))
+MAX=${SLURM_ARRAY_TASK_MAX:-$ID}
+STEP=${SLURM_ARRAY_TASK_STEP:-1}
 N=${SLURM_ARRAY_TASK_COUNT:-1}
-exec "$BIN" sweep "$CONFIG" --out "$OUT/shard-$K" --shard "$K/$N" --resume -q "$@"
+if [ "$STEP" -lt 1 ] || [ $(( MIN + (N - 1) * STEP )) -ne "$MAX" ] || [ $(( (ID - MIN) % STEP )) -ne 0 ]; then
+  echo "sweep-array.sbatch: --array must be one range, e.g. --array=1-8 or --array=0-14:2 (got ids $MIN..$MAX step $STEP, $N tasks)" >&2
+  exit 2
+fi
+K=$(( (ID - MIN) / STEP + 1 ))
+# Exit status 3 means the shard finished with some runs failed (an unstable
+# point, say): their errors are results too, recorded in runs.csv, so the
+# task succeeds and the merge goes ahead; every other failure fails the task.
+rc=0
+"$BIN" sweep "$CONFIG" --out "$OUT/shard-$K" --shard "$K/$N" --resume -q "$@" || rc=$?
+if [ "$rc" -eq 3 ]; then
+  echo "shard $K/$N: some runs failed; see $OUT/shard-$K/runs.csv" >&2
+  exit 0
+fi
+exit "$rc"

@@ -10,7 +10,9 @@
 
 mod resolve;
 
-pub use resolve::{resolve, BaseParams, Params, Scales, TopographyParams};
+pub use resolve::{
+    human_duration, resolve, BaseParams, Params, Scales, TopographyParams, REFERENCE_RATE,
+};
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -140,12 +142,14 @@ pub struct LoadCfg {
 }
 
 /// Shape of the base heights Z(j) (MODEL §6).
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum TopographyCfg {
-    /// Z = 0 everywhere (geometric friction from the gaps only).
-    #[default]
-    Flat,
+    /// Z = 0 everywhere (geometric friction from the gaps only). A struct
+    /// variant with no fields, not a unit variant: serde ignores unknown
+    /// keys beside the tag of a unit variant (`amplitude` on a flat base),
+    /// and refuses them here.
+    Flat {},
     /// Z(j) = amplitude · sin(2π j l0 / wavelength).
     Sine {
         /// [l0 | m], ≥ 0.
@@ -176,6 +180,12 @@ pub enum TopographyCfg {
         /// Path; relative paths are relative to the config file.
         path: String,
     },
+}
+
+impl Default for TopographyCfg {
+    fn default() -> Self {
+        TopographyCfg::Flat {}
+    }
 }
 
 /// Distribution of `random` heights.
@@ -256,11 +266,7 @@ pub struct RunCfg {
 impl Config {
     /// Parses TOML text. `origin` names the source in error messages.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
-        let value: toml::Table = toml::from_str(text).map_err(|e| Error::Parse {
-            path: origin.to_string(),
-            message: e.to_string(),
-        })?;
-        Self::from_table(value, origin)
+        Self::from_text_with_overrides(text, origin, &[])
     }
 
     /// Deserializes an already-parsed TOML table (after `--set` overrides).
@@ -269,13 +275,13 @@ impl Config {
             .try_into()
             .map_err(|e: toml::de::Error| Error::Parse {
                 path: origin.to_string(),
-                message: e.to_string(),
+                message: toml_message(&e),
             })
     }
 
     /// Reads a config file and applies `key=value` overrides (`--set`).
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = read_config_text(path)?;
         Self::from_text_with_overrides(&text, &path.display().to_string(), overrides)
     }
 
@@ -285,15 +291,97 @@ impl Config {
         origin: &str,
         overrides: &[String],
     ) -> Result<Self> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse {
-            path: origin.to_string(),
-            message: e.to_string(),
-        })?;
-        for o in overrides {
-            apply_override(&mut table, o)?;
-        }
-        Self::from_table(table, origin)
+        Ok(load_table(text, origin, overrides)?.1)
     }
+}
+
+/// The text of a config file: a regular file of at most 16 MiB (a config
+/// is a page; this refuses /dev/zero, folders and mistaken data files
+/// before reading them).
+pub fn read_config_text(path: &Path) -> Result<String> {
+    const MAX_BYTES: u64 = 16 << 20;
+    let meta = std::fs::metadata(path).map_err(|e| Error::read(path, e))?;
+    if !meta.is_file() || meta.len() > MAX_BYTES {
+        return Err(Error::Parse {
+            path: path.display().to_string(),
+            message: if meta.is_file() {
+                format!(
+                    "{} bytes is not a config (at most 16 MiB of TOML)",
+                    meta.len()
+                )
+            } else {
+                "not a regular file; give a TOML config file".into()
+            },
+        });
+    }
+    std::fs::read_to_string(path).map_err(|e| Error::read(path, e))
+}
+
+/// Parses config text, applies `--set` overrides and checks the result
+/// against the schema. Returns the table (for sweeps, which edit it further)
+/// and the config. An error caused by an override names the override, not
+/// the file.
+pub fn load_table(text: &str, origin: &str, overrides: &[String]) -> Result<(toml::Table, Config)> {
+    let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse {
+        path: origin.to_string(),
+        message: toml_message(&e),
+    })?;
+    let original = table.clone();
+    for o in overrides {
+        apply_override(&mut table, o)?;
+    }
+    match Config::from_table(table.clone(), origin) {
+        Ok(c) => Ok((table, c)),
+        Err(e) if overrides.is_empty() => Err(e),
+        Err(e) => {
+            // Blame the first override after which the schema fails, if the
+            // file alone passes.
+            if Config::from_table(original.clone(), origin).is_err() {
+                return Err(e);
+            }
+            let mut t = original;
+            for o in overrides {
+                apply_override(&mut t, o)?;
+                if let Err(Error::Parse { message, .. }) = Config::from_table(t.clone(), origin) {
+                    return Err(Error::Override {
+                        assignment: o.clone(),
+                        message,
+                    });
+                }
+            }
+            Err(e)
+        }
+    }
+}
+
+/// A TOML error message with every line cut to 240 characters: the parser
+/// quotes the offending line, which in a generated or mangled file may be
+/// megabytes long.
+fn toml_message(e: &impl std::fmt::Display) -> String {
+    const MAX: usize = 240;
+    e.to_string()
+        .trim_end()
+        .lines()
+        .map(|l| {
+            if l.chars().count() > MAX {
+                l.chars().take(MAX).collect::<String>() + " …"
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// 64-bit FNV-1a of `bytes`: a stable digest (the same on every platform
+/// and version) for telling configs and height files apart.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
 }
 
 /// Sets `a.b.c` in a TOML table to `value`, creating tables on the way.
@@ -342,11 +430,22 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
     };
     let key = key.trim();
     let raw = raw.trim();
+    if key.is_empty() {
+        return Err(Error::config(
+            "--set",
+            assignment,
+            "key=value, e.g. piston.v=0.05",
+            "no key before '='",
+        ));
+    }
     let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
         Ok(mut t) => t
             .remove("v")
             .unwrap_or(toml::Value::String(raw.to_string())),
         Err(_) => toml::Value::String(raw.to_string()),
     };
-    set_value(table, key, value)
+    set_value(table, key, value).map_err(|e| Error::Override {
+        assignment: assignment.to_string(),
+        message: e.to_string(),
+    })
 }

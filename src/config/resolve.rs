@@ -3,7 +3,9 @@
 //! stability limit of the time step (MODEL §5), the run length and the base
 //! length it needs (MODEL §1), and validation of every value.
 
-use super::{Config, ContactRows, Distribution, MaterialCfg, Scheme, TopographyCfg, UnitSystem};
+use super::{
+    fnv1a64, Config, ContactRows, Distribution, MaterialCfg, Scheme, TopographyCfg, UnitSystem,
+};
 use crate::error::{Error, Result};
 use serde::Serialize;
 use std::path::Path;
@@ -69,11 +71,13 @@ pub enum TopographyParams {
         hurst: f64,
         min_wavelength: f64,
     },
-    /// Heights already read from the file, in l0.
+    /// Heights already read from the file, in l0, and a digest of them
+    /// (so that a changed file changes [`Params::fingerprint`]).
     File {
         path: String,
         #[serde(skip)]
         heights: Vec<f64>,
+        digest: String,
     },
 }
 
@@ -159,6 +163,49 @@ impl Params {
     /// Piston position at time t (MODEL §4).
     pub fn piston_position(&self, t: f64) -> f64 {
         crate::model::piston_position(self, t)
+    }
+
+    /// A digest of every resolved number a run depends on (the warnings
+    /// aside): equal fingerprints mean the same system and schedule. Sweeps
+    /// record it per run to resume and merge only runs of the same config.
+    pub fn fingerprint(&self) -> String {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        if let Some(o) = v.as_object_mut() {
+            o.remove("warnings");
+        }
+        format!("{:016x}", fnv1a64(v.to_string().as_bytes()))
+    }
+
+    /// Wall time of the run on one core of the f64 CPU reference, at
+    /// [`REFERENCE_RATE`].
+    pub fn reference_seconds(&self) -> f64 {
+        self.particle_steps() as f64 / REFERENCE_RATE
+    }
+
+    /// Longitudinal sound speed of the lattice along x, √((k1 + k2)/m) l0
+    /// (the x-bond and the two diagonals' projections, m = 1).
+    pub fn sound_speed(&self) -> f64 {
+        (self.k1 + self.k2).sqrt()
+    }
+}
+
+/// Particle-steps per second of the f64 CPU reference on one core, as
+/// measured on the build machine (BENCHMARKS.md: 4.3–4.5 × 10⁷); used for
+/// wall-time estimates before a run.
+pub const REFERENCE_RATE: f64 = 4.0e7;
+
+/// "3.2 s", "5.0 min", "2.1 h", "76 days".
+pub fn human_duration(secs: f64) -> String {
+    if secs < 60.0 {
+        format!("{secs:.1} s")
+    } else if secs < 3600.0 {
+        format!("{:.1} min", secs / 60.0)
+    } else if secs < 86_400.0 {
+        format!("{:.1} h", secs / 3600.0)
+    } else if secs < 86_400.0 * 365.0 * 10.0 {
+        format!("{:.0} days", secs / 86_400.0)
+    } else {
+        format!("{:.2e} years", secs / (86_400.0 * 365.25))
     }
 }
 
@@ -443,6 +490,8 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         cfg.piston.k_p_over_k1,
         0.05,
     )?;
+    // The lattice's longitudinal sound speed √((k1 + k2)/m) (Params::sound_speed).
+    let c_sound = (k1 + k2).sqrt();
     if k_p > 0.5 * k1 {
         warnings.push(format!(
             "piston.k_p = {:.3} k1 is not soft (MODEL §2 wants k_p ≪ k1): the piston will dictate the slider's motion",
@@ -502,6 +551,16 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         (None, None) => 20.0,
     };
     let a_p = if t_a > 0.0 { v / t_a } else { f64::INFINITY };
+    if v >= c_sound {
+        warnings.push(format!(
+            "piston.v = {v:.4} l0/t0 outruns the lattice's sound speed √((k1 + k2)/m) = {c_sound:.4} l0/t0: the slider is crushed against the piston before a stress wave crosses it, and ε, µ(t) and µ_d mean nothing; lower piston.v or raise the stiffness"
+        ));
+    } else if v >= 0.1 * c_sound {
+        warnings.push(format!(
+            "piston.v = {v:.4} l0/t0 is {:.0} % of the lattice's sound speed ({c_sound:.4} l0/t0): expect compression waves, not quasi-static sliding",
+            100.0 * v / c_sound
+        ));
+    }
 
     // Load (MODEL §2): N = −m X Y g + F_app.
     let n_spheres = nx as f64 * ny as f64;
@@ -511,14 +570,15 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         conv.get("load.n", n_cfg, None, Scales::force)?,
     ) {
         (Some(g), _) => {
-            check_range(
-                "load.g",
-                -g,
-                0.0,
-                f64::INFINITY,
-                false,
-                "gravity points down (g ≤ 0)",
-            )?;
+            // conv.get has refused a non-finite g.
+            if g > 0.0 {
+                return Err(Error::config(
+                    "load.g",
+                    cfg.load.g.unwrap_or(g),
+                    "(−∞, 0]",
+                    "gravity points down (g ≤ 0); for a heavier load give a more negative g",
+                ));
+            }
             g
         }
         (None, Some(n)) => {
@@ -583,7 +643,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         Ok(conv.get(key, Some(v), None, Scales::length)?.unwrap_or(v))
     };
     let topography = match &cfg.base.topography {
-        TopographyCfg::Flat => TopographyParams::Flat,
+        TopographyCfg::Flat {} => TopographyParams::Flat,
         TopographyCfg::Sine {
             amplitude,
             wavelength,
@@ -676,16 +736,18 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 Some(d) if Path::new(path).is_relative() => d.join(path),
                 _ => Path::new(path).to_path_buf(),
             };
-            let heights = crate::model::read_heights(&full)?
+            let heights: Vec<f64> = crate::model::read_heights(&full)?
                 .into_iter()
                 .map(|h| match &conv.scales {
                     Some(s) => h / s.l0,
                     None => h,
                 })
                 .collect();
+            let bits: Vec<u8> = heights.iter().flat_map(|h| h.to_le_bytes()).collect();
             TopographyParams::File {
                 path: full.display().to_string(),
                 heights,
+                digest: format!("{:016x}", fnv1a64(&bits)),
             }
         }
     };
@@ -926,11 +988,32 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 false,
                 "at least one step between samples",
             )?;
-            (t / dt).round().clamp(1.0, u32::MAX as f64) as u32
+            let n = (t / dt).round();
+            if n > u32::MAX as f64 {
+                return Err(Error::config(
+                    "run.sample_interval",
+                    t,
+                    format!("at most {:.4e} (2^32 − 1 steps)", u32::MAX as f64 * dt),
+                    format!("{n:.3e} steps between samples"),
+                ));
+            }
+            n as u32
         }
-        (None, None) => (window / (20.0 * v) / dt)
-            .round()
-            .clamp(1.0, u32::MAX as f64) as u32,
+        // 20 samples per window, at least one step apart.
+        (None, None) => {
+            let n = (window / (20.0 * v) / dt).round();
+            if n > u32::MAX as f64 {
+                return Err(Error::config(
+                    "run.window",
+                    window,
+                    "a window that the piston crosses in < 2^32 steps",
+                    format!(
+                        "20 samples per window would be {n:.3e} steps apart; give run.sample_every"
+                    ),
+                ));
+            }
+            n.max(1.0) as u32
+        }
     };
     p.trajectory_every = cfg.run.trajectory_every.unwrap_or(0);
 
@@ -968,7 +1051,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         }
     };
     p.base.length = length;
-    if let TopographyParams::File { path, heights } = &p.base.topography {
+    if let TopographyParams::File { path, heights, .. } = &p.base.topography {
         if heights.len() < length as usize {
             return Err(Error::config(
                 "base.topography.path",
@@ -981,10 +1064,12 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             ));
         }
     }
-    if p.particle_steps() > 1_000_000_000_000 {
+    let secs = p.reference_seconds();
+    if secs > 86_400.0 {
         warnings.push(format!(
-            "{:.3e} particle-steps: this run will take a long time",
-            p.particle_steps() as f64
+            "{:.3e} particle-steps: about {} on one core of the CPU reference at its typical {REFERENCE_RATE:.0e} particle-steps/s (`check` times this machine); a GPU is faster for large sliders (`slidefric-gpu bench`), or shorten the run",
+            p.particle_steps() as f64,
+            human_duration(secs)
         ));
     }
     p.warnings = warnings;

@@ -68,6 +68,18 @@ impl<T: Real> Outputs<T> {
 }
 
 impl<T: Real> CpuStepper<T> {
+    /// Heap bytes a stepper for `p` allocates in [`Self::with_frame`] (state,
+    /// next state, accumulators and sample terms per sphere, two rows of
+    /// forward bonds, the trail extremes per row, the base): for memory
+    /// estimates before a run.
+    pub fn heap_bytes(p: &crate::config::Params) -> u64 {
+        let t = std::mem::size_of::<T>() as u64;
+        p.n_particles() * 24 * t
+            + 2 * p.nx as u64 * 20 * t
+            + p.ny as u64 * 2 * t
+            + p.base.length as u64 * 2 * t
+    }
+
     /// A stepper at the given state (`[ux, y, vx, vy]` per sphere, frame 0).
     pub fn new(system: &System, state: &[ParticleState]) -> Self {
         Self::with_frame(system, state, 0)

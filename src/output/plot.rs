@@ -317,20 +317,34 @@ trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
 }
 
+/// Draws `fig` as `stem.png` and `stem.svg`, each written whole or not at
+/// all (the PNG through a temporary `stem.tmp.png`, renamed into place; the
+/// SVG drawn in memory), so a full disk leaves neither a torn plot nor a
+/// temporary file.
 fn save(stem: &Path, size: (u32, u32), fig: &impl Figure) -> Result<()> {
     ensure_font(stem)?;
     let png = with_suffix(stem, "png");
-    {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
-        fig.draw(&root)
-            .and_then(|()| root.present().map_err(msg))
-            .map_err(|m| output_error(&png, m))?;
+    let tmp = with_suffix(stem, "tmp.png");
+    let drawn = {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        fig.draw(&root).and_then(|()| root.present().map_err(msg))
+    };
+    let placed = drawn
+        .map_err(|m| output_error(&png, m))
+        .and_then(|()| std::fs::rename(&tmp, &png).map_err(|e| Error::write(&png, e)));
+    if let Err(e) = placed {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
     }
     let svg = with_suffix(stem, "svg");
-    let root = SVGBackend::new(&svg, size).into_drawing_area();
-    fig.draw(&root)
-        .and_then(|()| root.present().map_err(msg))
-        .map_err(|m| output_error(&svg, m))
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+        fig.draw(&root)
+            .and_then(|()| root.present().map_err(msg))
+            .map_err(|m| output_error(&svg, m))?;
+    }
+    crate::output::write_atomic(&svg, text.as_bytes())
 }
 
 fn ensure_font(stem: &Path) -> Result<()> {

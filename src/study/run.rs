@@ -6,7 +6,7 @@ use crate::cpu::{step_particle, Coeffs};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::observe::{Measurements, Results, Row};
-use crate::output::{write_json, TimeseriesWriter, XyzWriter};
+use crate::output::{folder, write_json, TimeseriesWriter, XyzWriter};
 use crate::stepper::{Observation, Stepper};
 use serde::Serialize;
 use serde_json::json;
@@ -37,6 +37,10 @@ pub struct RunOptions {
     pub config: Option<Config>,
     /// Keep every row in memory (tests, plots).
     pub keep_rows: bool,
+    /// Replace the files of a run already in `out_dir` (its own files only;
+    /// see [`crate::output::folder::prepare_run`]). Without it a folder that
+    /// holds anything is refused.
+    pub overwrite: bool,
 }
 
 impl Default for RunOptions {
@@ -47,6 +51,7 @@ impl Default for RunOptions {
             interrupt: None,
             config: None,
             keep_rows: true,
+            overwrite: false,
         }
     }
 }
@@ -55,6 +60,8 @@ impl Default for RunOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Status {
+    /// Written when the run starts: a folder left in this state was killed.
+    Running,
     Completed,
     Interrupted,
     Failed,
@@ -68,8 +75,55 @@ pub struct RunOutcome {
     pub rows: Vec<Row>,
     pub steps_done: u64,
     pub wall_time: f64,
+    /// What went physically wrong in a run that passed the checks (also in
+    /// `summary.json` `warnings`, after the config's own warnings).
+    pub warnings: Vec<String>,
     /// The whole `summary.json`.
     pub summary: serde_json::Value,
+}
+
+/// Energy-balance error |ΔE − W + D| / W above which a run is flagged.
+/// Euler-trapezoid's error is first order in dt (4.3 % for the default run
+/// at dt_safety 0.1, 9 % at 0.2): 10 % means the dissipation it reports is
+/// off by as much. Velocity Verlet's is second order (3.6 × 10⁻⁵ at the
+/// default dt, 4 × 10⁻³ at the stability limit): 1 % means something other
+/// than the step size went wrong.
+pub fn balance_threshold(scheme: Scheme) -> f64 {
+    match scheme {
+        Scheme::EulerTrapezoid => 0.10,
+        Scheme::VelocityVerlet => 0.01,
+    }
+}
+
+/// Warnings about a finished run whose numbers passed every check but whose
+/// physics did not: an energy balance that does not close, and a piston
+/// that drove into the slider further than the slider is long.
+pub fn run_warnings(p: &Params, r: &Results) -> Vec<String> {
+    let mut w = Vec::new();
+    if let Some(e) = r.energy.balance_error {
+        let limit = balance_threshold(p.scheme);
+        if e > limit {
+            w.push(format!(
+                "energy balance |ΔE − W + D| / W = {e:.3} exceeds {limit} for {:?}: the energy terms (and the dissipation) are not to be trusted; lower integrator.dt_safety (now dt = {:.3} of the stability limit){}",
+                p.scheme,
+                p.dt / p.dt_max,
+                if p.scheme == Scheme::EulerTrapezoid {
+                    " or use integrator.scheme = \"velocity-verlet\""
+                } else {
+                    ""
+                }
+            ));
+        }
+    }
+    if let Some(eps) = r.epsilon {
+        if eps > p.nx as f64 {
+            w.push(format!(
+                "ε = {eps:.3} l0 exceeds the slider's length X = {} l0: the piston drove through the trailing edge instead of pushing the slider, so µ and ε mean nothing; lower piston.v or raise piston.t_a",
+                p.nx
+            ));
+        }
+    }
+    w
 }
 
 /// The state a stepper starts from: at rest (MODEL §1). For velocity Verlet
@@ -219,6 +273,7 @@ pub struct Batch {
 pub struct RunMachine<'a> {
     system: &'a System,
     opts: &'a RunOptions,
+    backend: String,
     started: Instant,
     meas: Measurements,
     rows: Vec<Row>,
@@ -233,10 +288,10 @@ pub struct RunMachine<'a> {
 }
 
 impl<'a> RunMachine<'a> {
-    pub fn new(system: &'a System, opts: &'a RunOptions) -> Result<Self> {
+    pub fn new(system: &'a System, opts: &'a RunOptions, backend: String) -> Result<Self> {
         let p = &system.params;
         if let Some(d) = &opts.out_dir {
-            std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+            folder::prepare_run(d, opts.overwrite)?;
         }
         let ts = match &opts.out_dir {
             Some(d) => Some(TimeseriesWriter::create(&d.join("timeseries.csv"))?),
@@ -248,9 +303,10 @@ impl<'a> RunMachine<'a> {
             }
             _ => None,
         };
-        Ok(RunMachine {
+        let m = RunMachine {
             system,
             opts,
+            backend,
             started: Instant::now(),
             meas: Measurements::new(p),
             rows: Vec::new(),
@@ -261,7 +317,25 @@ impl<'a> RunMachine<'a> {
             pending: None,
             status: Status::Completed,
             done: false,
-        })
+        };
+        // A summary from the start: a run killed later leaves a folder that
+        // says "running", with the config it ran.
+        if let Some(d) = &opts.out_dir {
+            let r = m.meas.results(p.v);
+            let s = summary_json(
+                system,
+                &m.backend,
+                opts,
+                Status::Running,
+                None,
+                &r,
+                &[],
+                0,
+                0.0,
+            );
+            write_json(&d.join("summary.json"), &s)?;
+        }
+        Ok(m)
     }
 
     /// The next batch, or None when the run is over.
@@ -352,29 +426,41 @@ impl<'a> RunMachine<'a> {
     }
 
     /// Writes summary.json (also for a failed run) and returns the outcome;
-    /// `failure` is the error that stopped the run, returned again.
-    pub fn finish(mut self, backend: String, failure: Option<Error>) -> Result<RunOutcome> {
+    /// `failure` is the error that stopped the run, returned again (and kept
+    /// over a failure to write the summary, which is then appended to it).
+    pub fn finish(mut self, failure: Option<Error>) -> Result<RunOutcome> {
         self.reporter.finish();
         if failure.is_some() {
             self.status = Status::Failed;
         }
         let wall_time = self.started.elapsed().as_secs_f64();
         let results = self.meas.results(self.system.params.v);
+        let warnings = run_warnings(&self.system.params, &results);
         let summary = summary_json(
             self.system,
-            &backend,
+            &self.backend,
             self.opts,
             self.status,
             failure.as_ref(),
             &results,
+            &warnings,
             self.k,
             wall_time,
         );
-        if let Some(d) = &self.opts.out_dir {
-            write_json(&d.join("summary.json"), &summary)?;
-        }
-        if let Some(e) = failure {
-            return Err(e);
+        let written = match &self.opts.out_dir {
+            Some(d) => write_json(&d.join("summary.json"), &summary),
+            None => Ok(()),
+        };
+        match (failure, written) {
+            (Some(e), Ok(())) => return Err(e),
+            (Some(e), Err(w)) => {
+                return Err(Error::output(
+                    self.opts.out_dir.clone().unwrap_or_default(),
+                    format!("{e}; and then {w}"),
+                ))
+            }
+            (None, Err(w)) => return Err(w),
+            (None, Ok(())) => {}
         }
         Ok(RunOutcome {
             status: self.status,
@@ -382,6 +468,7 @@ impl<'a> RunMachine<'a> {
             rows: self.rows,
             steps_done: self.k,
             wall_time,
+            warnings,
             summary,
         })
     }
@@ -390,7 +477,7 @@ impl<'a> RunMachine<'a> {
 /// Runs the whole schedule of `system` on `stepper`, which must start at
 /// [`start_state`] in frame 0.
 pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Result<RunOutcome> {
-    let mut m = RunMachine::new(system, opts)?;
+    let mut m = RunMachine::new(system, opts, stepper.describe())?;
     let result: Result<()> = (|| {
         while let Some(b) = m.next(stepper.frame()) {
             if b.trajectory {
@@ -405,7 +492,7 @@ pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
         }
         Ok(())
     })();
-    m.finish(stepper.describe(), result.err())
+    m.finish(result.err())
 }
 
 /// The parameters in SI units, when the config gave physical scales.
@@ -435,6 +522,7 @@ fn summary_json(
     status: Status,
     failure: Option<&Error>,
     r: &Results,
+    run_warnings: &[String],
     steps_done: u64,
     wall_time: f64,
 ) -> serde_json::Value {
@@ -456,6 +544,7 @@ fn summary_json(
         "status": status,
         "error": failure.map(|e| e.to_string()),
         "config": opts.config,
+        "config_hash": p.fingerprint(),
         "params": p,
         "physical_params": physical_params(p),
         "derived": {
@@ -473,6 +562,6 @@ fn summary_json(
             "wall_time_s": wall_time,
             "particle_steps_per_s": if wall_time > 0.0 { ps / wall_time } else { 0.0 },
         },
-        "warnings": p.warnings,
+        "warnings": p.warnings.iter().chain(run_warnings).collect::<Vec<_>>(),
     })
 }

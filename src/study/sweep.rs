@@ -57,17 +57,30 @@ pub struct Range {
 /// The key that sweeps the resolution l0 at fixed physical size.
 pub const RESOLUTION_KEY: &str = "resolution.l0";
 
+/// The most runs one sweep may have (points × replicas). Each run is a
+/// folder and a row; beyond this a plan is almost surely a typo, and its
+/// expansion alone would take seconds.
+pub const MAX_RUNS: u64 = 10_000;
+
 impl SweepParam {
     /// The values this parameter takes, validated.
     pub fn expand(&self) -> Result<Vec<f64>> {
         let key = format!("sweep.param[{}]", self.key);
         let range = |r: &Range, log: bool| -> Result<Vec<f64>> {
-            if r.points < 1 {
+            if r.points < 1 || r.points as u64 > MAX_RUNS {
                 return Err(Error::config(
                     format!("{key}.points"),
                     r.points,
-                    "≥ 1",
-                    "a range needs at least one point",
+                    format!("[1, {MAX_RUNS}]"),
+                    "a range needs at least one point, and a sweep at most MAX_RUNS runs",
+                ));
+            }
+            if !(r.from.is_finite() && r.to.is_finite()) {
+                return Err(Error::config(
+                    format!("{key}.from / to"),
+                    format!("{} / {}", r.from, r.to),
+                    "finite numbers",
+                    "a range needs finite ends",
                 ));
             }
             if log && !(r.from > 0.0 && r.to > 0.0) {
@@ -142,9 +155,21 @@ pub struct RunSpec {
     pub config: std::result::Result<(Config, Params), String>,
 }
 
+impl RunSpec {
+    /// [`Params::fingerprint`] of the run's config, None when it did not
+    /// resolve. Each run folder records it; resume and merge reuse only
+    /// runs whose fingerprint matches.
+    pub fn fingerprint(&self) -> Option<String> {
+        self.config.as_ref().ok().map(|(_, p)| p.fingerprint())
+    }
+}
+
 /// A whole sweep, expanded.
 #[derive(Debug, Clone)]
 pub struct SweepPlan {
+    /// The config without its `[sweep]` table, overrides applied: what every
+    /// run shares (recorded in sweep_plan.json, compared by merge).
+    pub base: serde_json::Value,
     pub keys: Vec<String>,
     pub points: Vec<Vec<f64>>,
     pub replicas: u32,
@@ -159,14 +184,7 @@ impl SweepPlan {
         overrides: &[String],
         config_dir: Option<&Path>,
     ) -> Result<Self> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse {
-            path: origin.to_string(),
-            message: e.to_string(),
-        })?;
-        for o in overrides {
-            crate::config::apply_override(&mut table, o)?;
-        }
-        let cfg = Config::from_table(table.clone(), origin)?;
+        let (mut table, cfg) = crate::config::load_table(text, origin, overrides)?;
         let Some(sweep) = cfg.sweep.clone() else {
             return Err(Error::config(
                 "sweep",
@@ -199,8 +217,40 @@ impl SweepPlan {
             .iter()
             .map(|p| p.expand())
             .collect::<Result<Vec<_>>>()?;
-        if keys.iter().any(|k| k == RESOLUTION_KEY) && cfg.units != UnitSystem::Si {
-            return Err(Error::config("sweep.param.key", RESOLUTION_KEY, "a config with units = \"si\"", "a resolution sweep keeps the physical size fixed, so it needs physical units (material.l0 in m)"));
+        let runs_total = lists
+            .iter()
+            .fold(replicas as u64, |n, l| n.saturating_mul(l.len() as u64));
+        if runs_total > MAX_RUNS {
+            return Err(Error::config(
+                "sweep",
+                format!("{runs_total} runs"),
+                format!("at most {MAX_RUNS} runs (points × replicas)"),
+                "split the sweep into several configs",
+            ));
+        }
+        for (i, (k, list)) in keys.iter().zip(&lists).enumerate() {
+            if keys[..i].contains(k) {
+                return Err(Error::config(
+                    "sweep.param.key",
+                    format!("{k:?}"),
+                    "each key once",
+                    "the key is swept twice; give all its values in one [[sweep.param]]",
+                ));
+            }
+            check_key(&table, k, list[0], origin)?;
+        }
+        if keys.iter().any(|k| k == RESOLUTION_KEY) {
+            if cfg.units != UnitSystem::Si {
+                return Err(Error::config("sweep.param.key", RESOLUTION_KEY, "a config with units = \"si\"", "a resolution sweep keeps the physical size fixed, so it needs physical units (material.l0 in m)"));
+            }
+            if cfg.material.l0.is_none() {
+                return Err(Error::config(
+                    "material.l0",
+                    "(missing)",
+                    "the l0 [m] at which slider.x and slider.y are given",
+                    "a resolution.l0 sweep scales X and Y from it to keep the slider's physical size",
+                ));
+            }
         }
         // Cartesian product, the first key varying slowest.
         let mut points: Vec<Vec<f64>> = vec![vec![]];
@@ -233,6 +283,7 @@ impl SweepPlan {
             }
         }
         Ok(SweepPlan {
+            base: serde_json::to_value(&table).unwrap_or_default(),
             keys,
             points,
             replicas,
@@ -242,7 +293,7 @@ impl SweepPlan {
 
     /// Loads and expands a sweep config file.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::config::read_config_text(path)?;
         Self::from_text(&text, &path.display().to_string(), overrides, path.parent())
     }
 
@@ -284,8 +335,26 @@ fn point_config(
         if k == RESOLUTION_KEY {
             let l0_0 = cfg.material.l0.unwrap_or(*v);
             let scale = l0_0 / v;
-            let nx = ((cfg.slider.x as f64 * scale).round() as i64).max(1);
-            let ny = ((cfg.slider.y as f64 * scale).round() as i64).max(1);
+            let side = |key: &str, n: u32| -> Result<i64> {
+                let x = n as f64 * scale;
+                let r = x.round();
+                if !(r >= 1.0 && r <= (1u64 << 24) as f64) {
+                    return Err(Error::config(
+                        RESOLUTION_KEY,
+                        format!("{v:e} m"),
+                        format!(
+                            "l0 ≤ {:e} m, so that {key} ≥ 1",
+                            l0_0 * n as f64 / 0.5
+                        ),
+                        format!(
+                            "{key} = {n} at material.l0 = {l0_0:e} m becomes {x:.3} spheres at this l0"
+                        ),
+                    ));
+                }
+                Ok(r as i64)
+            };
+            let nx = side("slider.x", cfg.slider.x)?;
+            let ny = side("slider.y", cfg.slider.y)?;
             set_value(&mut t, "material.l0", toml::Value::Float(*v))?;
             set_value(&mut t, "slider.x", toml::Value::Integer(nx))?;
             set_value(&mut t, "slider.y", toml::Value::Integer(ny))?;
@@ -310,4 +379,44 @@ fn point_config(
     let c = Config::from_table(t, origin)?;
     let p = resolve(&c, config_dir)?;
     Ok((c, p))
+}
+
+/// Checks before any run that `key` names a config field that takes a
+/// number (as a float, or an integer for integer fields such as slider.x),
+/// so that a typo fails the whole sweep at once instead of every run.
+fn check_key(table: &toml::Table, key: &str, value: f64, origin: &str) -> Result<()> {
+    if key == RESOLUTION_KEY {
+        return Ok(());
+    }
+    let refuse = |why: String| {
+        Err(Error::config(
+            "sweep.param.key",
+            format!("{key:?}"),
+            "a numeric config key such as piston.v, load.g, material.q or resolution.l0 (docs/config.md)",
+            why,
+        ))
+    };
+    if key == "base.seed" {
+        return refuse(
+            "the base seed is set per replica (base.seed + r); use sweep.replicas".into(),
+        );
+    }
+    if key == "sweep" || key.starts_with("sweep.") {
+        return refuse("the [sweep] table itself cannot be swept".into());
+    }
+    let probe = |v: toml::Value| -> Result<()> {
+        let mut t = table.clone();
+        set_value(&mut t, key, v)?;
+        Config::from_table(t, origin).map(|_| ())
+    };
+    let as_float = probe(toml::Value::Float(value));
+    let as_int = (value.fract() == 0.0 && value.abs() < 9.0e15)
+        .then(|| probe(toml::Value::Integer(value as i64)));
+    match (as_float, as_int) {
+        (Ok(()), _) | (_, Some(Ok(()))) => Ok(()),
+        (Err(e), _) => refuse(match e {
+            Error::Parse { message, .. } => message,
+            other => other.to_string(),
+        }),
+    }
 }

@@ -2,6 +2,11 @@
 //! with its summary.json, timeseries.csv and µ(t) plot), independent runs on
 //! all CPU cores or one after another on a GPU, resumable, shardable; then
 //! the aggregation over replicas, the fits and the plots.
+//!
+//! Every run folder records the fingerprint of the config it ran
+//! ([`crate::config::Params::fingerprint`]), and so does sweep_plan.json for
+//! every run of the plan: `--resume`, `merge` and the aggregation reuse a
+//! run only when the two match.
 
 use super::fit::{self, MeanCi};
 use super::sweep::{RunSpec, SweepPlan, RESOLUTION_KEY};
@@ -11,8 +16,9 @@ use crate::error::{Error, Result};
 use crate::gpu::{
     EnsReq, Ensemble, GpuContext, GpuOptions, GpuStepper, ENSEMBLE_MAX_SPHERES, WALLS_CAP,
 };
+use crate::output::folder::{self, json_diff, Reuse, RUNS_DIR, RUN_FILES};
 use crate::output::plot::{self, ErrPoint, Labels};
-use crate::output::write_json;
+use crate::output::{csv_error, write_atomic, write_json};
 use crate::stepper::Stepper;
 use crate::System;
 use serde_json::{json, Value};
@@ -34,8 +40,11 @@ pub enum Executor {
 pub struct SweepOptions {
     pub out: PathBuf,
     pub executor: Executor,
-    /// Skip runs whose summary.json says completed.
+    /// Continue the sweep in `out`: skip its completed runs of the same
+    /// config, rerun the others; refuse runs of another config.
     pub resume: bool,
+    /// Remove the sweep in `out` (its own files only) and start again.
+    pub overwrite: bool,
     /// Shard k of n (1-based); (1, 1) is the whole sweep.
     pub shard: (usize, usize),
     pub interrupt: Option<Arc<AtomicBool>>,
@@ -54,29 +63,95 @@ pub struct SweepOutcome {
 }
 
 fn run_dir(out: &Path, id: &str) -> PathBuf {
-    out.join("runs").join(id)
+    out.join(RUNS_DIR).join(id)
 }
 
 fn read_json(path: &Path) -> Option<Value> {
     serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
-fn completed(out: &Path, id: &str) -> bool {
-    read_json(&run_dir(out, id).join("summary.json")).is_some_and(|v| v["status"] == "completed")
+/// A fingerprint as recorded in JSON (null for a run that did not resolve).
+fn hash_json(h: Option<String>) -> Value {
+    h.map(Value::String).unwrap_or(Value::Null)
 }
 
-/// The plan as written to `sweep_plan.json` (for merge and plot).
-fn plan_json(plan: &SweepPlan) -> Value {
+/// Whether the run folder holds a completed run of the planned config.
+fn completed(out: &Path, spec: &RunSpec) -> bool {
+    read_json(&run_dir(out, &spec.id).join("summary.json")).is_some_and(|v| {
+        v["status"] == "completed" && v["config_hash"] == hash_json(spec.fingerprint())
+    })
+}
+
+/// The plan as written to `sweep_plan.json` (for resume, merge and plot):
+/// the shared config, the swept values, each run's seed and fingerprint,
+/// and which shard this folder holds.
+fn plan_json(plan: &SweepPlan, shard: (usize, usize)) -> Value {
     json!({
+        "base_config": plan.base,
         "keys": plan.keys,
         "replicas": plan.replicas,
         "points": plan.points,
+        "shard": [shard.0, shard.1],
         "runs": plan.runs.iter().map(|r| json!({
             "index": r.index, "id": r.id, "point": r.point, "replica": r.replica,
             "seed": r.seed, "values": r.values,
+            "config_hash": hash_json(r.fingerprint()),
             "particle_steps": r.config.as_ref().ok().map(|(_, p)| p.particle_steps()),
         })).collect::<Vec<_>>(),
     })
+}
+
+/// Before a resumed sweep starts: every run folder in `out` must be a run of
+/// `plan` that ran the config the plan now gives it. Lists the others.
+fn check_resumable(plan: &SweepPlan, out: &Path) -> Result<()> {
+    let mut conflicts = vec![];
+    let mut names: Vec<String> = std::fs::read_dir(out.join(RUNS_DIR))
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    for name in names {
+        let Some(spec) = plan.runs.iter().find(|r| r.id == name) else {
+            conflicts.push(format!(
+                "runs/{name} is not a run of this sweep (it has {} runs)",
+                plan.runs.len()
+            ));
+            continue;
+        };
+        // A folder without a summary was killed before its run started.
+        let Some(s) = read_json(&run_dir(out, &name).join("summary.json")) else {
+            continue;
+        };
+        if s["config_hash"] != hash_json(spec.fingerprint()) {
+            let planned = spec
+                .config
+                .as_ref()
+                .ok()
+                .and_then(|(c, _)| serde_json::to_value(c).ok())
+                .unwrap_or(Value::Null);
+            let mut d = json_diff(&s["config"], &planned, 3);
+            if d.is_empty() {
+                d = vec!["the resolved parameters differ".into()];
+            }
+            conflicts.push(format!("runs/{name} ran another config ({})", d.join("; ")));
+        }
+    }
+    if conflicts.is_empty() {
+        return Ok(());
+    }
+    let n = conflicts.len();
+    conflicts.truncate(5);
+    Err(Error::output(
+        out,
+        format!(
+            "--resume: {n} run folder(s) do not belong to the sweep as now configured: {}{}; a resumed sweep reuses only runs of the same config, so choose another --out, or pass --overwrite (instead of --resume) to start again",
+            conflicts.join("; "),
+            if n > 5 { "; …" } else { "" }
+        ),
+    ))
 }
 
 /// Runs the shard's runs of `plan` into `opts.out`, then aggregates every run
@@ -84,11 +159,33 @@ fn plan_json(plan: &SweepPlan) -> Value {
 pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> {
     let (k, n) = opts.shard;
     let mine = plan.shard(k, n)?;
-    std::fs::create_dir_all(opts.out.join("runs")).map_err(|e| Error::io(&opts.out, e))?;
-    write_json(&opts.out.join("sweep_plan.json"), &plan_json(plan))?;
+    if opts.resume && opts.overwrite {
+        return Err(Error::config(
+            "--resume / --overwrite",
+            "both",
+            "one of the two",
+            "--resume continues the sweep in the folder, --overwrite replaces it",
+        ));
+    }
+    if !mine.is_empty() && mine.iter().all(|r| r.config.is_err()) {
+        let e = mine[0].config.as_ref().err().cloned().unwrap_or_default();
+        return Err(Error::output(
+            &opts.out,
+            format!("no run of this sweep resolves, so none was started; the first error: {e}"),
+        ));
+    }
+    let reuse = match (opts.resume, opts.overwrite) {
+        (true, _) => Reuse::Resume,
+        (_, true) => Reuse::Overwrite,
+        _ => Reuse::Refuse,
+    };
+    if folder::prepare_sweep(&opts.out, reuse)? {
+        check_resumable(plan, &opts.out)?;
+    }
+    write_json(&opts.out.join("sweep_plan.json"), &plan_json(plan, (k, n)))?;
     let todo: Vec<_> = mine
         .iter()
-        .filter(|r| !(opts.resume && completed(&opts.out, &r.id)))
+        .filter(|r| !(opts.resume && completed(&opts.out, r)))
         .copied()
         .collect();
     let mut outcome = SweepOutcome {
@@ -204,6 +301,8 @@ fn run_options(spec: &RunSpec, opts: &SweepOptions) -> Option<RunOptions> {
         interrupt: opts.interrupt.clone(),
         config: Some(cfg.clone()),
         keep_rows: false,
+        // The sweep decided to (re)run this run: its old files go.
+        overwrite: true,
     })
 }
 
@@ -212,7 +311,7 @@ fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -
     let dir = run_dir(&opts.out, &spec.id);
     let (Ok((_, params)), Some(ro)) = (&spec.config, run_options(spec, opts)) else {
         let e = spec.config.as_ref().err().cloned().unwrap_or_default();
-        write_failed(&dir, &e);
+        write_failed(&dir, spec, &e);
         return false;
     };
     // Errors before the run starts are recorded here; the run records its
@@ -234,7 +333,7 @@ fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -
     let (sys, mut stepper) = match started {
         Ok(s) => s,
         Err(e) => {
-            write_failed(&dir, &e.to_string());
+            write_failed(&dir, spec, &e.to_string());
             return false;
         }
     };
@@ -245,13 +344,22 @@ fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -
     o.status == super::Status::Completed
 }
 
-/// Records a run that could not start or finish, with its error, so the
-/// sweep goes on and runs.csv lists it as failed.
-fn write_failed(dir: &Path, error: &str) {
-    let _ = std::fs::create_dir_all(dir);
+/// Records a run that could not start or finish, with its error and the
+/// config it was given, so the sweep goes on and runs.csv lists it as
+/// failed.
+fn write_failed(dir: &Path, spec: &RunSpec, error: &str) {
+    if folder::prepare_run(dir, true).is_err() {
+        return;
+    }
+    let config = spec.config.as_ref().ok().map(|(c, _)| c);
     let _ = write_json(
         &dir.join("summary.json"),
-        &json!({"status": "failed", "error": error}),
+        &json!({
+            "status": "failed",
+            "error": error,
+            "config": config,
+            "config_hash": hash_json(spec.fingerprint()),
+        }),
     );
 }
 
@@ -284,8 +392,8 @@ fn run_ensemble(
         .zip(&ropts)
         .zip(specs)
         .map(|((s, o), r)| {
-            RunMachine::new(s, o)
-                .map_err(|e| write_failed(&run_dir(&opts.out, &r.id), &e.to_string()))
+            RunMachine::new(s, o, label.clone())
+                .map_err(|e| write_failed(&run_dir(&opts.out, &r.id), r, &e.to_string()))
                 .ok()
         })
         .collect();
@@ -305,10 +413,10 @@ fn run_ensemble(
                 None => {
                     if let Some(m) = machines[s].take() {
                         let dir = run_dir(&opts.out, &specs[s].id);
-                        done[s] = match m.finish(label.clone(), None) {
+                        done[s] = match m.finish(None) {
                             Ok(o) => o.status == super::Status::Completed,
                             Err(e) => {
-                                write_failed(&dir, &e.to_string());
+                                write_failed(&dir, specs[s], &e.to_string());
                                 false
                             }
                         };
@@ -352,7 +460,7 @@ fn run_ensemble(
                 Ok(None) => {}
                 Err(e) => {
                     if let Some(m) = machines[s].take() {
-                        let _ = m.finish(label.clone(), Some(e));
+                        let _ = m.finish(Some(e));
                     }
                 }
             }
@@ -402,9 +510,11 @@ fn num(v: &Value) -> Option<f64> {
 /// under `out` and its sweep_plan.json. Deterministic: the same run folders
 /// give the same files, however they were produced (sharded or not).
 pub fn aggregate(out: &Path) -> Result<()> {
-    let plan = read_json(&out.join("sweep_plan.json")).ok_or_else(|| Error::Output {
-        path: out.join("sweep_plan.json"),
-        message: "missing or unreadable: not a sweep folder".into(),
+    let plan = read_json(&out.join("sweep_plan.json")).ok_or_else(|| {
+        Error::output(
+            out.join("sweep_plan.json"),
+            "missing or unreadable: not a sweep folder",
+        )
     })?;
     let keys: Vec<String> = plan["keys"]
         .as_array()
@@ -418,10 +528,7 @@ pub fn aggregate(out: &Path) -> Result<()> {
     let points = plan["points"].as_array().cloned().unwrap_or_default();
 
     let csv_path = out.join("runs.csv");
-    let mut w = csv::Writer::from_path(&csv_path).map_err(|e| Error::Output {
-        path: csv_path.clone(),
-        message: e.to_string(),
-    })?;
+    let mut w = csv::Writer::from_writer(vec![]);
     let mut header: Vec<String> = vec![
         "index".into(),
         "id".into(),
@@ -450,17 +557,29 @@ pub fn aggregate(out: &Path) -> Result<()> {
         ]
         .map(String::from),
     );
-    let csv_err = |e: csv::Error| Error::Output {
-        path: csv_path.clone(),
-        message: e.to_string(),
-    };
+    let csv_err = |e: csv::Error| csv_error(&csv_path, e);
     w.write_record(&header).map_err(csv_err)?;
     // Per point: the completed runs' summaries.
     let mut per_point: Vec<Vec<Value>> = vec![vec![]; points.len()];
+    let (mut n_completed, mut n_failed) = (0usize, 0usize);
     for r in &runs {
         let id = r["id"].as_str().unwrap_or("");
         let s = read_json(&run_dir(out, id).join("summary.json"));
         let Some(s) = s else { continue };
+        if s["config_hash"] != r["config_hash"] {
+            return Err(Error::output(
+                run_dir(out, id),
+                format!(
+                    "ran config {} but sweep_plan.json gives this run config {}: a sweep aggregates only runs of its own configs; rerun the sweep with --overwrite, or remove the folder",
+                    s["config_hash"], r["config_hash"]
+                ),
+            ));
+        }
+        match s["status"].as_str() {
+            Some("completed") => n_completed += 1,
+            Some("failed") => n_failed += 1,
+            _ => {}
+        }
         let res = &s["results"];
         let f = |v: &Value| v.as_f64().map(|x| format!("{x:e}")).unwrap_or_default();
         let mut rec: Vec<String> = vec![
@@ -501,7 +620,10 @@ pub fn aggregate(out: &Path) -> Result<()> {
             }
         }
     }
-    w.flush().map_err(|e| Error::io(&csv_path, e))?;
+    let bytes = w
+        .into_inner()
+        .map_err(|e| Error::output(&csv_path, e.to_string()))?;
+    write_atomic(&csv_path, &bytes)?;
 
     let stat = |list: &[Value], f: &dyn Fn(&Value) -> Option<f64>| -> Option<MeanCi> {
         let v: Vec<f64> = list.iter().filter_map(f).collect();
@@ -621,65 +743,213 @@ pub fn aggregate(out: &Path) -> Result<()> {
             _ => {}
         }
     }
+    let missing = runs.len() - n_completed - n_failed;
     write_json(
         &out.join("sweep.json"),
-        &json!({"keys": keys, "replicas": plan["replicas"], "points": agg, "fits": fits}),
+        &json!({
+            "keys": keys, "replicas": plan["replicas"],
+            "runs_planned": runs.len(), "runs_completed": n_completed,
+            "runs_failed": n_failed, "runs_missing": missing, "complete": missing == 0,
+            "points": agg, "fits": fits,
+        }),
     )
 }
 
-/// Combines shard folders (each from `sweep --shard K/N`) into `out`, then
-/// aggregates: the result equals that of the unsharded sweep.
-pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<()> {
-    let mut plan: Option<Value> = None;
-    for d in shards {
-        let p = read_json(&d.join("sweep_plan.json")).ok_or_else(|| Error::Output {
-            path: d.join("sweep_plan.json"),
-            message: "missing: not a sweep folder".into(),
-        })?;
-        match &plan {
-            None => plan = Some(p),
-            Some(q) if *q != p => {
-                return Err(Error::Output { path: d.clone(), message: "its sweep_plan.json differs from the first shard's: shards of different sweeps cannot be merged".into() })
-            }
-            _ => {}
-        }
+/// Options of [`merge`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MergeOptions {
+    /// Merge even when shards or runs are missing (sweep.json then says
+    /// `"complete": false`).
+    pub partial: bool,
+    /// Replace the results of an earlier merge or sweep in the output folder.
+    pub overwrite: bool,
+}
+
+/// What a merge found.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MergeOutcome {
+    /// Runs of the plan with a result (completed or failed).
+    pub runs: usize,
+    /// Runs of the plan without one.
+    pub missing: usize,
+}
+
+/// The shard `[k, n]` that a sweep_plan.json says its folder holds.
+fn shard_of(plan: &Value, dir: &Path) -> Result<(u64, u64)> {
+    match (plan["shard"][0].as_u64(), plan["shard"][1].as_u64()) {
+        (Some(k), Some(n)) if k >= 1 && k <= n => Ok((k, n)),
+        _ => Err(Error::output(
+            dir.join("sweep_plan.json"),
+            "does not say which shard it holds (an older slidefric-gpu made it, or it was edited); rerun that shard with `sweep --shard K/N --resume`",
+        )),
     }
-    let Some(plan) = plan else {
+}
+
+/// Combines shard folders (each from `sweep --shard K/N`) into `out`, then
+/// aggregates: the result equals that of the unsharded sweep. Refuses an
+/// `out` that is one of the shards or inside one (a merge never writes into
+/// its inputs), shards of different sweeps (any key of the config, not only
+/// the swept ones), a shard given twice, and an incomplete set of shards or
+/// runs unless `opts.partial`.
+pub fn merge(out: &Path, shards: &[PathBuf], opts: MergeOptions) -> Result<MergeOutcome> {
+    if shards.is_empty() {
         return Err(Error::config(
             "merge",
             "(no folders)",
             "one or more shard folders",
             "nothing to merge",
         ));
-    };
-    std::fs::create_dir_all(out.join("runs")).map_err(|e| Error::io(out, e))?;
-    write_json(&out.join("sweep_plan.json"), &plan)?;
+    }
+    let out_abs = folder::absolute(out);
+    let mut seen: Vec<PathBuf> = vec![];
     for d in shards {
-        let Ok(entries) = std::fs::read_dir(d.join("runs")) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let src = e.path();
-            let dst = out.join("runs").join(e.file_name());
-            if src == dst || !src.join("summary.json").exists() {
+        let a = folder::absolute(d);
+        if out_abs == a || out_abs.starts_with(&a) {
+            return Err(Error::output(
+                out,
+                format!(
+                    "is the shard folder {} or inside it: a merge never writes into its inputs; choose an --out outside every shard",
+                    d.display()
+                ),
+            ));
+        }
+        if a.starts_with(out_abs.join(RUNS_DIR)) {
+            return Err(Error::output(
+                d,
+                format!("lies inside {}/runs, which the merge writes", out.display()),
+            ));
+        }
+        if seen.contains(&a) {
+            return Err(Error::output(d, "is given twice"));
+        }
+        seen.push(a);
+    }
+    // One sweep: every plan equal but for the shard it holds.
+    let mut plans = vec![];
+    for d in shards {
+        let p = read_json(&d.join("sweep_plan.json")).ok_or_else(|| {
+            Error::output(
+                d.join("sweep_plan.json"),
+                "missing or unreadable: not a sweep folder",
+            )
+        })?;
+        plans.push((shard_of(&p, d)?, p));
+    }
+    let strip = |p: &Value| {
+        let mut p = p.clone();
+        if let Some(o) = p.as_object_mut() {
+            o.remove("shard");
+        }
+        p
+    };
+    let first = strip(&plans[0].1);
+    for (d, (_, p)) in shards.iter().zip(&plans).skip(1) {
+        let diff = json_diff(&first, &strip(p), 4);
+        if !diff.is_empty() {
+            return Err(Error::output(
+                d,
+                format!(
+                    "is a shard of another sweep than {} ({}): shards of different sweeps cannot be merged",
+                    shards[0].display(),
+                    diff.join("; ")
+                ),
+            ));
+        }
+    }
+    let n = plans[0].0 .1;
+    let mut by_k: Vec<Option<&PathBuf>> = vec![None; n as usize];
+    for (d, ((k, nn), _)) in shards.iter().zip(&plans) {
+        if *nn != n {
+            return Err(Error::output(
+                d,
+                format!(
+                    "holds shard {k}/{nn}, but {} holds one of {n}",
+                    shards[0].display()
+                ),
+            ));
+        }
+        if let Some(other) = by_k[*k as usize - 1] {
+            return Err(Error::output(
+                d,
+                format!("holds shard {k}/{n}, as {} does", other.display()),
+            ));
+        }
+        by_k[*k as usize - 1] = Some(d);
+    }
+    // Each run's result: a completed copy over a failed one, of the
+    // planned config only.
+    let runs = first["runs"].as_array().cloned().unwrap_or_default();
+    let mut chosen: Vec<(String, PathBuf)> = vec![];
+    let mut missing = vec![];
+    for r in &runs {
+        let id = r["id"].as_str().unwrap_or_default().to_string();
+        let mut best: Option<(bool, PathBuf)> = None;
+        for d in shards {
+            let src = run_dir(d, &id);
+            let Some(s) = read_json(&src.join("summary.json")) else {
                 continue;
-            }
-            // A completed run wins over an interrupted or failed copy.
-            let done = |d: &Path| {
-                read_json(&d.join("summary.json")).is_some_and(|v| v["status"] == "completed")
             };
-            if done(&dst) && !done(&src) {
-                continue;
+            if s["config_hash"] != r["config_hash"] {
+                return Err(Error::output(
+                    &src,
+                    "ran another config than its sweep_plan.json gives it: that shard folder mixes sweeps; rerun it with --overwrite",
+                ));
             }
-            std::fs::create_dir_all(&dst).map_err(|e| Error::io(&dst, e))?;
-            for f in std::fs::read_dir(&src)
-                .map_err(|e| Error::io(&src, e))?
-                .flatten()
-            {
-                std::fs::copy(f.path(), dst.join(f.file_name()))
-                    .map_err(|e| Error::io(f.path(), e))?;
+            let done = s["status"] == "completed";
+            if (done || s["status"] == "failed") && best.as_ref().is_none_or(|b| done && !b.0) {
+                best = Some((done, src));
+            }
+        }
+        match best {
+            Some((_, src)) => chosen.push((id, src)),
+            None => missing.push(id),
+        }
+    }
+    let absent: Vec<String> = (1..=n)
+        .filter(|k| by_k[*k as usize - 1].is_none())
+        .map(|k| format!("{k}/{n}"))
+        .collect();
+    if (!absent.is_empty() || !missing.is_empty()) && !opts.partial {
+        let mut why = vec![];
+        if !absent.is_empty() {
+            why.push(format!("shard(s) {} not given", absent.join(", ")));
+        }
+        if !missing.is_empty() {
+            let shown: Vec<&str> = missing.iter().take(4).map(String::as_str).collect();
+            why.push(format!(
+                "{} of {} runs have no result ({}{})",
+                missing.len(),
+                runs.len(),
+                shown.join(", "),
+                if missing.len() > 4 { ", …" } else { "" }
+            ));
+        }
+        return Err(Error::output(
+            out,
+            format!(
+                "the shards are incomplete: {}; merging them would give part of a sweep. Give every shard (after `sweep --resume` of the unfinished ones), or pass --partial",
+                why.join("; ")
+            ),
+        ));
+    }
+    folder::prepare_merge(out, opts.overwrite)?;
+    let mut plan = plans[0].1.clone();
+    plan["shard"] = json!([1, 1]);
+    write_json(&out.join("sweep_plan.json"), &plan)?;
+    for (id, src) in &chosen {
+        let dst = run_dir(out, id);
+        folder::prepare_run(&dst, false)?;
+        for f in RUN_FILES {
+            let from = src.join(f);
+            if from.exists() {
+                let bytes = std::fs::read(&from).map_err(|e| Error::read(&from, e))?;
+                write_atomic(&dst.join(f), &bytes)?;
             }
         }
     }
-    aggregate(out)
+    aggregate(out)?;
+    Ok(MergeOutcome {
+        runs: chosen.len(),
+        missing: missing.len(),
+    })
 }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Starts a one-node SLURM on localhost (SLURM-NOTES.md), runs a small sweep
-# with configs/slurm/sweep-array.sbatch as a 3-task array plus the merge job,
+# with configs/slurm/sweep-array.sbatch as a 3-task stepped array (ids 0, 2,
+# 4: shards 1, 2, 3) plus the merge job,
 # and leaves the merged result in $1/merged. Called by tests/slurm.rs.
 set -euo pipefail
 WORK=$1
@@ -61,7 +62,7 @@ cd "$ROOT"
 CFG=$WORK/sweep.toml
 OUT=$WORK/out
 export SLIDEFRIC_BIN=$BIN NODEVICE_SELECT=1
-J=$(sbatch --parsable --array=1-3 --chdir="$WORK" configs/slurm/sweep-array.sbatch "$CFG" "$OUT" --backend cpu --threads 1)
+J=$(sbatch --parsable --array=0-4:2 --chdir="$WORK" configs/slurm/sweep-array.sbatch "$CFG" "$OUT" --backend cpu --threads 1)
 M=$(sbatch --parsable --dependency=afterok:"$J" --kill-on-invalid-dep=yes --export=ALL,MODE=merge --chdir="$WORK" configs/slurm/sweep-array.sbatch "$CFG" "$OUT")
 for _ in $(seq 600); do
   [ -z "$(squeue -h -j "$J","$M" 2>/dev/null)" ] && break

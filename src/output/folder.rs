@@ -1,0 +1,326 @@
+//! Output folders. A folder's files always come from one run (or one sweep,
+//! or one merge): a folder that already holds results is refused unless the
+//! user asks to replace them, and then only the files this program writes
+//! are removed, never anything else.
+
+use crate::error::{Error, Result};
+use std::path::{Component, Path, PathBuf};
+
+/// The files a run writes into its folder.
+pub const RUN_FILES: &[&str] = &[
+    "summary.json",
+    "timeseries.csv",
+    "trajectory.xyz",
+    "mu_t.png",
+    "mu_t.svg",
+];
+
+/// The files a sweep or a merge writes at the top of its folder, beside
+/// `runs/` (one run folder per run).
+pub const SWEEP_FILES: &[&str] = &[
+    "sweep_plan.json",
+    "runs.csv",
+    "sweep.json",
+    "mu_v.png",
+    "mu_v.svg",
+    "load.png",
+    "load.svg",
+    "mu_l0.png",
+    "mu_l0.svg",
+];
+
+/// The folder of runs inside a sweep folder.
+pub const RUNS_DIR: &str = "runs";
+
+/// The names in `dir`, sorted; none when it does not exist.
+fn names(dir: &Path) -> Result<Vec<String>> {
+    match std::fs::read_dir(dir) {
+        Ok(rd) => {
+            let mut v: Vec<String> = rd
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect();
+            v.sort();
+            Ok(v)
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(vec![]),
+        Err(e) if dir.is_file() => Err(Error::output(
+            dir,
+            format!("is a file, not a folder ({e}); choose another --out"),
+        )),
+        Err(e) => Err(Error::read(dir, e)),
+    }
+}
+
+/// A temporary file of an atomic write that a killed process left behind.
+fn is_tmp(name: &str) -> bool {
+    name.ends_with(".tmp") || name.contains(".tmp.")
+}
+
+fn listing(names: &[String]) -> String {
+    const SHOWN: usize = 6;
+    let mut s = names
+        .iter()
+        .take(SHOWN)
+        .cloned()
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > SHOWN {
+        s += &format!(" and {} more", names.len() - SHOWN);
+    }
+    s
+}
+
+/// Whether `dir` holds only what one run writes.
+fn is_run_folder(dir: &Path) -> Result<bool> {
+    Ok(names(dir)?
+        .iter()
+        .all(|n| RUN_FILES.contains(&n.as_str()) || is_tmp(n)))
+}
+
+fn remove(path: &Path) -> Result<()> {
+    let r = if path.is_dir() {
+        std::fs::remove_dir_all(path)
+    } else {
+        std::fs::remove_file(path)
+    };
+    r.map_err(|e| Error::remove(path, e))
+}
+
+fn create(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::mkdir(dir, e))
+}
+
+/// Prepares the folder of one run: creates it, or, when it already holds
+/// files, refuses unless `overwrite`, and then removes the files of the run
+/// that was there. Files that no run writes are never removed: their folder
+/// is refused even with `overwrite`.
+pub fn prepare_run(dir: &Path, overwrite: bool) -> Result<()> {
+    let present = names(dir)?;
+    if present.is_empty() {
+        return create(dir);
+    }
+    if !overwrite {
+        return Err(Error::output(
+            dir,
+            format!(
+                "already holds {}: a folder's files must come from one run; choose another --out, or pass --overwrite to replace that run",
+                listing(&present)
+            ),
+        ));
+    }
+    let foreign: Vec<String> = present
+        .iter()
+        .filter(|n| !(RUN_FILES.contains(&n.as_str()) || is_tmp(n)))
+        .cloned()
+        .collect();
+    if !foreign.is_empty() {
+        return Err(Error::output(
+            dir,
+            format!(
+                "holds files that slidefric-gpu does not write ({}); --overwrite replaces only a run's own files, so choose another --out",
+                listing(&foreign)
+            ),
+        ));
+    }
+    for n in present {
+        remove(&dir.join(n))?;
+    }
+    Ok(())
+}
+
+/// The sweep or merge outputs present in `dir` (its [`SWEEP_FILES`],
+/// `runs/` and temporaries), and the other entries.
+fn sweep_entries(dir: &Path) -> Result<(Vec<String>, Vec<String>)> {
+    let (mut ours, mut other) = (vec![], vec![]);
+    for n in names(dir)? {
+        if SWEEP_FILES.contains(&n.as_str()) || n == RUNS_DIR || is_tmp(&n) {
+            ours.push(n);
+        } else {
+            other.push(n);
+        }
+    }
+    Ok((ours, other))
+}
+
+/// Removes a sweep's outputs from `dir` after checking that `runs/` holds
+/// only run folders.
+fn clear_sweep(dir: &Path, ours: &[String]) -> Result<()> {
+    let runs = dir.join(RUNS_DIR);
+    for n in names(&runs)? {
+        let d = runs.join(&n);
+        if !(d.is_dir() && is_run_folder(&d)?) {
+            return Err(Error::output(
+                &d,
+                "is not a run folder of slidefric-gpu (it holds other files); --overwrite removes only a sweep's own files, so choose another --out",
+            ));
+        }
+    }
+    for n in ours {
+        remove(&dir.join(n))?;
+    }
+    Ok(())
+}
+
+/// How a sweep treats a folder that already holds one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reuse {
+    /// Refuse a folder with anything in it.
+    Refuse,
+    /// Continue the sweep that is there (the caller checks its runs).
+    Resume,
+    /// Remove the sweep that is there and start again.
+    Overwrite,
+}
+
+/// Prepares a sweep folder. Returns whether a sweep to resume is there.
+pub fn prepare_sweep(dir: &Path, reuse: Reuse) -> Result<bool> {
+    let (ours, other) = sweep_entries(dir)?;
+    if ours.is_empty() && other.is_empty() {
+        create(&dir.join(RUNS_DIR))?;
+        return Ok(false);
+    }
+    if !other.is_empty() {
+        return Err(Error::output(
+            dir,
+            format!(
+                "holds files that a sweep does not write ({}); a folder's files must come from one sweep, so choose another --out",
+                listing(&other)
+            ),
+        ));
+    }
+    match reuse {
+        Reuse::Refuse => Err(Error::output(
+            dir,
+            format!(
+                "already holds a sweep ({}); pass --resume to continue it, --overwrite to start it again, or choose another --out",
+                listing(&ours)
+            ),
+        )),
+        Reuse::Resume => {
+            if !dir.join("sweep_plan.json").exists() {
+                return Err(Error::output(
+                    dir,
+                    "has sweep files but no sweep_plan.json, so there is nothing to resume; pass --overwrite to start again or choose another --out",
+                ));
+            }
+            create(&dir.join(RUNS_DIR))?;
+            Ok(true)
+        }
+        Reuse::Overwrite => {
+            clear_sweep(dir, &ours)?;
+            create(&dir.join(RUNS_DIR))?;
+            Ok(false)
+        }
+    }
+}
+
+/// Prepares the output folder of a merge, which may also hold other things
+/// (the shard folders themselves, as configs/slurm/sweep-array.sbatch
+/// does): refuses earlier merge or sweep outputs unless `overwrite`.
+pub fn prepare_merge(dir: &Path, overwrite: bool) -> Result<()> {
+    let (ours, _) = sweep_entries(dir)?;
+    if !ours.is_empty() {
+        if !overwrite {
+            return Err(Error::output(
+                dir,
+                format!(
+                    "already holds sweep results ({}); pass --overwrite to replace them, or choose another --out",
+                    listing(&ours)
+                ),
+            ));
+        }
+        clear_sweep(dir, &ours)?;
+    }
+    create(&dir.join(RUNS_DIR))
+}
+
+/// `p` as an absolute path with symbolic links and `..` resolved as far as
+/// it exists, so that two names of one folder compare equal.
+pub fn absolute(p: &Path) -> PathBuf {
+    let full = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(p)
+    };
+    let mut tail: Vec<std::ffi::OsString> = vec![];
+    let mut cur = full.clone();
+    loop {
+        if let Ok(mut c) = cur.canonicalize() {
+            for part in tail.iter().rev() {
+                match Path::new(part).components().next() {
+                    Some(Component::ParentDir) => {
+                        c.pop();
+                    }
+                    Some(Component::CurDir) => {}
+                    _ => c.push(part),
+                }
+            }
+            return c;
+        }
+        match (cur.file_name(), cur.parent()) {
+            (Some(n), Some(parent)) => {
+                tail.push(n.to_os_string());
+                cur = parent.to_path_buf();
+            }
+            _ => return full,
+        }
+    }
+}
+
+/// The leaves where two JSON values differ, as `path: a → b`, at most
+/// `limit` of them.
+pub fn json_diff(a: &serde_json::Value, b: &serde_json::Value, limit: usize) -> Vec<String> {
+    fn walk(
+        path: &str,
+        a: &serde_json::Value,
+        b: &serde_json::Value,
+        out: &mut Vec<String>,
+        limit: usize,
+    ) {
+        use serde_json::Value::{Array, Object};
+        if out.len() >= limit || a == b {
+            return;
+        }
+        let join = |k: &str| {
+            if path.is_empty() {
+                k.to_string()
+            } else {
+                format!("{path}.{k}")
+            }
+        };
+        match (a, b) {
+            (Object(x), Object(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                let null = serde_json::Value::Null;
+                for k in keys {
+                    walk(
+                        &join(k),
+                        x.get(k).unwrap_or(&null),
+                        y.get(k).unwrap_or(&null),
+                        out,
+                        limit,
+                    );
+                }
+            }
+            (Array(x), Array(y)) if x.len() == y.len() => {
+                for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                    walk(&format!("{path}[{i}]"), p, q, out, limit);
+                }
+            }
+            _ => {
+                let show = |v: &serde_json::Value| match v {
+                    serde_json::Value::Null => "(absent)".to_string(),
+                    Array(x) if x.len() > 4 => format!("[{} values]", x.len()),
+                    other => other.to_string(),
+                };
+                out.push(format!("{path}: {} → {}", show(a), show(b)));
+            }
+        }
+    }
+    let mut out = vec![];
+    walk("", a, b, &mut out, limit);
+    out
+}
