@@ -6,33 +6,15 @@
 //! in the folder the command ran in. README.md states how many kinds this
 //! file covers; `readme_states_the_count` keeps the two equal.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_slidefric-gpu");
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// A sweep small enough to run in a fraction of a second.
-const TINY_SWEEP: &str = r#"
-[slider]
-x = 8
-y = 2
-[material]
-k1 = 500.0
-q = 0.2
-[piston]
-t_a = 2.0
-[run]
-distance = 2.5
-settle_distance = 0.2
-window = 0.5
-[sweep]
-replicas = 1
-[[sweep.param]]
-key = "piston.v"
-values = [0.1, 0.2]
-"#;
+mod common;
+
+use common::{snapshot, TINY_SWEEP};
 
 /// A small run config.
 const SMALL: &str = r#"
@@ -56,8 +38,9 @@ struct Case {
     args: &'static [&'static str],
     /// Files (name, text) written into the case's folder first.
     files: &'static [(&'static str, &'static str)],
-    /// Commands (arguments as above) run first to set up the folder.
-    setup: &'static [&'static [&'static str]],
+    /// Commands run first to set up the folder (arguments as above,
+    /// separated by spaces).
+    setup: &'static [&'static str],
     /// Exit status.
     code: i32,
     /// What stderr must say.
@@ -172,11 +155,11 @@ const CASES: &[Case] = &[
     case("a resolution at which the slider vanishes", &["sweep", "{dir}/resolution.toml", "--backend", "cpu", "--set", "material.l0=0.001", "--set", "sweep.param=[{key = \"resolution.l0\", values = [1.0]}]"], &["resolution.l0", "slider.x = 8", "0.008 spheres at this l0"]),
     case("a sweep of which no run resolves", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "integrator.dt=5.0"], &["no run of this sweep resolves", "integrator.dt"]),
     // Folders that hold results.
-    Case { setup: &[&["run", "{dir}/small.toml", "--backend", "cpu", "-q", "--out", "{dir}/r"]], ..case("run into a folder that holds a run", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r"], &["{dir}/r", "already holds", "--overwrite"]) },
+    Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], ..case("run into a folder that holds a run", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r"], &["{dir}/r", "already holds", "--overwrite"]) },
     case("--overwrite on a folder of other files", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}", "--overwrite"], &["does not write", "broken.toml", "another --out"]),
-    Case { setup: &[&["sweep", "{dir}/sweep.toml", "--backend", "cpu", "-q", "--out", "{dir}/s"]], ..case("sweep into a folder that holds a sweep", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--out", "{dir}/s"], &["already holds a sweep", "--resume", "--overwrite"]) },
+    Case { setup: &["sweep {dir}/sweep.toml --backend cpu -q --out {dir}/s"], ..case("sweep into a folder that holds a sweep", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--out", "{dir}/s"], &["already holds a sweep", "--resume", "--overwrite"]) },
     case("sweep into a folder of other files", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--out", "{dir}"], &["does not write", "another --out"]),
-    Case { setup: &[&["sweep", "{dir}/sweep.toml", "--backend", "cpu", "-q", "--out", "{dir}/s"]], ..case("resume after a config change", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--out", "{dir}/s", "--resume", "--set", "material.q=0.3"], &["--resume", "runs/run_0000 ran another config", "material.q: 0.2 → 0.3", "--overwrite"]) },
+    Case { setup: &["sweep {dir}/sweep.toml --backend cpu -q --out {dir}/s"], ..case("resume after a config change", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--out", "{dir}/s", "--resume", "--set", "material.q=0.3"], &["--resume", "runs/run_0000 ran another config", "material.q: 0.2 → 0.3", "--overwrite"]) },
     Case { code: 2, ..case("resume and overwrite at once", &["sweep", "{dir}/sweep.toml", "--resume", "--overwrite"], &["--resume", "--overwrite", "cannot be used with"]) },
     Case { setup: SHARDS, ..case("merge into one of its shards", &["merge", "--out", "{dir}/a", "{dir}/a", "{dir}/b"], &["{dir}/a", "never writes into its inputs"]) },
     Case { setup: SHARDS, ..case("merge into a shard's subfolder", &["merge", "--out", "{dir}/a/runs/x", "{dir}/a", "{dir}/b"], &["never writes into its inputs"]) },
@@ -187,58 +170,18 @@ const CASES: &[Case] = &[
 ];
 
 /// Two shard folders of TINY_SWEEP.
-const SHARDS: &[&[&str]] = &[
-    &[
-        "sweep",
-        "{dir}/sweep.toml",
-        "--backend",
-        "cpu",
-        "-q",
-        "--shard",
-        "1/2",
-        "--out",
-        "{dir}/a",
-    ],
-    &[
-        "sweep",
-        "{dir}/sweep.toml",
-        "--backend",
-        "cpu",
-        "-q",
-        "--shard",
-        "2/2",
-        "--out",
-        "{dir}/b",
-    ],
+const SHARDS: &[&str] = &[
+    SHARD_1,
+    "sweep {dir}/sweep.toml --backend cpu -q --shard 2/2 --out {dir}/b",
 ];
 
 /// Shard 1 of TINY_SWEEP, and shard 2 of the same sweep at another load.
-const OTHER_SHARD: &[&[&str]] = &[
-    &[
-        "sweep",
-        "{dir}/sweep.toml",
-        "--backend",
-        "cpu",
-        "-q",
-        "--shard",
-        "1/2",
-        "--out",
-        "{dir}/a",
-    ],
-    &[
-        "sweep",
-        "{dir}/sweep.toml",
-        "--backend",
-        "cpu",
-        "-q",
-        "--shard",
-        "2/2",
-        "--out",
-        "{dir}/c",
-        "--set",
-        "load.g=-0.5",
-    ],
+const OTHER_SHARD: &[&str] = &[
+    SHARD_1,
+    "sweep {dir}/sweep.toml --backend cpu -q --shard 2/2 --out {dir}/c --set load.g=-0.5",
 ];
+
+const SHARD_1: &str = "sweep {dir}/sweep.toml --backend cpu -q --shard 1/2 --out {dir}/a";
 
 /// The files every case finds in its folder.
 fn standard_files(dir: &Path) {
@@ -284,22 +227,6 @@ fn command(args: &[&str], dir: &Path) -> Command {
     c
 }
 
-/// Every file under `dir` with its size and modification time.
-fn snapshot(dir: &Path) -> BTreeMap<PathBuf, (u64, std::time::SystemTime)> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let m = e.metadata().unwrap();
-            if m.is_dir() {
-                stack.push(e.path());
-            }
-            out.insert(e.path(), (m.len(), m.modified().unwrap()));
-        }
-    }
-    out
-}
-
 #[test]
 fn every_kind_of_bad_input_is_refused_clearly_and_changes_nothing() {
     let mut failures = vec![];
@@ -311,7 +238,8 @@ fn every_kind_of_bad_input_is_refused_clearly_and_changes_nothing() {
             std::fs::write(dir.join(name), text).unwrap();
         }
         for s in c.setup {
-            let o = command(s, dir).output().unwrap();
+            let args: Vec<&str> = s.split(' ').collect();
+            let o = command(&args, dir).output().unwrap();
             assert!(
                 o.status.code() == Some(0),
                 "{}: setup {s:?} failed: {}",

@@ -1,15 +1,11 @@
 //! The command line as a user meets it: the default run, check, bad input,
 //! and backend choice with and without a GPU driver.
 
+mod common;
+
 use std::process::Command;
 
-fn bin() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"));
-    c.current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("NODEVICE_SELECT", "1")
-        .env("RUST_BACKTRACE", "0");
-    c
-}
+use common::{bin, QUICK_SETS};
 
 /// Environment under which no GPU adapter can be found: Vulkan only, and a
 /// Vulkan loader pointed at no driver.
@@ -111,19 +107,9 @@ fn explicit_backend_without_a_driver_fails_with_the_install_hint() {
 fn auto_backend_without_a_driver_falls_back_to_the_cpu_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let out = no_gpu(&mut bin())
-        .args([
-            "run",
-            "--backend",
-            "auto",
-            "-q",
-            "--set",
-            "run.distance=3",
-            "--set",
-            "piston.t_a=2",
-            "--set",
-            "run.settle_distance=0",
-            "--out",
-        ])
+        .args(["run", "--backend", "auto", "-q"])
+        .args(QUICK_SETS)
+        .arg("--out")
         .arg(dir.path())
         .output()
         .unwrap();

@@ -3,7 +3,10 @@
 //! statuses, and warnings for runs that pass the checks but go physically
 //! wrong. (tests/bad_input.rs has the catalogue of refused input.)
 
+mod common;
 mod gpu_common;
+
+use common::{bin, QUICK_SETS};
 
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
@@ -11,28 +14,24 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_slidefric-gpu");
 
-fn bin() -> Command {
-    let mut c = Command::new(BIN);
-    c.current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("NODEVICE_SELECT", "1")
-        .env("RUST_BACKTRACE", "0");
-    c
+/// `run` of the default config made quick (common::QUICK_SETS), with
+/// `extra` arguments, into `out`.
+fn quick(extra: &[&str], out: &Path) -> Output {
+    quick_cmd()
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
 }
 
-/// A run of a few tenths of a second (on the CPU with `--backend cpu`).
-const QUICK: &[&str] = &[
-    "run",
-    "configs/default.toml",
-    "-q",
-    "--set",
-    "run.distance=3",
-    "--set",
-    "piston.t_a=2",
-    "--set",
-    "run.settle_distance=0",
-    "--set",
-    "run.window=0.5",
-];
+/// The quick run's command, for more settings before its arguments.
+fn quick_cmd() -> Command {
+    let mut c = bin();
+    c.args(["run", "configs/default.toml", "-q"])
+        .args(QUICK_SETS);
+    c
+}
 
 /// A run of tens of seconds: long enough to be killed or interrupted.
 const LONG: &[&str] = &[
@@ -91,6 +90,19 @@ fn wait_for_rows(child: &mut Child, dir: &Path, rows: usize) {
     }
 }
 
+/// Starts the long run into `out`, stderr kept.
+fn spawn_long(extra: &[&str], out: &Path) -> Child {
+    bin()
+        .args(LONG)
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 fn signal(child: &Child, sig: &str) {
     let st = Command::new("kill")
         .args([sig, &child.id().to_string()])
@@ -104,40 +116,18 @@ fn overwrite_replaces_the_old_run_whole() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r");
     // A first run with a trajectory, then one without it over it.
-    ok(&bin()
-        .args(QUICK)
-        .args([
-            "--backend",
-            "cpu",
-            "--set",
-            "run.trajectory_every=500",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap());
+    ok(&quick(
+        &["--backend", "cpu", "--set", "run.trajectory_every=500"],
+        &out,
+    ));
     assert!(out.join("trajectory.xyz").exists());
-    let again = bin()
-        .args(QUICK)
-        .args(["--backend", "cpu", "--set", "base.seed=7", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let again = quick(&["--backend", "cpu", "--set", "base.seed=7"], &out);
     assert_eq!(again.status.code(), Some(1), "a second run into the folder");
     assert!(String::from_utf8_lossy(&again.stderr).contains("--overwrite"));
-    ok(&bin()
-        .args(QUICK)
-        .args([
-            "--backend",
-            "cpu",
-            "--set",
-            "base.seed=7",
-            "--overwrite",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap());
+    ok(&quick(
+        &["--backend", "cpu", "--set", "base.seed=7", "--overwrite"],
+        &out,
+    ));
     assert_eq!(
         names(&out),
         ["mu_t.png", "mu_t.svg", "summary.json", "timeseries.csv"],
@@ -153,20 +143,8 @@ fn overwrite_replaces_the_old_run_whole() {
 fn a_killed_run_leaves_a_folder_of_that_run_only() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r");
-    ok(&bin()
-        .args(QUICK)
-        .args(["--backend", "cpu", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap());
-    let mut child = bin()
-        .args(LONG)
-        .args(["--set", "base.seed=7", "--overwrite", "--out"])
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    ok(&quick(&["--backend", "cpu"], &out));
+    let mut child = spawn_long(&["--set", "base.seed=7", "--overwrite"], &out);
     wait_for_rows(&mut child, &out, 3);
     signal(&child, "-KILL");
     child.wait().unwrap();
@@ -185,14 +163,7 @@ fn a_killed_run_leaves_a_folder_of_that_run_only() {
 fn ctrl_c_exits_130_with_valid_files() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r");
-    let mut child = bin()
-        .args(LONG)
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_long(&[], &out);
     wait_for_rows(&mut child, &out, 2);
     signal(&child, "-INT");
     let o = child.wait_with_output().unwrap();
@@ -265,8 +236,8 @@ fn a_full_disk_leaves_no_temporary_file_and_names_folder_and_cause() {
         let o = Command::new("sh")
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .env("NODEVICE_SELECT", "1")
-            .args(["-c", &cmd, BIN])
-            .args(QUICK)
+            .args(["-c", &cmd, BIN, "run", "configs/default.toml", "-q"])
+            .args(QUICK_SETS)
             .args(["--backend", "cpu", "--set", "run.sample_every=5", "--out"])
             .arg(&out)
             .output()
@@ -320,18 +291,10 @@ fn runs_that_go_physically_wrong_say_so() {
         "{w}"
     );
     // At the stability limit the thesis stepper's energy balance fails.
-    let o = bin()
-        .args(QUICK)
-        .args([
-            "--backend",
-            "cpu",
-            "--set",
-            "integrator.dt_safety=0.9999",
-            "--out",
-        ])
-        .arg(dir.path().join("edge"))
-        .output()
-        .unwrap();
+    let o = quick(
+        &["--backend", "cpu", "--set", "integrator.dt_safety=0.9999"],
+        &dir.path().join("edge"),
+    );
     let text = ok(&o);
     assert!(text.contains("warning: energy balance"), "{text}");
     let w = json(&dir.path().join("edge/summary.json"))["warnings"].to_string();
@@ -340,12 +303,7 @@ fn runs_that_go_physically_wrong_say_so() {
         "{w}"
     );
     // The default run does not warn.
-    let o = bin()
-        .args(QUICK)
-        .args(["--backend", "cpu", "--out"])
-        .arg(dir.path().join("ok"))
-        .output()
-        .unwrap();
+    let o = quick(&["--backend", "cpu"], &dir.path().join("ok"));
     let text = ok(&o);
     assert!(!text.contains("energy balance |"), "{text}");
     assert!(json(&dir.path().join("ok/summary.json"))["warnings"]
@@ -435,10 +393,9 @@ fn no_device_select_warning_on_gpu_runs() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let o = bin()
+    let o = quick_cmd()
         .env_remove("NODEVICE_SELECT")
         .env_remove("XDG_RUNTIME_DIR")
-        .args(QUICK)
         .args(["--backend", "vulkan", "--out"])
         .arg(dir.path().join("g"))
         .output()
@@ -481,11 +438,10 @@ fn auto_never_takes_gl_unless_asked() {
     // Vulkan hidden, WGPU_BACKEND unset: GL through EGL may be there (Mesa
     // on this machine has it), but auto goes to the CPU.
     let dir = tempfile::tempdir().unwrap();
-    let o = bin()
+    let o = quick_cmd()
         .env("VK_DRIVER_FILES", "/nonexistent.json")
         .env("VK_ICD_FILENAMES", "/nonexistent.json")
         .env_remove("WGPU_BACKEND")
-        .args(QUICK)
         .args(["--backend", "auto", "--out"])
         .arg(dir.path().join("a"))
         .output()

@@ -6,25 +6,13 @@ mod common;
 
 use std::process::Command;
 
-const SWEEP: &str = r#"
-[slider]
-x = 8
-y = 2
-[material]
-k1 = 500.0
-q = 0.2
-[piston]
-t_a = 2.0
-[run]
-distance = 2.5
-settle_distance = 0.2
-window = 0.5
-[sweep]
-replicas = 2
-[[sweep.param]]
-key = "load.g"
-lin = { from = -0.5, to = -2.0, points = 3 }
-"#;
+/// The tiny sweep of the other tests, over the load instead.
+fn sweep_text() -> String {
+    common::TINY_SWEEP.replace(
+        "key = \"piston.v\"\nlog = { from = 0.05, to = 0.5, points = 3 }",
+        "key = \"load.g\"\nlin = { from = -0.5, to = -2.0, points = 3 }",
+    )
+}
 
 #[test]
 fn sbatch_array_and_merge_equal_the_unsharded_sweep() {
@@ -38,7 +26,7 @@ fn sbatch_array_and_merge_equal_the_unsharded_sweep() {
         return;
     }
     let work = tempfile::tempdir().unwrap();
-    std::fs::write(work.path().join("sweep.toml"), SWEEP).unwrap();
+    std::fs::write(work.path().join("sweep.toml"), sweep_text()).unwrap();
     let bin = env!("CARGO_BIN_EXE_slidefric-gpu");
     let st = Command::new("bash")
         .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/slurm/run.sh"))

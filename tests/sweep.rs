@@ -10,27 +10,7 @@ mod common;
 
 use std::path::Path;
 
-const TINY: &str = r#"
-[slider]
-x = 8
-y = 2
-[material]
-k1 = 500.0
-q = 0.2
-[piston]
-t_a = 2.0
-[base]
-seed = 11
-[run]
-distance = 3.0
-settle_distance = 0.2
-window = 0.5
-[sweep]
-replicas = 2
-[[sweep.param]]
-key = "piston.v"
-log = { from = 0.05, to = 0.5, points = 3 }
-"#;
+use common::{snapshot, TINY_SWEEP as TINY};
 
 fn plan(text: &str) -> SweepPlan {
     SweepPlan::from_text(text, "test", &[], None).unwrap()
@@ -294,23 +274,6 @@ fn batched_gpu_sweep_equals_one_run_at_a_time() {
     );
     let s = std::fs::read_to_string(a.path().join("runs/run_0002/summary.json")).unwrap();
     assert!(s.contains("ensemble of 6"), "ran batched");
-}
-
-/// Every file under `dir` with its size and modification time.
-fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, u64, std::time::SystemTime)> {
-    let mut out = vec![];
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            let m = e.metadata().unwrap();
-            if m.is_dir() {
-                stack.push(e.path());
-            }
-            out.push((e.path(), m.len(), m.modified().unwrap()));
-        }
-    }
-    out.sort();
-    out
 }
 
 #[test]

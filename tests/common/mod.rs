@@ -37,6 +37,53 @@ distance = 6.0
 window = 1.0
 "#;
 
+/// A sweep of six tiny runs (three velocities, two replicas), each a
+/// fraction of a second.
+pub const TINY_SWEEP: &str = r#"
+[slider]
+x = 8
+y = 2
+[material]
+k1 = 500.0
+q = 0.2
+[piston]
+t_a = 2.0
+[base]
+seed = 11
+[run]
+distance = 3.0
+settle_distance = 0.2
+window = 0.5
+[sweep]
+replicas = 2
+[[sweep.param]]
+key = "piston.v"
+log = { from = 0.05, to = 0.5, points = 3 }
+"#;
+
+/// The binary, run from the project folder, without Mesa's device-select
+/// layer or backtraces.
+pub fn bin() -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("NODEVICE_SELECT", "1")
+        .env("RUST_BACKTRACE", "0");
+    c
+}
+
+/// Overrides that make the default config a run of a few tenths of a
+/// second: 3 l0 of sliding, measured from t_a = 2.
+pub const QUICK_SETS: &[&str] = &[
+    "--set",
+    "run.distance=3",
+    "--set",
+    "piston.t_a=2",
+    "--set",
+    "run.settle_distance=0",
+    "--set",
+    "run.window=0.5",
+];
+
 /// An f64 stepper at a given state of a system built from params.
 pub fn stepper(p: Params, state: Option<Vec<ParticleState>>) -> (System, CpuStepper<f64>) {
     let sys = System::new(p).expect("system builds");
@@ -57,4 +104,22 @@ pub fn sweep_results(out: &std::path::Path) -> (String, String) {
         csv,
         std::fs::read_to_string(out.join("sweep.json")).expect("sweep.json"),
     )
+}
+
+/// Every file and folder under `dir` with its size and modification time:
+/// equal snapshots mean nothing was written there.
+pub fn snapshot(dir: &std::path::Path) -> Vec<(std::path::PathBuf, u64, std::time::SystemTime)> {
+    let mut out = vec![];
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let m = e.metadata().unwrap();
+            if m.is_dir() {
+                stack.push(e.path());
+            }
+            out.push((e.path(), m.len(), m.modified().unwrap()));
+        }
+    }
+    out.sort();
+    out
 }
