@@ -1,5 +1,5 @@
 // common.wgsl — the parameter struct, the force laws (MODEL §2) and the
-// per-sphere step (MODEL §5, §8) shared by step.wgsl and step_loop.wgsl.
+// per-sphere step (MODEL §5, §8) shared by step.wgsl and the ensemble kernels.
 // Mirrors src/cpu/laws.rs and src/cpu/step.rs: the same operations in the
 // same grouping, sums as chains of single additions, no fma, so that f32
 // results match the CPU twin bit for bit on llvmpipe.
@@ -155,7 +155,7 @@ struct Step {
 // creation. Software adapters run every branch, masked, for every lane, so
 // a sphere far above the base would otherwise pay for four contact
 // candidates each step (a third of step.wgsl's time on llvmpipe at
-// 2048 × 512): step.wgsl and step_columns.wgsl compile it only where a
+// 2048 × 512): step.wgsl and the column walker compile it only where a
 // sphere can meet the base.
 fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) -> Step {
     let ux = me.x;

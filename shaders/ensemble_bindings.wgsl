@@ -9,11 +9,12 @@
 //   @binding(3) acc    storage rw    vec4 accumulators per sphere
 //   @binding(4–6) obs0–2 storage rw  vec4 sample terms per sphere
 //   @binding(7) trail  storage rw    vec2 per row, system s at s·ny
-//   @binding(8) walls  storage read  f32, system s at s·1024
+//   @binding(8) walls  storage read  f32, system s at s·WALLS_CAP
 //   @binding(9) out    storage rw    per system: 4 sums, nx bottom-row
 //                      accumulators, ny trail extremes (vec4 each)
 
-const WALLS_CAP: u32 = 1024u;
+// Steps of one round, the walls each system has (src/gpu: BATCH_CAP).
+override WALLS_CAP: u32 = 1024u;
 
 @group(0) @binding(0) var<storage, read> PS: array<StepParams>;
 @group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;

@@ -1,6 +1,6 @@
 // gather_wg.wgsl — one step of sphere i of a slider held in workgroup
-// memory `cur`, shared by step_loop.wgsl and step_ensemble.wgsl (which
-// declare `cur` and obs0–2): its bond sums in the gather order
+// memory `cur`, for step_ensemble.wgsl (which declares `cur` and obs0–2):
+// its bond sums in the gather order
 // (1,0) (1,1) (0,1) (−1,1) (−1,0) (−1,−1) (0,−1) (1,−1), then
 // finish_particle (common.wgsl). Mirrors step_particle in src/cpu/step.rs.
 

@@ -17,18 +17,18 @@
 // Accumulators (MODEL §8): row 0 keeps one vec4 per sphere (bottom_work and
 // bottom_dx are per bottom sphere); the rows above add their terms, in the
 // walk's order, into one vec4 per strip: acc[nx + band · strips + strip]
-// (see acc_len in src/gpu/stepper.rs). Only the flush's sums over spheres
+// (see acc_len in src/gpu/step.rs). Only the flush's sums over spheres
 // change order, as a reduction's do; each sphere's terms are the twin's.
 // One dispatch per pass; the step index comes through a dynamic uniform
 // offset.
 //
 // Bindings: step_bindings.wgsl.
 
-// Columns per invocation (a pipeline constant; src/gpu/stepper.rs sizes the
+// Columns per invocation (a pipeline constant; src/gpu/step.rs sizes the
 // grid with the same value).
 override STRIP: u32 = 8u;
 
-// Rows per invocation, 1 … 4 (src/gpu/stepper.rs: MAX_STRIP_ROWS). The
+// Rows per invocation, 1 … 4 (src/gpu/step.rs: MAX_STRIP_ROWS). The
 // rows are written out one by one below, not looped over: llvmpipe keeps a
 // looped-over array in memory and ran such a kernel 15× slower.
 override ROWS: u32 = 4u;

@@ -1,5 +1,5 @@
-// step_bindings.wgsl — the bind group of the single-slider kernels
-// (step.wgsl, step_loop.wgsl), one layout in src/gpu/stepper.rs:
+// step_bindings.wgsl — the bind group of the per-step kernel (step.wgsl),
+// one layout in src/gpu/step.rs:
 //
 //   @binding(0) P          uniform StepParams            (common.wgsl)
 //   @binding(1) base       storage read  vec2 per base sphere (common.wgsl)
@@ -10,7 +10,7 @@
 //   @binding(8) trail      storage rw    vec2 (max, min) of x − wall per row
 //   @binding(9) W          uniform       piston walls of the batch
 //   @binding(10) S         uniform, dynamic offset: the step's index in its
-//                          batch (step.wgsl; the loop kernels count their own)
+//                          batch
 
 struct Walls {
     w: array<vec4<f32>, 256>,

@@ -1,18 +1,23 @@
-// step_ensemble.wgsl — many independent small sliders (same X × Y ≤ 1024
+// step_ensemble.wgsl — independent small sliders (same X × Y ≤ 1024
 // spheres, their own parameters, bases and piston walls) advanced in the
-// same dispatch: workgroup s runs system s's step loop exactly as
-// step_loop.wgsl does (same arithmetic from common.wgsl, so the same bits),
-// then `reduce_ensemble` sums each observed system's terms in the order of
-// reduce.wgsl and resets its accumulators.
-// Dispatch: one workgroup of WG ≥ X·Y invocations per system (WG a pipeline
-// override); reduce_ensemble one workgroup of 256 per system.
+// same dispatch, a single small slider being an ensemble of one: workgroup
+// s holds system s's state in workgroup memory and runs its whole round of
+// steps, an invocation per sphere (gather_wg.wgsl, the arithmetic of
+// common.wgsl, so the same bits as step.wgsl and the CPU twin on
+// llvmpipe); then `reduce_ensemble` sums each observed system's terms in
+// the order of reduce.wgsl and resets its accumulators.
+// Dispatch: one workgroup of WG ≥ X·Y invocations per system (WG and CAP =
+// X·Y are pipeline overrides); reduce_ensemble one workgroup of 256 per
+// system.
 // Mirrors src/cpu/step.rs (step_particle), src/cpu/reduce.rs and
 // src/cpu/rebase.rs (the shift applied before the steps).
 //
 // Bindings: ensemble_bindings.wgsl.
 
 override WG: u32 = 256u;
-var<workgroup> cur: array<vec4<f32>, 1024>;
+// Spheres per system (src/gpu: at most WORKGROUP_CAP = 1024).
+override CAP: u32 = 1024u;
+var<workgroup> cur: array<vec4<f32>, CAP>;
 var<workgroup> part: array<vec4<f32>, 256>;
 var<workgroup> partial: array<vec4<f32>, 4>;
 

@@ -1,7 +1,15 @@
 // step_ensemble_columns.wgsl — the ensemble's step loop for software
-// adapters: workgroup s runs system s exactly as step_columns.wgsl runs one
-// slider (an invocation per column walking it upwards, walk_wg.wgsl), so
-// the results are the same bits as step_ensemble.wgsl and the CPU twin.
+// adapters (llvmpipe), a single small slider being an ensemble of one:
+// workgroup s runs system s with an invocation per column walking it
+// upwards (walk_wg.wgsl). An invocation per sphere would run every sphere
+// through the base-contact code (llvmpipe executes all branches, masked),
+// load nine neighbours from workgroup memory per sphere and switch between
+// 8-lane batches at two barriers a step; a column walker keeps a window of
+// three rows × three columns in registers, computes the vertical bond once
+// for both ends, compiles the contacts only into row 0 (unless
+// REST_CONTACTS) and needs one barrier a step (the state ping-pongs between
+// the halves of `cur`). The results are the same bits as
+// step_ensemble.wgsl and the CPU twin.
 // Every system of an ensemble has the same X × Y, which the pipeline
 // constants carry; each has its own parameters, base and walls.
 // reduce_ensemble (step_ensemble.wgsl) then sums the observed systems.

@@ -1,8 +1,8 @@
 // walk_wg.wgsl — one step of a small slider held in workgroup memory, an
-// invocation per column walking it upwards (step_columns.wgsl,
-// step_ensemble_columns.wgsl), with the pipeline constants and workgroup
-// arrays both use; the stage file declares obs0–2, `P` and
-// `fn wall_at(sys: u32, k: u32) -> f32`, the piston wall of step k.
+// invocation per column walking it upwards (step_ensemble_columns.wgsl),
+// with its pipeline constants and workgroup arrays; the stage file
+// declares obs0–2, `P` and `fn wall_at(sys: u32, k: u32) -> f32`, the
+// piston wall of step k.
 // An invocation keeps a window of three rows × three columns in
 // registers: three loads per sphere, the vertical bond computed once for
 // both ends, contacts compiled only into the row-0 call unless
@@ -123,8 +123,8 @@ fn column_step(k: u32, oi: u32, c: u32, left: bool, right: bool, wall: f32, samp
     }
 }
 
-// A batch of n_steps steps of system `sys` (0 for a single slider; its
-// sample terms go to obs0–2 from sys · CAP), invocation c walking column c.
+// A batch of n_steps steps of system `sys` (its sample terms go to obs0–2
+// from sys · CAP), invocation c walking column c.
 // Only the first step may sample (`sample0`): it is peeled off so that the
 // other steps are compiled without the sample terms, which software
 // adapters would otherwise run, masked, every step.

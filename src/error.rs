@@ -56,8 +56,19 @@ fn io_hint(e: &std::io::Error) -> &'static str {
     }
 }
 
+/// `s` cut to `max` characters with " …" after, for quoting user input
+/// (a `--set` value may be megabytes long) in a one-line message.
+pub fn shorten(s: &str, max: usize) -> String {
+    if s.chars().count() <= max {
+        s.to_string()
+    } else {
+        s.chars().take(max).collect::<String>() + " …"
+    }
+}
+
 impl Error {
-    /// Shorthand for a [`Error::Config`].
+    /// Shorthand for a [`Error::Config`]; the value is quoted to 240
+    /// characters.
     pub fn config(
         key: impl Into<String>,
         value: impl std::fmt::Display,
@@ -65,8 +76,8 @@ impl Error {
         reason: impl Into<String>,
     ) -> Self {
         Error::Config {
-            key: key.into(),
-            value: value.to_string(),
+            key: shorten(&key.into(), 240),
+            value: shorten(&value.to_string(), 240),
             allowed: allowed.into(),
             reason: reason.into(),
         }

@@ -3,7 +3,8 @@
 //! mutated inputs — random TOML, the shipped configs with one field mutated,
 //! extreme numbers, huge arrays and strings, mangled text. Nothing may
 //! panic, take more than a second, or allocate more than a bound, and every
-//! rejection must name a key, a flag or a line.
+//! rejection must name a key, a flag or a line in a message of at most
+//! 4 KiB (inputs quoted in it are cut short).
 //!
 //! Every CI run feeds 10⁴ inputs (seeded, so a failure repeats); for 10⁶:
 //!
@@ -340,6 +341,9 @@ fn the_config_loader_survives_generated_and_mutated_input() {
         match got {
             Err(_) => fail("panicked".into()),
             Ok(Ok(())) => ok += 1,
+            Ok(Err(e)) if e.to_string().len() > 4096 => {
+                fail(format!("a message of {} bytes", e.to_string().len()))
+            }
             Ok(Err(e)) if names_a_key_or_line(&e) => refused += 1,
             Ok(Err(e)) => fail(format!("the rejection names no key or line: {e}\n")),
         }

@@ -31,8 +31,6 @@ fn struct_size(m: &naga::Module, name: &str) -> u32 {
 #[test]
 fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
     let step = module(&shaders::step(), "step.wgsl");
-    let looped = module(&shaders::step_loop(), "step_loop.wgsl");
-    let columns = module(&shaders::step_columns(), "step_columns.wgsl");
     let reduce = module(&shaders::reduce(), "reduce.wgsl");
     let rebase = module(shaders::REBASE, "rebase.wgsl");
     let ensemble = module(&shaders::step_ensemble(), "step_ensemble.wgsl");
@@ -46,16 +44,14 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
             std::mem::size_of::<StepParams>()
         );
     }
-    for m in [&step, &looped, &columns] {
-        assert_eq!(
-            struct_size(m, "StepParams") as usize,
-            std::mem::size_of::<StepParams>()
-        );
-        assert_eq!(
-            struct_size(m, "Walls") as usize,
-            std::mem::size_of::<Walls>()
-        );
-    }
+    assert_eq!(
+        struct_size(&step, "StepParams") as usize,
+        std::mem::size_of::<StepParams>()
+    );
+    assert_eq!(
+        struct_size(&step, "Walls") as usize,
+        std::mem::size_of::<Walls>()
+    );
     assert_eq!(
         struct_size(&step, "StepIndex") as usize,
         std::mem::size_of::<StepIndex>()

@@ -344,7 +344,7 @@ pub fn load_table(text: &str, origin: &str, overrides: &[String]) -> Result<(tom
                 apply_override(&mut t, o)?;
                 if let Err(Error::Parse { message, .. }) = Config::from_table(t.clone(), origin) {
                     return Err(Error::Override {
-                        assignment: o.clone(),
+                        assignment: crate::error::shorten(o, 240),
                         message,
                     });
                 }
@@ -358,17 +358,10 @@ pub fn load_table(text: &str, origin: &str, overrides: &[String]) -> Result<(tom
 /// quotes the offending line, which in a generated or mangled file may be
 /// megabytes long.
 fn toml_message(e: &impl std::fmt::Display) -> String {
-    const MAX: usize = 240;
     e.to_string()
         .trim_end()
         .lines()
-        .map(|l| {
-            if l.chars().count() > MAX {
-                l.chars().take(MAX).collect::<String>() + " …"
-            } else {
-                l.to_string()
-            }
-        })
+        .map(|l| crate::error::shorten(l, 240))
         .collect::<Vec<_>>()
         .join("\n")
 }
@@ -445,7 +438,7 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
         Err(_) => toml::Value::String(raw.to_string()),
     };
     set_value(table, key, value).map_err(|e| Error::Override {
-        assignment: assignment.to_string(),
+        assignment: crate::error::shorten(assignment, 240),
         message: e.to_string(),
     })
 }

@@ -2,11 +2,10 @@
 //! stage is checked against (STYLE.md). Generic over f32 (the shaders' twin)
 //! and f64 (the accurate answer). One file per GPU stage:
 //! `laws.rs` ↔ shaders/common.wgsl; `step.rs` (and `CpuStepper::step_once`)
-//! ↔ every step kernel: step.wgsl, step_loop.wgsl and step_ensemble.wgsl
-//! (through gather_wg.wgsl), step_columns.wgsl and
-//! step_ensemble_columns.wgsl (through walk_wg.wgsl); `reduce.rs` ↔
-//! reduce.wgsl and reduce_ensemble; `rebase.rs` ↔ rebase.wgsl and the
-//! ensemble's shift.
+//! ↔ every step kernel: step.wgsl, step_ensemble.wgsl (through
+//! gather_wg.wgsl) and step_ensemble_columns.wgsl (through walk_wg.wgsl);
+//! `reduce.rs` ↔ reduce.wgsl and reduce_ensemble; `rebase.rs` ↔
+//! rebase.wgsl and the ensemble's shift.
 
 pub mod laws;
 mod real;

@@ -151,6 +151,16 @@ impl GpuContext {
     /// Picks an adapter on `api` (optionally by a case-insensitive substring
     /// of its name) and opens a device with the adapter's own limits.
     pub fn new(api: Api, name: Option<&str>) -> Result<Self> {
+        Self::with_limits(api, name, |_| {})
+    }
+
+    /// As [`GpuContext::new`], with the device's limits edited first (lowered:
+    /// a smaller device, for the tests that every limit is checked).
+    pub fn with_limits(
+        api: Api,
+        name: Option<&str>,
+        edit: impl FnOnce(&mut wgpu::Limits),
+    ) -> Result<Self> {
         let (_inst, mut list) = adapters(api);
         if let Some(n) = name {
             let all: Vec<String> = list.iter().map(|a| a.get_info().name).collect();
@@ -171,7 +181,8 @@ impl GpuContext {
             };
             return Err(Error::Gpu(format!("{what}; {}", no_adapter_hint(api))));
         };
-        let limits = adapter.limits();
+        let mut limits = adapter.limits();
+        edit(&mut limits);
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("slidefric-gpu device"),
@@ -196,6 +207,16 @@ impl GpuContext {
             "{} ({:?}, {:?})",
             self.info.name, self.info.backend, self.info.device_type
         )
+    }
+
+    /// Encodes commands with `f` and submits them: the encoder boilerplate
+    /// of every stage in one place.
+    pub fn submit(&self, label: &str, f: impl FnOnce(&mut wgpu::CommandEncoder)) {
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
+        f(&mut enc);
+        self.queue.submit([enc.finish()]);
     }
 
     /// Maps the first `size` bytes of `buf` (MAP_READ), copies them out and

@@ -1,34 +1,29 @@
-//! `Ensemble`: many independent small systems (same X × Y ≤ 1024 spheres,
-//! their own parameters, bases and piston schedules) in the same dispatches
-//! (issue 4: a sweep of 64 small sliders runs as one batch). Each system's
-//! arithmetic is that of the one-workgroup loop, so its results equal a
-//! [`super::GpuStepper`] run bit for bit. Rounds: every system advances its
-//! own number of steps (0 … WALLS_CAP) in one dispatch; observed systems are
-//! reduced and read back together.
+//! `Ensemble`: independent small systems (the same X × Y, at most
+//! [`WORKGROUP_CAP`] spheres; their own parameters, bases and piston
+//! schedules) in the same dispatches, one workgroup each, holding the
+//! system's state in workgroup memory for a whole round of steps
+//! (shaders/step_ensemble.wgsl, an invocation per sphere, or
+//! step_ensemble_columns.wgsl, an invocation per column on software
+//! adapters). A single small slider is an ensemble of one
+//! ([`super::GpuStepper`]). Rounds: every system advances its own number of
+//! steps (0 … BATCH_CAP) in one dispatch; the observed ones are reduced by
+//! `reduce_ensemble` (in reduce.wgsl's order) and read back together.
+//! Mirrors src/cpu/step.rs, src/cpu/reduce.rs and src/cpu/rebase.rs.
 
 use super::context::GpuContext;
 use super::layout::StepParams;
-use super::shaders;
-use super::stepper::observation;
-use super::{
-    check_storage, columns_constants, columns_fit, compute_pipeline, staging_buffer, storage_entry,
-    whole,
-};
+use super::stepper::{observation, Mode};
+use super::{bind_group, bind_layout, check, compute_pipeline, init_buffer, shaders};
+use super::{staging_buffer, storage_entry, whole, Needs, BATCH_CAP, WORKGROUP_CAP};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;
 use std::sync::Arc;
-use wgpu::util::DeviceExt;
-
-/// Most steps of one system in one round.
-pub const WALLS_CAP: usize = 1024;
-/// Largest system the ensemble kernel holds in one workgroup.
-pub const ENSEMBLE_MAX_SPHERES: u64 = 1024;
 
 /// What one system does in a round.
 #[derive(Debug, Clone, Copy)]
 pub struct EnsReq<'a> {
-    /// Piston walls (relative to the system's frame), at most WALLS_CAP.
+    /// Piston walls (relative to the system's frame), at most BATCH_CAP.
     pub walls: &'a [f64],
     /// Keep the sample terms of the first step.
     pub sample: bool,
@@ -36,9 +31,168 @@ pub struct EnsReq<'a> {
     pub observe: bool,
 }
 
+/// Invocations of a column walker: a column each, rounded up to the 8
+/// lanes of llvmpipe's SIMD.
+fn columns_workgroup(nx: u32) -> u32 {
+    nx.div_ceil(8) * 8
+}
+
+/// Invocations of the per-sphere kernel: a sphere each, a power of two.
+fn sphere_workgroup(n: u32) -> u32 {
+    n.next_power_of_two().clamp(32, WORKGROUP_CAP)
+}
+
+/// What the step kernel of `mode` and reduce_ensemble need for `count`
+/// systems of `nx` × `ny`, with `base_len` base spheres in all.
+fn needs(mode: Mode, (nx, ny): (u32, u32), count: u64, base_len: u64) -> Needs {
+    let n = (nx * ny) as u64;
+    let (invocations, wg_bytes) = match mode {
+        // The state twice, the accumulators, a trail entry per row.
+        Mode::Columns { workgroup } => (workgroup, 48 * n + 8 * ny as u64),
+        // The state once.
+        _ => (sphere_workgroup(n as u32), 16 * n),
+    };
+    let per_system = n * 16 * count;
+    Needs {
+        // reduce_ensemble: workgroups of 256 with 256 + 4 vec4 partials.
+        invocations: invocations.max(256),
+        workgroup_bytes: wg_bytes.max(16 * 260),
+        storage_buffers: 10,
+        storage: vec![
+            ("state (16 B per sphere)", per_system),
+            ("accumulators and sample terms", per_system),
+            (
+                "parameters",
+                count * std::mem::size_of::<StepParams>() as u64,
+            ),
+            ("bases (8 B per base sphere)", base_len * 8),
+            ("walls", BATCH_CAP as u64 * 4 * count),
+            ("observables", (4 + nx + ny) as u64 * 16 * count),
+        ],
+        workgroups: count,
+        ..Default::default()
+    }
+}
+
+/// The kernel for `count` systems of `nx` × `ny` on `ctx`: the column
+/// walker on software adapters where it fits (unless `per_sphere`), else an
+/// invocation per sphere; an error naming the limit when neither fits.
+pub(crate) fn small_mode(
+    ctx: &GpuContext,
+    (nx, ny): (u32, u32),
+    count: u64,
+    per_sphere: bool,
+) -> Result<Mode> {
+    let n = nx as u64 * ny as u64;
+    let subject = format!(
+        "{count} × {nx} × {ny} slider(s) in one workgroup each on {}",
+        ctx.info.name
+    );
+    if n > WORKGROUP_CAP as u64 {
+        return Err(Error::Gpu(format!(
+            "{subject}: {n} spheres, above the {WORKGROUP_CAP} one workgroup holds"
+        )));
+    }
+    let columns = Mode::Columns {
+        workgroup: columns_workgroup(nx),
+    };
+    if !per_sphere
+        && ctx.info.device_type == wgpu::DeviceType::Cpu
+        && check(&ctx.limits, &subject, &needs(columns, (nx, ny), count, 0)).is_ok()
+    {
+        return Ok(columns);
+    }
+    let loops = Mode::Loop {
+        workgroup: sphere_workgroup(n as u32),
+    };
+    check(&ctx.limits, &subject, &needs(loops, (nx, ny), count, 0))?;
+    Ok(loops)
+}
+
+/// The device buffers of an ensemble, in binding order.
+struct Buffers {
+    params: wgpu::Buffer,
+    base: wgpu::Buffer,
+    state: wgpu::Buffer,
+    acc: wgpu::Buffer,
+    obs: [wgpu::Buffer; 3],
+    trail: wgpu::Buffer,
+    walls: wgpu::Buffer,
+    out: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    state_staging: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn new(
+        dev: &wgpu::Device,
+        params: &[StepParams],
+        base: &[[f32; 2]],
+        state: &[[f32; 4]],
+        ny: u32,
+        out_size: u64,
+    ) -> Self {
+        let usage = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC;
+        let mk = |label: &str, contents: &[u8]| init_buffer(dev, label, contents, usage);
+        let count = params.len();
+        let zeros = vec![[0f32; 4]; state.len()];
+        let trail = vec![[f32::NEG_INFINITY, f32::INFINITY]; ny as usize * count];
+        let bytes = std::mem::size_of_val(state) as u64;
+        Buffers {
+            params: mk("ensemble params", bytemuck::cast_slice(params)),
+            base: mk("ensemble bases", bytemuck::cast_slice(base)),
+            state: mk("ensemble state", bytemuck::cast_slice(state)),
+            acc: mk("ensemble accumulators", bytemuck::cast_slice(&zeros)),
+            obs: [0, 1, 2].map(|k| {
+                mk(
+                    &format!("ensemble sample terms {k}"),
+                    bytemuck::cast_slice(&zeros),
+                )
+            }),
+            trail: mk("ensemble trail", bytemuck::cast_slice(&trail)),
+            walls: mk(
+                "ensemble walls",
+                bytemuck::cast_slice(&vec![0f32; BATCH_CAP * count]),
+            ),
+            out: dev.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ensemble observables"),
+                size: out_size,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            staging: staging_buffer(dev, "ensemble staging", out_size),
+            state_staging: staging_buffer(dev, "ensemble state staging", bytes),
+        }
+    }
+
+    fn bind_group(&self, dev: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> wgpu::BindGroup {
+        let bufs = [
+            &self.params,
+            &self.base,
+            &self.state,
+            &self.acc,
+            &self.obs[0],
+            &self.obs[1],
+            &self.obs[2],
+            &self.trail,
+            &self.walls,
+            &self.out,
+        ];
+        let entries: Vec<_> = bufs
+            .iter()
+            .enumerate()
+            .map(|(b, buf)| whole(b as u32, buf))
+            .collect();
+        bind_group(dev, "ensemble bind group", layout, &entries)
+    }
+}
+
 /// A batch of systems on one device.
 pub struct Ensemble {
     ctx: Arc<GpuContext>,
+    mode: Mode,
     params: Vec<StepParams>,
     frames: Vec<i64>,
     shifts: Vec<i64>,
@@ -47,20 +201,15 @@ pub struct Ensemble {
     sampled: Vec<bool>,
     nx: u32,
     ny: u32,
-    params_buf: wgpu::Buffer,
-    walls_buf: wgpu::Buffer,
-    state: wgpu::Buffer,
-    out: wgpu::Buffer,
-    staging: wgpu::Buffer,
-    state_staging: wgpu::Buffer,
+    bufs: Buffers,
     step_pipe: wgpu::ComputePipeline,
     reduce_pipe: wgpu::ComputePipeline,
     bind_group: wgpu::BindGroup,
 }
 
 impl Ensemble {
-    /// Uploads the systems (all of the same X × Y, at most 1024 spheres) at
-    /// their states (frame 0).
+    /// Uploads the systems (all of the same X × Y, at most
+    /// [`WORKGROUP_CAP`] spheres) at their states (frame 0).
     pub fn new(
         ctx: Arc<GpuContext>,
         systems: &[&System],
@@ -81,215 +230,143 @@ impl Ensemble {
         let Some(first) = systems.first() else {
             return Err(Error::Gpu("an ensemble needs at least one system".into()));
         };
-        let (nx, ny) = (first.params.nx, first.params.ny);
-        let n = nx * ny;
-        if systems
-            .iter()
-            .any(|s| s.params.nx != nx || s.params.ny != ny)
-        {
+        let size = (first.params.nx, first.params.ny);
+        if systems.iter().any(|s| (s.params.nx, s.params.ny) != size) {
             return Err(Error::Gpu(
                 "an ensemble's systems must all have the same X × Y".into(),
             ));
         }
-        let lim = &ctx.limits;
-        if n as u64 > ENSEMBLE_MAX_SPHERES
-            || n > lim.max_compute_invocations_per_workgroup
-            || lim.max_compute_workgroup_storage_size < 16 * 1024 + 16 * 260
-        {
-            return Err(Error::Gpu(format!(
-                "{nx} × {ny} sliders do not fit one workgroup on {} (max_compute_invocations_per_workgroup = {}, at most {ENSEMBLE_MAX_SPHERES} spheres)",
-                ctx.info.name, lim.max_compute_invocations_per_workgroup
-            )));
-        }
-        let count = systems.len() as u32;
-        if count > lim.max_compute_workgroups_per_dimension {
-            return Err(Error::Gpu(format!(
-                "{count} systems exceed max_compute_workgroups_per_dimension = {}",
-                lim.max_compute_workgroups_per_dimension
-            )));
-        }
-        let dev = &ctx.device;
-        let mut params = Vec::with_capacity(systems.len());
-        let mut base32: Vec<[f32; 2]> = Vec::new();
-        for s in systems {
-            let start = base32.len() as u32;
-            base32.extend(
-                s.base
-                    .dx
-                    .iter()
-                    .zip(&s.base.z)
-                    .map(|(&a, &b)| [a as f32, b as f32]),
-            );
-            let mut p = StepParams::from_params(
-                &s.params,
-                s.base.len() as u32,
-                (start as i64 - s.base.j_min) as i32,
-            );
-            p.base_start = start;
-            params.push(p);
-        }
-        let st32: Vec<[f32; 4]> = states
-            .iter()
-            .flatten()
-            .map(|s| [s[0] as f32, s[1] as f32, s[2] as f32, s[3] as f32])
-            .collect();
-        if st32.len() != (n * count) as usize {
+        let mode = small_mode(&ctx, size, systems.len() as u64, per_sphere_loop)?;
+        Self::with_mode(ctx, systems, states, mode)
+    }
+
+    /// An ensemble running `mode`'s kernel (from [`small_mode`]).
+    pub(crate) fn with_mode(
+        ctx: Arc<GpuContext>,
+        systems: &[&System],
+        states: &[Vec<ParticleState>],
+        mode: Mode,
+    ) -> Result<Self> {
+        let (nx, ny) = (systems[0].params.nx, systems[0].params.ny);
+        let (params, base) = Self::parameters(systems);
+        let state: Vec<[f32; 4]> = states.iter().flat_map(|s| super::to_f32(s)).collect();
+        let count = systems.len();
+        if state.len() != (nx * ny) as usize * count {
             return Err(Error::Gpu("one state per system is needed".into()));
         }
-        let bytes = st32.len() as u64 * 16;
-        let out_size = (4 + nx + ny) as u64 * 16 * count as u64;
         let subject = format!(
             "an ensemble of {count} {nx} × {ny} sliders on {}",
             ctx.info.name
         );
-        for (what, b) in [
-            ("state (16 B per sphere)", bytes),
-            (
-                "parameters",
-                (params.len() * std::mem::size_of::<StepParams>()) as u64,
-            ),
-            ("bases (8 B per base sphere)", base32.len() as u64 * 8),
-            ("walls", (WALLS_CAP * 4) as u64 * count as u64),
-            ("observables", out_size),
-        ] {
-            check_storage(lim, &subject, what, b)?;
-        }
-        if lim.max_storage_buffers_per_shader_stage < 10 {
-            return Err(Error::Gpu(format!(
-                "{}: max_storage_buffers_per_shader_stage = {} < 10 needed by the ensemble kernel",
-                ctx.info.name, lim.max_storage_buffers_per_shader_stage
-            )));
-        }
-        let storage = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_DST
-            | wgpu::BufferUsages::COPY_SRC;
-        let mk = |label: &str, contents: &[u8]| {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage: storage,
-            })
-        };
-        let zeros = vec![[0f32; 4]; st32.len()];
-        let params_buf = mk("ensemble params", bytemuck::cast_slice(&params));
-        let base_buf = mk("ensemble bases", bytemuck::cast_slice(&base32));
-        let state = mk("ensemble state", bytemuck::cast_slice(&st32));
-        let acc = mk("ensemble accumulators", bytemuck::cast_slice(&zeros));
-        let obs: Vec<wgpu::Buffer> = (0..3)
-            .map(|k| {
-                mk(
-                    &format!("ensemble sample terms {k}"),
-                    bytemuck::cast_slice(&zeros),
-                )
-            })
-            .collect();
-        let trail = mk(
-            "ensemble trail",
-            bytemuck::cast_slice(&vec![
-                [f32::NEG_INFINITY, f32::INFINITY];
-                (ny * count) as usize
-            ]),
-        );
-        let walls_buf = mk(
-            "ensemble walls",
-            bytemuck::cast_slice(&vec![0f32; WALLS_CAP * count as usize]),
-        );
-        let out = dev.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("ensemble observables"),
-            size: out_size,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let staging = staging_buffer(dev, "ensemble staging", out_size);
-        let state_staging = staging_buffer(dev, "ensemble state staging", bytes);
-        let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("ensemble layout"),
-            entries: &[
-                storage_entry(0, true),
-                storage_entry(1, true),
-                storage_entry(2, false),
-                storage_entry(3, false),
-                storage_entry(4, false),
-                storage_entry(5, false),
-                storage_entry(6, false),
-                storage_entry(7, false),
-                storage_entry(8, true),
-                storage_entry(9, false),
-            ],
-        });
-        let bufs = [
-            &params_buf,
-            &base_buf,
-            &state,
-            &acc,
-            &obs[0],
-            &obs[1],
-            &obs[2],
-            &trail,
-            &walls_buf,
-            &out,
-        ];
-        let entries: Vec<wgpu::BindGroupEntry> = bufs
-            .iter()
-            .enumerate()
-            .map(|(b, buf)| whole(b as u32, buf))
-            .collect();
-        let bind_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("ensemble bind group"),
-            layout: &layout,
-            entries: &entries,
-        });
-        let source = shaders::step_ensemble();
-        let columns = !per_sphere_loop
-            && ctx.info.device_type == wgpu::DeviceType::Cpu
-            && columns_fit(lim, nx, ny);
-        let step_pipe = if columns {
-            let rest_contacts = params.iter().any(|p| p.all_rows != 0);
-            compute_pipeline(
-                dev,
-                "step_ensemble_columns",
-                &shaders::step_ensemble_columns(),
-                &layout,
-                "step_ensemble_columns",
-                &columns_constants(nx, ny, rest_contacts),
-            )
-        } else {
-            let wg = n.next_power_of_two().clamp(32, 1024);
-            compute_pipeline(
-                dev,
-                "step_ensemble",
-                &source,
-                &layout,
-                "step_ensemble",
-                &[("WG", wg as f64)],
-            )
-        };
-        let reduce_pipe = compute_pipeline(
-            dev,
-            "reduce_ensemble",
-            &source,
-            &layout,
-            "reduce_ensemble",
-            &[],
-        );
+        check(
+            &ctx.limits,
+            &subject,
+            &needs(mode, (nx, ny), count as u64, base.len() as u64),
+        )?;
+        let dev = &ctx.device;
+        let out_size = (4 + nx + ny) as u64 * 16 * count as u64;
+        let bufs = Buffers::new(dev, &params, &base, &state, ny, out_size);
+        let entries: Vec<_> = [
+            true, true, false, false, false, false, false, false, true, false,
+        ]
+        .iter()
+        .enumerate()
+        .map(|(b, &read_only)| storage_entry(b as u32, read_only))
+        .collect();
+        let layout = bind_layout(dev, "ensemble layout", &entries);
+        let bind_group = bufs.bind_group(dev, &layout);
+        let (step_pipe, reduce_pipe) = Self::pipelines(dev, &layout, mode, (nx, ny), &params);
         Ok(Ensemble {
-            frames: vec![0; systems.len()],
-            shifts: vec![0; systems.len()],
-            sampled: vec![false; systems.len()],
+            frames: vec![0; count],
+            shifts: vec![0; count],
+            sampled: vec![false; count],
+            mode,
             params,
             nx,
             ny,
-            params_buf,
-            walls_buf,
-            state,
-            out,
-            staging,
-            state_staging,
+            bufs,
             step_pipe,
             reduce_pipe,
             bind_group,
             ctx,
         })
+    }
+
+    /// Each system's StepParams (its base at its offset in the one base
+    /// buffer) and that buffer's contents.
+    fn parameters(systems: &[&System]) -> (Vec<StepParams>, Vec<[f32; 2]>) {
+        let mut params = Vec::with_capacity(systems.len());
+        let mut base: Vec<[f32; 2]> = Vec::new();
+        for s in systems {
+            let start = base.len() as u32;
+            base.extend(super::base_f32(s));
+            let origin = (start as i64 - s.base.j_min) as i32;
+            let mut p = StepParams::from_params(&s.params, s.base.len() as u32, origin);
+            p.base_start = start;
+            params.push(p);
+        }
+        (params, base)
+    }
+
+    /// The step pipeline of `mode` and reduce_ensemble.
+    fn pipelines(
+        dev: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        mode: Mode,
+        (nx, ny): (u32, u32),
+        params: &[StepParams],
+    ) -> (wgpu::ComputePipeline, wgpu::ComputePipeline) {
+        let n = (nx * ny) as f64;
+        let walls = ("WALLS_CAP", BATCH_CAP as f64);
+        let source = shaders::step_ensemble();
+        let step = match mode {
+            Mode::Columns { workgroup } => {
+                let rest_contacts = params.iter().any(|p| p.all_rows != 0);
+                let constants = [
+                    ("WG", workgroup as f64),
+                    ("CAP", n),
+                    ("CAP2", 2.0 * n),
+                    ("ROWS", ny as f64),
+                    ("NX", nx as f64),
+                    ("REST_CONTACTS", rest_contacts as u8 as f64),
+                    walls,
+                ];
+                let src = shaders::step_ensemble_columns();
+                compute_pipeline(
+                    dev,
+                    "step_ensemble_columns",
+                    &src,
+                    layout,
+                    "step_ensemble_columns",
+                    &constants,
+                )
+            }
+            _ => {
+                let constants = [("WG", sphere_workgroup(n as u32) as f64), ("CAP", n), walls];
+                compute_pipeline(
+                    dev,
+                    "step_ensemble",
+                    &source,
+                    layout,
+                    "step_ensemble",
+                    &constants,
+                )
+            }
+        };
+        let reduce = compute_pipeline(
+            dev,
+            "reduce_ensemble",
+            &source,
+            layout,
+            "reduce_ensemble",
+            &[("CAP", n), walls],
+        );
+        (step, reduce)
+    }
+
+    /// The kernel the systems run.
+    pub fn mode(&self) -> Mode {
+        self.mode
     }
 
     /// The frame of system `s` (x = frame + col + ux).
@@ -305,6 +382,35 @@ impl Ensemble {
         self.params[s].base_origin += shift as i32;
     }
 
+    /// Writes each system's parameters and walls for a round; whether any
+    /// is observed.
+    fn upload(&mut self, reqs: &[Option<EnsReq>]) -> bool {
+        let q = &self.ctx.queue;
+        let mut any_observe = false;
+        for (s, r) in reqs.iter().enumerate() {
+            let p = &mut self.params[s];
+            p.shift = self.shifts[s] as f32;
+            self.shifts[s] = 0;
+            let (n_steps, sample, observe) = match r {
+                Some(r) => {
+                    self.sampled[s] |= r.sample;
+                    // The kernel reads this system's first n_steps walls only.
+                    let w: Vec<f32> = r.walls.iter().map(|&x| x as f32).collect();
+                    if !w.is_empty() {
+                        let at = (s * BATCH_CAP * 4) as u64;
+                        q.write_buffer(&self.bufs.walls, at, bytemuck::cast_slice(&w));
+                    }
+                    (r.walls.len() as u32, r.sample, r.observe)
+                }
+                None => (0, false, false),
+            };
+            (p.n_steps, p.sample, p.observe) = (n_steps, sample as u32, observe as u32);
+            any_observe |= observe;
+        }
+        q.write_buffer(&self.bufs.params, 0, bytemuck::cast_slice(&self.params));
+        any_observe
+    }
+
     /// One round: each system with a request advances its steps; the
     /// observed ones return their observation.
     pub fn round(&mut self, reqs: &[Option<EnsReq>]) -> Result<Vec<Option<Observation>>> {
@@ -316,69 +422,37 @@ impl Ensemble {
                 reqs.len()
             )));
         }
-        if let Some(r) = reqs.iter().flatten().find(|r| r.walls.len() > WALLS_CAP) {
+        if let Some(r) = reqs.iter().flatten().find(|r| r.walls.len() > BATCH_CAP) {
             return Err(Error::Gpu(format!(
-                "{} steps in one round, at most {WALLS_CAP}",
+                "{} steps in one round, at most {BATCH_CAP}",
                 r.walls.len()
             )));
         }
-        let q = &self.ctx.queue;
-        let mut any_observe = false;
-        for (s, r) in reqs.iter().enumerate() {
-            let p = &mut self.params[s];
-            p.shift = self.shifts[s] as f32;
-            self.shifts[s] = 0;
-            match r {
-                Some(r) => {
-                    self.sampled[s] |= r.sample;
-                    // The kernel reads this system's first n_steps walls only.
-                    let w: Vec<f32> = r.walls.iter().map(|&x| x as f32).collect();
-                    let at = (s * WALLS_CAP * 4) as u64;
-                    if !w.is_empty() {
-                        q.write_buffer(&self.walls_buf, at, bytemuck::cast_slice(&w));
-                    }
-                    p.n_steps = r.walls.len() as u32;
-                    p.sample = r.sample as u32;
-                    p.observe = r.observe as u32;
-                    any_observe |= r.observe;
-                }
-                None => {
-                    p.n_steps = 0;
-                    p.sample = 0;
-                    p.observe = 0;
-                }
-            }
-        }
-        q.write_buffer(&self.params_buf, 0, bytemuck::cast_slice(&self.params));
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("ensemble round"),
-            });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("ensemble round"),
-                timestamp_writes: None,
-            });
-            pass.set_bind_group(0, &self.bind_group, &[]);
-            pass.set_pipeline(&self.step_pipe);
-            pass.dispatch_workgroups(count as u32, 1, 1);
-            if any_observe {
-                pass.set_pipeline(&self.reduce_pipe);
-                pass.dispatch_workgroups(count as u32, 1, 1);
-            }
-        }
+        let any_observe = self.upload(reqs);
         let stride = (4 + self.nx + self.ny) as usize;
         let size = (stride * count * 16) as u64;
-        if any_observe {
-            enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, size);
-        }
-        q.submit([enc.finish()]);
+        self.ctx.submit("ensemble round", |enc| {
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("ensemble round"),
+                    timestamp_writes: None,
+                });
+                pass.set_bind_group(0, &self.bind_group, &[]);
+                pass.set_pipeline(&self.step_pipe);
+                pass.dispatch_workgroups(count as u32, 1, 1);
+                if any_observe {
+                    pass.set_pipeline(&self.reduce_pipe);
+                    pass.dispatch_workgroups(count as u32, 1, 1);
+                }
+            }
+            if any_observe {
+                enc.copy_buffer_to_buffer(&self.bufs.out, 0, &self.bufs.staging, 0, size);
+            }
+        });
         if !any_observe {
             return Ok(vec![None; count]);
         }
-        let bytes = self.ctx.read_buffer(&self.staging, size)?;
+        let bytes = self.ctx.read_buffer(&self.bufs.staging, size)?;
         let f: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
         let (nx, ny) = (self.nx as usize, self.ny as usize);
         Ok(reqs
@@ -387,10 +461,9 @@ impl Ensemble {
             .map(|(s, r)| {
                 r.as_ref().filter(|r| r.observe)?;
                 let o = &f[s * stride..(s + 1) * stride];
-                let sums = [o[0], o[1], o[2], o[3]];
                 let sampled = std::mem::take(&mut self.sampled[s]);
                 Some(observation(
-                    &sums,
+                    &[o[0], o[1], o[2], o[3]],
                     &o[4..4 + nx],
                     o[4 + nx..4 + nx + ny].iter().map(|t| (t[0], t[1])),
                     sampled,
@@ -399,20 +472,48 @@ impl Ensemble {
             .collect())
     }
 
-    /// The raw f32 state of system `s` (pending shifts not yet applied).
+    /// The f32 state of system `s` in its current frame (a shift not yet
+    /// applied on the device is applied here, with the same subtraction).
     pub fn state_f32(&self, s: usize) -> Result<Vec<[f32; 4]>> {
-        let n = (self.nx * self.ny) as u64;
-        let size = n * 16 * self.params.len() as u64;
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("ensemble state"),
-            });
-        enc.copy_buffer_to_buffer(&self.state, 0, &self.state_staging, 0, size);
-        self.ctx.queue.submit([enc.finish()]);
-        let bytes = self.ctx.read_buffer(&self.state_staging, size)?;
+        let n = (self.nx * self.ny) as usize;
+        let size = self.bufs.state_staging.size();
+        self.ctx.submit("ensemble state", |enc| {
+            enc.copy_buffer_to_buffer(&self.bufs.state, 0, &self.bufs.state_staging, 0, size);
+        });
+        let bytes = self.ctx.read_buffer(&self.bufs.state_staging, size)?;
         let all: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
-        Ok(all[s * n as usize..(s + 1) * n as usize].to_vec())
+        let shift = self.shifts[s] as f32;
+        Ok(all[s * n..(s + 1) * n]
+            .iter()
+            .map(|v| {
+                if shift == 0.0 {
+                    *v
+                } else {
+                    [v[0] - shift, v[1], v[2], v[3]]
+                }
+            })
+            .collect())
+    }
+
+    /// Bytes of every buffer the ensemble holds on the device.
+    pub fn device_bytes(&self) -> u64 {
+        let b = &self.bufs;
+        [
+            &b.params,
+            &b.base,
+            &b.state,
+            &b.acc,
+            &b.obs[0],
+            &b.obs[1],
+            &b.obs[2],
+            &b.trail,
+            &b.walls,
+            &b.out,
+            &b.staging,
+            &b.state_staging,
+        ]
+        .iter()
+        .map(|x| x.size())
+        .sum()
     }
 }

@@ -19,7 +19,7 @@ pub struct StepParams {
     pub base_origin: i32,
     pub all_rows: u32,
     pub verlet: u32,
-    /// Steps of one step_loop dispatch.
+    /// Ensemble kernels: steps of this system in this round.
     pub n_steps: u32,
     /// Keep the sample terms of the batch's first step.
     pub sample: u32,
@@ -78,15 +78,15 @@ impl StepParams {
     }
 }
 
-/// `Walls` in step.wgsl / step_loop.wgsl: the piston wall x_p + x_p0 of each
-/// step of a batch (relative to the frame), four to a vec4.
+/// `Walls` in step_bindings.wgsl: the piston wall x_p + x_p0 of each step
+/// of a batch (relative to the frame), four to a vec4.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct Walls {
-    pub w: [f32; MAX_BATCH],
+    pub w: [f32; BATCH_CAP],
 }
-/// Steps per submitted batch (the size of `Walls`).
-pub const MAX_BATCH: usize = 1024;
+/// Steps per submitted batch (the size of `Walls`; `gpu::BATCH_CAP`).
+pub const BATCH_CAP: usize = 1024;
 const _: () = assert!(std::mem::size_of::<Walls>() == 4096);
 
 /// `StepIndex` in step.wgsl, one per step at the dynamic-offset stride: the

@@ -1,29 +1,31 @@
-//! `GpuStepper`: long-lived buffers, pipelines and bind groups created once;
-//! per batch only a parameter write and the dispatches; only small
-//! observables are read back (STYLE.md, wgpu habits).
+//! `GpuStepper`, one slider on the GPU, composed of the stages: a small
+//! slider is an [`Ensemble`] of one (its whole batch in one workgroup), a
+//! large one runs the per-step kernel (step.rs), the reduction (reduce.rs)
+//! and the rebase (rebase.rs) over buffers created once (STYLE.md, wgpu
+//! habits); per batch only the walls and the dispatches go to the device,
+//! and only small observables come back.
 
 use super::context::GpuContext;
-use super::layout::{RebaseParams, ReduceParams, StepIndex, StepParams, Walls, MAX_BATCH};
-use super::shaders;
-use super::{
-    check_storage, columns_constants, columns_fit, columns_workgroup, compute_pipeline, sized,
-    staging_buffer, storage_entry, uniform_entry, whole,
-};
+use super::ensemble::{small_mode, EnsReq, Ensemble};
+use super::layout::{StepIndex, StepParams, Walls};
+use super::rebase::RebaseStage;
+use super::reduce::ReduceStage;
+use super::step::{self, StepBindings, StepStage, DEFAULT_STRIP_ROWS, MAX_STRIP_ROWS};
+use super::{check, init_buffer, staging_buffer, Needs, BATCH_CAP};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::{Flush, Observation, Sample, Stepper};
 use std::sync::Arc;
-use wgpu::util::DeviceExt;
 
 /// How the step loop runs on the device.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     /// The whole batch inside one workgroup (sliders of ≤ 1024 spheres),
-    /// an invocation per sphere (step_loop.wgsl).
+    /// an invocation per sphere (step_ensemble.wgsl).
     Loop { workgroup: u32 },
     /// The whole batch inside one workgroup, an invocation per column
-    /// walking it upwards (step_columns.wgsl; software adapters, sliders
-    /// whose state fits the workgroup memory three times over).
+    /// walking it upwards (step_ensemble_columns.wgsl; software adapters,
+    /// sliders whose state fits the workgroup memory three times over).
     Columns { workgroup: u32 },
     /// A dispatch per step for row 0 and one for the rows above it, one
     /// invocation per strip of `strip` columns × `rows` rows (row 0's pass:
@@ -36,84 +38,14 @@ pub enum Mode {
 pub struct GpuOptions {
     /// Use a dispatch per step even where the slider fits one workgroup.
     pub force_per_step: bool,
-    /// Columns per step.wgsl invocation; `None` picks [`default_strip`].
+    /// Columns per step.wgsl invocation; `None` picks [`step::default_strip`].
     pub strip: Option<u32>,
     /// Rows per step.wgsl invocation above row 0, 1 ..= [`MAX_STRIP_ROWS`];
     /// `None` picks [`DEFAULT_STRIP_ROWS`].
     pub rows: Option<u32>,
-    /// Keep small sliders on step_loop.wgsl (an invocation per sphere) even
-    /// on software adapters, which otherwise take [`Mode::Columns`].
+    /// Keep small sliders on an invocation per sphere even on software
+    /// adapters, which otherwise take [`Mode::Columns`].
     pub per_sphere_loop: bool,
-}
-
-/// Columns each step.wgsl invocation walks by default. Software adapters
-/// (llvmpipe) load storage one lane and one component at a time, so long
-/// strips that load each sphere's state ~1.9 times instead of nine times
-/// win there (BENCHMARKS.md); hardware GPUs want many invocations, so one
-/// column (of [`DEFAULT_STRIP_ROWS`] spheres) each.
-pub fn default_strip(device_type: wgpu::DeviceType) -> u32 {
-    if device_type == wgpu::DeviceType::Cpu {
-        8
-    } else {
-        1
-    }
-}
-
-/// Rows per step.wgsl invocation by default: a strip of s columns × r rows
-/// loads (s + 2)(r + 2) states for its s·r spheres, and its accumulator
-/// terms go to one vec4 (step.wgsl).
-pub const DEFAULT_STRIP_ROWS: u32 = 4;
-
-/// The most rows a step.wgsl invocation holds (its MAX_ROWS).
-pub const MAX_STRIP_ROWS: u32 = 4;
-
-/// Entries of the accumulator buffer the per-step kernel uses for an
-/// `nx` × `ny` slider: one per sphere of row 0, then one per strip of
-/// `strip` × `rows` spheres above it (step.wgsl).
-pub fn acc_len(nx: u64, ny: u64, strip: u32, rows: u32) -> u64 {
-    nx + nx.div_ceil(strip as u64) * (ny - 1).div_ceil(rows as u64)
-}
-
-/// One dispatch of a step: the pipeline for steps that sample and the one
-/// for steps that do not (the same for the loop kernels, which take the
-/// sample flag from P), and the grid.
-struct StepPass {
-    plain: wgpu::ComputePipeline,
-    sampling: wgpu::ComputePipeline,
-    grid: (u32, u32),
-}
-
-/// Where the final value of one reduction lands.
-#[derive(Debug, Clone, Copy)]
-struct ReduceStep {
-    bind_group: usize,
-    param_entry: u32,
-    groups: (u32, u32),
-}
-
-struct ReducePlan {
-    steps: Vec<ReduceStep>,
-    /// (scratch buffer, element) of each segment's sum.
-    finals: Vec<(usize, u32)>,
-}
-
-const LOOP_MAX: u32 = 1024;
-
-/// Workgroups for `invocations` at `wg` per group: 1-D up to the limit,
-/// then 2-D (x = the limit).
-fn grid(invocations: u64, wg: u64, max_dim: u32, what: &str) -> Result<(u32, u32)> {
-    let groups = invocations.div_ceil(wg).max(1);
-    if groups <= max_dim as u64 {
-        return Ok((groups as u32, 1));
-    }
-    let y = groups.div_ceil(max_dim as u64);
-    if y > max_dim as u64 {
-        return Err(Error::Gpu(format!(
-            "{what}: {groups} workgroups exceed max_compute_workgroups_per_dimension² = {}²",
-            max_dim
-        )));
-    }
-    Ok((max_dim, y as u32))
 }
 
 /// An observation from the device's sums `[obs0, obs1, obs2, acc]`, the
@@ -159,33 +91,18 @@ pub(crate) fn observation(
 /// The GPU stepper (f32).
 pub struct GpuStepper {
     ctx: Arc<GpuContext>,
-    p: StepParams,
     mode: Mode,
-    frame: i64,
-    cur: usize,
-    index_stride: u64,
-    params_buf: wgpu::Buffer,
-    walls_buf: wgpu::Buffer,
-    state: [wgpu::Buffer; 2],
-    acc: wgpu::Buffer,
-    trail: wgpu::Buffer,
-    trail_init: wgpu::Buffer,
-    scratch: [wgpu::Buffer; 2],
-    staging: wgpu::Buffer,
-    state_staging: wgpu::Buffer,
-    rebase_buf: wgpu::Buffer,
-    /// The step kernel's passes, in dispatch order.
-    step_passes: Vec<StepPass>,
-    step_bg: [wgpu::BindGroup; 2],
-    reduce_pipe: wgpu::ComputePipeline,
-    reduce_bgs: Vec<wgpu::BindGroup>,
-    reduce_stride: u64,
-    plan_full: ReducePlan,
-    plan_acc: ReducePlan,
-    rebase_pipe: wgpu::ComputePipeline,
-    rebase_bg: [wgpu::BindGroup; 2],
-    rebase_grid: (u32, u32),
-    device_bytes: u64,
+    inner: Inner,
+}
+
+enum Inner {
+    /// An ensemble of one; the last batch of an advance waits for the
+    /// observation that follows it, so that both go in one round.
+    Small {
+        ens: Box<Ensemble>,
+        pending: Option<(Vec<f64>, bool)>,
+    },
+    PerStep(Box<PerStep>),
 }
 
 impl GpuStepper {
@@ -197,450 +114,38 @@ impl GpuStepper {
         state: &[ParticleState],
         opts: GpuOptions,
     ) -> Result<Self> {
-        let p_host = &system.params;
-        let n = p_host.n_particles();
-        let (nx, ny) = (p_host.nx as u64, p_host.ny as u64);
-        let lim = &ctx.limits;
-        let dev = &ctx.device;
-        let bytes_state = n * 16;
-        let base_len = system.base.len() as u64;
-        let subject = format!("{nx} × {ny} slider on {}", ctx.info.name);
-        check_storage(lim, &subject, "state (16 B per sphere)", bytes_state)?;
-        check_storage(lim, &subject, "base (8 B per base sphere)", base_len * 8)?;
-        if lim.max_storage_buffers_per_shader_stage < 8 {
-            return Err(Error::Gpu(format!(
-                "{}: max_storage_buffers_per_shader_stage = {} < 8 needed by the step kernel",
-                ctx.info.name, lim.max_storage_buffers_per_shader_stage
-            )));
+        let size = (system.params.nx, system.params.ny);
+        if !opts.force_per_step {
+            if let Ok(mode) = small_mode(&ctx, size, 1, opts.per_sphere_loop) {
+                let ens = Ensemble::with_mode(ctx.clone(), &[system], &[state.to_vec()], mode)?;
+                return Ok(GpuStepper {
+                    ctx,
+                    mode,
+                    inner: Inner::Small {
+                        ens: Box::new(ens),
+                        pending: None,
+                    },
+                });
+            }
         }
-        let max_dim = lim.max_compute_workgroups_per_dimension;
         let strip = opts
             .strip
-            .unwrap_or_else(|| default_strip(ctx.info.device_type));
-        if strip == 0 {
-            return Err(Error::Gpu("GpuOptions::strip must be ≥ 1 column".into()));
-        }
+            .unwrap_or_else(|| step::default_strip(ctx.info.device_type));
         let rows = opts.rows.unwrap_or(DEFAULT_STRIP_ROWS);
-        if !(1..=MAX_STRIP_ROWS).contains(&rows) {
+        if strip == 0 || !(1..=MAX_STRIP_ROWS).contains(&rows) {
             return Err(Error::Gpu(format!(
-                "GpuOptions::rows = {rows}: must be 1 ..= {MAX_STRIP_ROWS} rows"
+                "strips of {strip} columns × {rows} rows: a strip has ≥ 1 column and 1 ..= {MAX_STRIP_ROWS} rows"
             )));
         }
-        // step.wgsl: x = strip of `strip` columns in workgroups of 64,
-        // y = band of `rows` rows above row 0.
-        let step_grid = (
-            nx.div_ceil(strip as u64).div_ceil(64) as u32,
-            (ny - 1).div_ceil(rows as u64).max(1) as u32,
-        );
-        if step_grid.0 > max_dim || step_grid.1 > max_dim {
-            return Err(Error::Gpu(format!(
-                "{} × {} slider on {}: the step kernel needs {} × {} workgroups, above max_compute_workgroups_per_dimension = {max_dim}",
-                nx, ny, ctx.info.name, step_grid.0, step_grid.1
-            )));
-        }
-        let mode = if !opts.force_per_step
-            && !opts.per_sphere_loop
-            && ctx.info.device_type == wgpu::DeviceType::Cpu
-            && n <= LOOP_MAX as u64
-            && columns_fit(lim, nx as u32, ny as u32)
-        {
-            Mode::Columns {
-                workgroup: columns_workgroup(nx as u32),
-            }
-        } else if !opts.force_per_step
-            && n <= LOOP_MAX as u64
-            && n <= lim.max_compute_invocations_per_workgroup as u64
-            && lim.max_compute_workgroup_storage_size >= 16 * LOOP_MAX
-        {
-            let wg = (n as u32).next_power_of_two().clamp(32, LOOP_MAX);
-            if wg <= lim.max_compute_workgroup_size_x
-                && wg <= lim.max_compute_invocations_per_workgroup
-            {
-                Mode::Loop { workgroup: wg }
-            } else {
-                Mode::PerStep { strip, rows }
-            }
-        } else {
-            Mode::PerStep { strip, rows }
-        };
-        // Accumulator entries the flush sums (all n for the loop kernels).
-        let n_acc = match mode {
-            Mode::PerStep { strip, rows } => acc_len(nx, ny, strip, rows),
-            _ => n,
-        };
-
-        let base_origin = -system.base.j_min;
-        let p = StepParams::from_params(p_host, base_len as u32, base_origin as i32);
-
-        let usage_state = wgpu::BufferUsages::STORAGE
-            | wgpu::BufferUsages::COPY_SRC
-            | wgpu::BufferUsages::COPY_DST;
-        let st32: Vec<[f32; 4]> = state
-            .iter()
-            .map(|s| [s[0] as f32, s[1] as f32, s[2] as f32, s[3] as f32])
-            .collect();
-        let mk = |label: &str, contents: &[u8], usage| {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage,
-            })
-        };
-        let state_bufs = [
-            mk("state A", bytemuck::cast_slice(&st32), usage_state),
-            mk("state B", bytemuck::cast_slice(&st32), usage_state),
-        ];
-        let base32: Vec<[f32; 2]> = system
-            .base
-            .dx
-            .iter()
-            .zip(&system.base.z)
-            .map(|(&a, &b)| [a as f32, b as f32])
-            .collect();
-        let base_buf = mk(
-            "base",
-            bytemuck::cast_slice(&base32),
-            wgpu::BufferUsages::STORAGE,
-        );
-        let zeros = vec![[0f32; 4]; n as usize];
-        let acc = mk(
-            "accumulators",
-            bytemuck::cast_slice(&zeros[..n_acc as usize]),
-            usage_state,
-        );
-        let obs: Vec<wgpu::Buffer> = (0..3)
-            .map(|k| {
-                mk(
-                    &format!("sample terms {k}"),
-                    bytemuck::cast_slice(&zeros),
-                    wgpu::BufferUsages::STORAGE,
-                )
-            })
-            .collect();
-        drop(zeros);
-        let trail_vals = vec![[f32::NEG_INFINITY, f32::INFINITY]; ny as usize];
-        let trail = mk(
-            "trail extremes",
-            bytemuck::cast_slice(&trail_vals),
-            usage_state,
-        );
-        let trail_init = mk(
-            "trail reset",
-            bytemuck::cast_slice(&trail_vals),
-            wgpu::BufferUsages::COPY_SRC,
-        );
-        let params_buf = mk(
-            "step params",
-            bytemuck::bytes_of(&p),
-            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        );
-        let walls_buf = mk(
-            "piston walls",
-            bytemuck::bytes_of(&Walls {
-                w: [0.0; MAX_BATCH],
-            }),
-            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        );
-        let align = lim.min_uniform_buffer_offset_alignment.max(16) as u64;
-        let mut index_bytes = vec![0u8; (align * MAX_BATCH as u64) as usize];
-        for k in 0..MAX_BATCH {
-            let e = StepIndex {
-                k: k as u32,
-                pad0: 0,
-                pad1: 0,
-                pad2: 0,
-            };
-            let o = k * align as usize;
-            index_bytes[o..o + 16].copy_from_slice(bytemuck::bytes_of(&e));
-        }
-        let index_buf = mk("step index", &index_bytes, wgpu::BufferUsages::UNIFORM);
-
-        // Step kernels: one layout for both (step_loop leaves binding 10 alone).
-        let step_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("step layout"),
-            entries: &[
-                uniform_entry(0, None),
-                storage_entry(1, true),
-                storage_entry(2, true),
-                storage_entry(3, false),
-                storage_entry(4, false),
-                storage_entry(5, false),
-                storage_entry(6, false),
-                storage_entry(7, false),
-                storage_entry(8, false),
-                uniform_entry(9, None),
-                uniform_entry(10, Some(16)),
-            ],
-        });
-        let step_bg = [0usize, 1].map(|c| {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(if c == 0 { "step A→B" } else { "step B→A" }),
-                layout: &step_layout,
-                entries: &[
-                    whole(0, &params_buf),
-                    whole(1, &base_buf),
-                    whole(2, &state_bufs[c]),
-                    whole(3, &state_bufs[1 - c]),
-                    whole(4, &acc),
-                    whole(5, &obs[0]),
-                    whole(6, &obs[1]),
-                    whole(7, &obs[2]),
-                    whole(8, &trail),
-                    whole(9, &walls_buf),
-                    sized(10, &index_buf, 16),
-                ],
-            })
-        });
-        let one = |pipe: wgpu::ComputePipeline| {
-            vec![StepPass {
-                plain: pipe.clone(),
-                sampling: pipe,
-                grid: (1, 1),
-            }]
-        };
-        let step_passes = match mode {
-            Mode::Loop { workgroup } => one(compute_pipeline(
-                dev,
-                "step_loop.wgsl",
-                &shaders::step_loop(),
-                &step_layout,
-                "step_loop",
-                &[("WG", workgroup as f64)],
-            )),
-            Mode::Columns { .. } => one(compute_pipeline(
-                dev,
-                "step_columns.wgsl",
-                &shaders::step_columns(),
-                &step_layout,
-                "step_columns",
-                &columns_constants(nx as u32, ny as u32, p.all_rows != 0),
-            )),
-            Mode::PerStep { strip, rows } => {
-                // Row 0 with base contacts, then the rows above it, without
-                // them unless every row meets the base; each with and
-                // without the sample terms. On software adapters code costs
-                // every sphere that runs it, masked or not (common.wgsl,
-                // finish_particle).
-                let source = shaders::step();
-                let pass = |contacts: bool, first: u32, rows: u32, bands: u32| {
-                    let pipe = |sample: bool| {
-                        compute_pipeline(
-                            dev,
-                            "step.wgsl",
-                            &source,
-                            &step_layout,
-                            "step",
-                            &[
-                                ("STRIP", strip as f64),
-                                ("ROWS", rows as f64),
-                                ("CONTACTS", contacts as u8 as f64),
-                                ("FIRST_ROW", first as f64),
-                                ("SAMPLE", sample as u8 as f64),
-                            ],
-                        )
-                    };
-                    StepPass {
-                        plain: pipe(false),
-                        sampling: pipe(true),
-                        grid: (step_grid.0, bands),
-                    }
-                };
-                let mut passes = vec![pass(true, 0, 1, 1)];
-                if ny > 1 {
-                    passes.push(pass(p.all_rows != 0, 1, rows, step_grid.1));
-                }
-                passes
-            }
-        };
-
-        // Reductions: segments obs0, obs1, obs2, acc; ping-pong scratch.
-        let p1 = n.div_ceil(256).max(1);
-        let scratch = [0, 1].map(|k| {
-            dev.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(if k == 0 {
-                    "reduce scratch 0"
-                } else {
-                    "reduce scratch 1"
-                }),
-                size: 4 * p1 * 16,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            })
-        });
-        let reduce_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("reduce layout"),
-            entries: &[
-                uniform_entry(0, Some(16)),
-                storage_entry(1, true),
-                storage_entry(2, false),
-            ],
-        });
-        let mut params_list: Vec<ReduceParams> = Vec::new();
-        // Bind groups: 0..3 = obs0..2 → scratch0, 4 = acc → scratch0,
-        // 5 = scratch0 → scratch1, 6 = scratch1 → scratch0.
-        let mut plan = |segments: &[usize]| -> Result<ReducePlan> {
-            let mut steps = Vec::new();
-            let mut finals = Vec::new();
-            for (slot, &seg) in segments.iter().enumerate() {
-                let mut count = if seg == 4 { n_acc } else { n };
-                let mut src_bg = seg;
-                let mut in_off = 0u64;
-                let mut level = 0;
-                loop {
-                    let out_buf = level % 2;
-                    let groups = count.div_ceil(256).max(1);
-                    let out_off = slot as u64 * p1;
-                    let g = grid(count, 256, max_dim, "reduce kernel")?;
-                    params_list.push(ReduceParams {
-                        count: count as u32,
-                        in_offset: in_off as u32,
-                        out_offset: out_off as u32,
-                        grid_x: g.0,
-                    });
-                    steps.push(ReduceStep {
-                        bind_group: src_bg,
-                        param_entry: params_list.len() as u32 - 1,
-                        groups: g,
-                    });
-                    if groups == 1 {
-                        finals.push((out_buf, out_off as u32));
-                        break;
-                    }
-                    count = groups;
-                    in_off = out_off;
-                    src_bg = if out_buf == 0 { 5 } else { 6 };
-                    level += 1;
-                }
-            }
-            Ok(ReducePlan { steps, finals })
-        };
-        let plan_full = plan(&[0, 1, 2, 4])?;
-        let plan_acc = plan(&[4])?;
-        let mut reduce_bytes = vec![0u8; (align as usize) * params_list.len().max(1)];
-        for (k, rp) in params_list.iter().enumerate() {
-            let o = k * align as usize;
-            reduce_bytes[o..o + 16].copy_from_slice(bytemuck::bytes_of(rp));
-        }
-        let reduce_params = mk("reduce params", &reduce_bytes, wgpu::BufferUsages::UNIFORM);
-        let pairs: [(&wgpu::Buffer, &wgpu::Buffer); 7] = [
-            (&obs[0], &scratch[0]),
-            (&obs[1], &scratch[0]),
-            (&obs[2], &scratch[0]),
-            (&obs[0], &scratch[0]),
-            (&acc, &scratch[0]),
-            (&scratch[0], &scratch[1]),
-            (&scratch[1], &scratch[0]),
-        ];
-        let reduce_bgs = pairs
-            .iter()
-            .map(|(src, dst)| {
-                dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("reduce bind group"),
-                    layout: &reduce_layout,
-                    entries: &[sized(0, &reduce_params, 16), whole(1, src), whole(2, dst)],
-                })
-            })
-            .collect();
-        let reduce_pipe = compute_pipeline(
-            dev,
-            "reduce.wgsl",
-            &shaders::reduce(),
-            &reduce_layout,
-            "reduce",
-            &[],
-        );
-
-        // Rebase.
-        let rebase_grid = grid(n, 64, max_dim, "rebase kernel")?;
-        let rebase_buf = mk(
-            "rebase params",
-            bytemuck::bytes_of(&RebaseParams {
-                n: n as u32,
-                grid_x: rebase_grid.0,
-                shift: 0.0,
-                pad: 0,
-            }),
-            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        );
-        let rebase_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("rebase layout"),
-            entries: &[uniform_entry(0, None), storage_entry(1, false)],
-        });
-        let rebase_bg = [0usize, 1].map(|c| {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("rebase bind group"),
-                layout: &rebase_layout,
-                entries: &[whole(0, &rebase_buf), whole(1, &state_bufs[c])],
-            })
-        });
-        let rebase_pipe = compute_pipeline(
-            dev,
-            "rebase.wgsl",
-            shaders::REBASE,
-            &rebase_layout,
-            "rebase",
-            &[],
-        );
-
-        let staging_size = 64 + nx * 16 + ny * 8;
-        let staging = staging_buffer(dev, "observables staging", staging_size);
-        let state_staging = staging_buffer(dev, "state staging", bytes_state);
-        let device_bytes = [
-            &state_bufs[0],
-            &state_bufs[1],
-            &base_buf,
-            &acc,
-            &obs[0],
-            &obs[1],
-            &obs[2],
-            &trail,
-            &trail_init,
-            &params_buf,
-            &walls_buf,
-            &index_buf,
-            &scratch[0],
-            &scratch[1],
-            &reduce_params,
-            &rebase_buf,
-            &staging,
-            &state_staging,
-        ]
-        .iter()
-        .map(|b| b.size())
-        .sum();
-
+        let ps = PerStep::new(&ctx, system, state, (strip, rows))?;
         Ok(GpuStepper {
-            device_bytes,
-            p,
-            mode,
-            frame: 0,
-            cur: 0,
-            index_stride: align,
-            params_buf,
-            walls_buf,
-            state: state_bufs,
-            acc,
-            trail,
-            trail_init,
-            scratch,
-            staging,
-            state_staging,
-            rebase_buf,
-            step_passes,
-            step_bg,
-            reduce_pipe,
-            reduce_bgs,
-            reduce_stride: align,
-            plan_full,
-            plan_acc,
-            rebase_pipe,
-            rebase_bg,
-            rebase_grid,
             ctx,
+            mode: Mode::PerStep { strip, rows },
+            inner: Inner::PerStep(Box::new(ps)),
         })
     }
 
-    /// Loop or per-step.
+    /// The kernel this stepper runs.
     pub fn mode(&self) -> Mode {
         self.mode
     }
@@ -648,22 +153,34 @@ impl GpuStepper {
     /// Bytes of every buffer this stepper holds on the device (state,
     /// accumulators, sample terms, reduction scratch, read-back staging).
     pub fn device_bytes(&self) -> u64 {
-        self.device_bytes
+        match &self.inner {
+            Inner::Small { ens, .. } => ens.device_bytes(),
+            Inner::PerStep(ps) => ps.device_bytes,
+        }
     }
 
     /// The raw f32 state.
     pub fn state_f32(&mut self) -> Result<Vec<[f32; 4]>> {
-        let size = self.p.n as u64 * 16;
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("read state"),
-            });
-        enc.copy_buffer_to_buffer(&self.state[self.cur], 0, &self.state_staging, 0, size);
-        self.ctx.queue.submit([enc.finish()]);
-        let bytes = self.ctx.read_buffer(&self.state_staging, size)?;
-        Ok(bytemuck::cast_slice(&bytes).to_vec())
+        self.flush()?;
+        match &mut self.inner {
+            Inner::Small { ens, .. } => ens.state_f32(0),
+            Inner::PerStep(ps) => ps.state_f32(&self.ctx),
+        }
+    }
+
+    /// Runs a small slider's waiting batch without observing it.
+    fn flush(&mut self) -> Result<()> {
+        if let Inner::Small { ens, pending } = &mut self.inner {
+            if let Some((walls, sample)) = pending.take() {
+                let req = EnsReq {
+                    walls: &walls,
+                    sample,
+                    observe: false,
+                };
+                ens.round(&[Some(req)])?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -686,91 +203,292 @@ impl Stepper for GpuStepper {
     }
 
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
-        for (c, chunk) in walls.chunks(MAX_BATCH).enumerate() {
-            let first_sample = sample && c == 0;
-            // Only this batch's walls; the kernels read no further.
-            let w: Vec<f32> = chunk.iter().map(|&x| x as f32).collect();
-            let q = &self.ctx.queue;
-            q.write_buffer(&self.walls_buf, 0, bytemuck::cast_slice(&w));
-            let per_step = matches!(self.mode, Mode::PerStep { .. });
-            if !per_step {
-                // The loop kernels take the step count and sample flag
-                // from P; step.wgsl takes the step index from S and the
-                // sample flag from its pipeline, and P changes only on a
-                // rebase.
-                self.p.n_steps = chunk.len() as u32;
-                self.p.sample = first_sample as u32;
-                q.write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.p));
-            }
-            let mut enc = self
-                .ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("steps"),
-                });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("steps"),
-                    timestamp_writes: None,
-                });
-                // The loop kernels run the whole batch in one dispatch.
-                let steps = if per_step { chunk.len() } else { 1 };
-                for k in 0..steps {
-                    let off = (k as u64 * self.index_stride) as u32;
-                    pass.set_bind_group(0, &self.step_bg[self.cur], &[off]);
-                    let sampling = first_sample && k == 0;
-                    for sp in &self.step_passes {
-                        pass.set_pipeline(if sampling { &sp.sampling } else { &sp.plain });
-                        pass.dispatch_workgroups(sp.grid.0, sp.grid.1, 1);
+        self.flush()?;
+        match &mut self.inner {
+            Inner::PerStep(ps) => ps.advance(&self.ctx, walls, sample),
+            Inner::Small { ens, pending } => {
+                let chunks: Vec<&[f64]> = walls.chunks(BATCH_CAP).collect();
+                for (c, chunk) in chunks.iter().enumerate() {
+                    let first = sample && c == 0;
+                    if c + 1 == chunks.len() {
+                        *pending = Some((chunk.to_vec(), first));
+                    } else {
+                        let req = EnsReq {
+                            walls: chunk,
+                            sample: first,
+                            observe: false,
+                        };
+                        ens.round(&[Some(req)])?;
                     }
-                    self.cur ^= 1;
                 }
+                Ok(())
             }
-            self.ctx.queue.submit([enc.finish()]);
+        }
+    }
+
+    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
+        match &mut self.inner {
+            Inner::PerStep(ps) => ps.observe(&self.ctx, with_sample),
+            Inner::Small { ens, pending } => {
+                let (walls, sample) = pending.take().unwrap_or_default();
+                let req = EnsReq {
+                    walls: &walls,
+                    sample,
+                    observe: true,
+                };
+                let mut o = ens
+                    .round(&[Some(req)])?
+                    .pop()
+                    .flatten()
+                    .ok_or_else(|| Error::Gpu("the ensemble returned no observation".into()))?;
+                if !with_sample {
+                    o.sample = None;
+                }
+                Ok(o)
+            }
+        }
+    }
+
+    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
+        Ok(self
+            .state_f32()?
+            .iter()
+            .map(|s| [s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64])
+            .collect())
+    }
+
+    fn rebase(&mut self, shift: i64) -> Result<()> {
+        self.flush()?;
+        match &mut self.inner {
+            Inner::Small { ens, .. } => ens.rebase(0, shift),
+            Inner::PerStep(ps) => ps.rebase(&self.ctx, shift),
         }
         Ok(())
     }
 
-    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
-        let plan = if with_sample {
-            &self.plan_full
-        } else {
-            &self.plan_acc
+    fn frame(&self) -> i64 {
+        match &self.inner {
+            Inner::Small { ens, .. } => ens.frame(0),
+            Inner::PerStep(ps) => ps.frame,
+        }
+    }
+}
+
+/// The device buffers of a large slider, created once.
+struct Buffers {
+    params: wgpu::Buffer,
+    walls: wgpu::Buffer,
+    index: wgpu::Buffer,
+    base: wgpu::Buffer,
+    state: [wgpu::Buffer; 2],
+    acc: wgpu::Buffer,
+    obs: [wgpu::Buffer; 3],
+    trail: wgpu::Buffer,
+    trail_init: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    state_staging: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn new(
+        ctx: &GpuContext,
+        system: &System,
+        state: &[ParticleState],
+        p: &StepParams,
+        n_acc: u64,
+        index_stride: u64,
+    ) -> Self {
+        let dev = &ctx.device;
+        let (nx, ny, n) = (p.nx as u64, p.ny as u64, p.n as usize);
+        let rw = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+        let st = super::to_f32(state);
+        let zeros = vec![[0f32; 4]; n];
+        let trail = vec![[f32::NEG_INFINITY, f32::INFINITY]; ny as usize];
+        // One step index per step at the uniform-offset stride.
+        let mut index = vec![0u8; (index_stride * BATCH_CAP as u64) as usize];
+        for k in 0..BATCH_CAP {
+            let e = StepIndex {
+                k: k as u32,
+                pad0: 0,
+                pad1: 0,
+                pad2: 0,
+            };
+            let o = k * index_stride as usize;
+            index[o..o + 16].copy_from_slice(bytemuck::bytes_of(&e));
+        }
+        let mk = |label: &str, bytes: &[u8], usage| init_buffer(dev, label, bytes, usage);
+        Buffers {
+            params: mk("step params", bytemuck::bytes_of(p), uniform),
+            walls: mk(
+                "piston walls",
+                bytemuck::bytes_of(&Walls {
+                    w: [0.0; BATCH_CAP],
+                }),
+                uniform,
+            ),
+            index: mk("step index", &index, wgpu::BufferUsages::UNIFORM),
+            base: mk(
+                "base",
+                bytemuck::cast_slice(&super::base_f32(system)),
+                wgpu::BufferUsages::STORAGE,
+            ),
+            state: ["state A", "state B"].map(|l| mk(l, bytemuck::cast_slice(&st), rw)),
+            acc: mk(
+                "accumulators",
+                bytemuck::cast_slice(&zeros[..n_acc as usize]),
+                rw,
+            ),
+            obs: [0, 1, 2].map(|k| {
+                mk(
+                    &format!("sample terms {k}"),
+                    bytemuck::cast_slice(&zeros),
+                    wgpu::BufferUsages::STORAGE,
+                )
+            }),
+            trail: mk("trail extremes", bytemuck::cast_slice(&trail), rw),
+            trail_init: mk(
+                "trail reset",
+                bytemuck::cast_slice(&trail),
+                wgpu::BufferUsages::COPY_SRC,
+            ),
+            staging: staging_buffer(dev, "observables staging", 64 + nx * 16 + ny * 8),
+            state_staging: staging_buffer(dev, "state staging", n as u64 * 16),
+        }
+    }
+
+    fn bytes(&self) -> u64 {
+        let mut all = vec![
+            &self.params,
+            &self.walls,
+            &self.index,
+            &self.base,
+            &self.acc,
+            &self.trail,
+        ];
+        all.extend(self.state.iter().chain(&self.obs));
+        all.extend([&self.trail_init, &self.staging, &self.state_staging]);
+        all.iter().map(|b| b.size()).sum()
+    }
+}
+
+/// A large slider: a dispatch per step, the pairwise reduction, the rebase.
+struct PerStep {
+    p: StepParams,
+    frame: i64,
+    /// Which state buffer holds the current state.
+    cur: usize,
+    bufs: Buffers,
+    step: StepStage,
+    reduce: ReduceStage,
+    rebase: RebaseStage,
+    device_bytes: u64,
+}
+
+impl PerStep {
+    fn new(
+        ctx: &GpuContext,
+        system: &System,
+        state: &[ParticleState],
+        (strip, rows): (u32, u32),
+    ) -> Result<Self> {
+        let (nx, ny, n) = (
+            system.params.nx as u64,
+            system.params.ny as u64,
+            system.params.n_particles(),
+        );
+        let base_len = system.base.len() as u64;
+        let n_acc = step::acc_len(nx, ny, strip, rows);
+        let subject = format!("{nx} × {ny} slider on {}", ctx.info.name);
+        let lim = &ctx.limits;
+        let max_dim = lim.max_compute_workgroups_per_dimension;
+        let mut needs = Needs {
+            storage: vec![
+                ("state (16 B per sphere)", n * 16),
+                ("base (8 B per base sphere)", base_len * 8),
+            ],
+            ..Needs::default()
         };
+        for part in [
+            step::needs(nx, ny, strip, rows),
+            super::reduce::needs(n, max_dim),
+            super::rebase::needs(n, max_dim),
+        ] {
+            needs = max_needs(needs, part);
+        }
+        check(lim, &subject, &needs)?;
+        let p = StepParams::from_params(&system.params, base_len as u32, -system.base.j_min as i32);
+        let stride = lim.min_uniform_buffer_offset_alignment.max(16) as u64;
+        let bufs = Buffers::new(ctx, system, state, &p, n_acc, stride);
+        let bindings = StepBindings {
+            params: &bufs.params,
+            base: &bufs.base,
+            state: &bufs.state,
+            acc: &bufs.acc,
+            obs: &bufs.obs,
+            trail: &bufs.trail,
+            walls: &bufs.walls,
+            index: &bufs.index,
+        };
+        let step = StepStage::new(
+            ctx,
+            &bindings,
+            (nx, ny),
+            (strip, rows),
+            p.all_rows != 0,
+            stride,
+        );
+        let reduce = ReduceStage::new(ctx, &bufs.obs, &bufs.acc, (n, n_acc), stride);
+        let rebase = RebaseStage::new(ctx, &bufs.state, n);
+        let device_bytes = bufs.bytes() + reduce.bytes() + rebase.bytes();
+        Ok(PerStep {
+            p,
+            frame: 0,
+            cur: 0,
+            bufs,
+            step,
+            reduce,
+            rebase,
+            device_bytes,
+        })
+    }
+
+    fn advance(&mut self, ctx: &GpuContext, walls: &[f64], sample: bool) -> Result<()> {
+        for (c, chunk) in walls.chunks(BATCH_CAP).enumerate() {
+            // Only this batch's walls; the kernel reads no further.
+            let w: Vec<f32> = chunk.iter().map(|&x| x as f32).collect();
+            ctx.queue
+                .write_buffer(&self.bufs.walls, 0, bytemuck::cast_slice(&w));
+            let first_sample = sample && c == 0;
+            let mut cur = self.cur;
+            ctx.submit("steps", |enc| {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("steps"),
+                    timestamp_writes: None,
+                });
+                for k in 0..chunk.len() {
+                    self.step.encode(&mut pass, k, cur, first_sample && k == 0);
+                    cur ^= 1;
+                }
+            });
+            self.cur = cur;
+        }
+        Ok(())
+    }
+
+    fn observe(&mut self, ctx: &GpuContext, with_sample: bool) -> Result<Observation> {
         let (nx, ny) = (self.p.nx as u64, self.p.ny as u64);
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("observe"),
-            });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("reduce"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(&self.reduce_pipe);
-            for s in &plan.steps {
-                let off = (s.param_entry as u64 * self.reduce_stride) as u32;
-                pass.set_bind_group(0, &self.reduce_bgs[s.bind_group], &[off]);
-                pass.dispatch_workgroups(s.groups.0, s.groups.1, 1);
-            }
-        }
-        for (slot, &(buf, el)) in plan.finals.iter().enumerate() {
-            enc.copy_buffer_to_buffer(
-                &self.scratch[buf],
-                el as u64 * 16,
-                &self.staging,
-                slot as u64 * 16,
-                16,
-            );
-        }
-        enc.copy_buffer_to_buffer(&self.acc, 0, &self.staging, 64, nx * 16);
-        enc.copy_buffer_to_buffer(&self.trail, 0, &self.staging, 64 + nx * 16, ny * 8);
-        enc.clear_buffer(&self.acc, 0, None);
-        enc.copy_buffer_to_buffer(&self.trail_init, 0, &self.trail, 0, ny * 8);
-        self.ctx.queue.submit([enc.finish()]);
-        let bytes = self.ctx.read_buffer(&self.staging, 64 + nx * 16 + ny * 8)?;
+        let b = &self.bufs;
+        ctx.submit("observe", |enc| {
+            self.reduce.encode(enc, with_sample, &b.staging);
+            enc.copy_buffer_to_buffer(&b.acc, 0, &b.staging, 64, nx * 16);
+            enc.copy_buffer_to_buffer(&b.trail, 0, &b.staging, 64 + nx * 16, ny * 8);
+            enc.clear_buffer(&b.acc, 0, None);
+            enc.copy_buffer_to_buffer(&b.trail_init, 0, &b.trail, 0, ny * 8);
+        });
+        let bytes = ctx.read_buffer(&b.staging, 64 + nx * 16 + ny * 8)?;
         let f: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..64 + nx as usize * 16]);
         let tr: &[[f32; 2]] = bytemuck::cast_slice(&bytes[64 + nx as usize * 16..]);
         let zero = [0f32; 4];
@@ -787,49 +505,39 @@ impl Stepper for GpuStepper {
         ))
     }
 
-    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
-        Ok(self
-            .state_f32()?
-            .iter()
-            .map(|s| [s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64])
-            .collect())
+    fn state_f32(&self, ctx: &GpuContext) -> Result<Vec<[f32; 4]>> {
+        let size = self.p.n as u64 * 16;
+        ctx.submit("read state", |enc| {
+            enc.copy_buffer_to_buffer(
+                &self.bufs.state[self.cur],
+                0,
+                &self.bufs.state_staging,
+                0,
+                size,
+            );
+        });
+        let bytes = ctx.read_buffer(&self.bufs.state_staging, size)?;
+        Ok(bytemuck::cast_slice(&bytes).to_vec())
     }
 
-    fn rebase(&mut self, shift: i64) -> Result<()> {
-        let rp = RebaseParams {
-            n: self.p.n,
-            grid_x: self.rebase_grid.0,
-            shift: shift as f32,
-            pad: 0,
-        };
-        self.ctx
-            .queue
-            .write_buffer(&self.rebase_buf, 0, bytemuck::bytes_of(&rp));
-        let mut enc = self
-            .ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("rebase"),
-            });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("rebase"),
-                timestamp_writes: None,
-            });
-            pass.set_pipeline(&self.rebase_pipe);
-            pass.set_bind_group(0, &self.rebase_bg[self.cur], &[]);
-            pass.dispatch_workgroups(self.rebase_grid.0, self.rebase_grid.1, 1);
-        }
-        self.ctx.queue.submit([enc.finish()]);
+    fn rebase(&mut self, ctx: &GpuContext, shift: i64) {
+        self.rebase.run(ctx, self.cur, shift);
         self.frame += shift;
         self.p.base_origin += shift as i32;
-        self.ctx
-            .queue
-            .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.p));
-        Ok(())
+        ctx.queue
+            .write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.p));
     }
+}
 
-    fn frame(&self) -> i64 {
-        self.frame
-    }
+/// The needs of two stages that run on one device: the larger of each.
+fn max_needs(mut a: Needs, b: Needs) -> Needs {
+    a.invocations = a.invocations.max(b.invocations);
+    a.workgroup_bytes = a.workgroup_bytes.max(b.workgroup_bytes);
+    a.storage_buffers = a.storage_buffers.max(b.storage_buffers);
+    a.uniform_buffers = a.uniform_buffers.max(b.uniform_buffers);
+    a.dynamic_uniforms = a.dynamic_uniforms.max(b.dynamic_uniforms);
+    a.workgroups = a.workgroups.max(b.workgroups);
+    a.storage.extend(b.storage);
+    a.uniform.extend(b.uniform);
+    a
 }

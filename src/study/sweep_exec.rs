@@ -13,9 +13,7 @@ use super::sweep::{RunSpec, SweepPlan, RESOLUTION_KEY};
 use super::{run, start_state, Batch, Progress, RunMachine, RunOptions};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
-use crate::gpu::{
-    EnsReq, Ensemble, GpuContext, GpuOptions, GpuStepper, ENSEMBLE_MAX_SPHERES, WALLS_CAP,
-};
+use crate::gpu::{EnsReq, Ensemble, GpuContext, GpuOptions, GpuStepper, BATCH_CAP, WORKGROUP_CAP};
 use crate::output::folder::{self, json_diff, Reuse, RUNS_DIR, RUN_FILES};
 use crate::output::plot::{self, ErrPoint, Labels};
 use crate::output::{csv_error, write_atomic, write_json};
@@ -245,7 +243,7 @@ pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> 
                 match &r.config {
                     Ok((_, p))
                         if opts.batch
-                            && p.n_particles() <= ENSEMBLE_MAX_SPHERES
+                            && p.n_particles() <= WORKGROUP_CAP as u64
                             && p.trajectory_every == 0 =>
                     {
                         groups.entry((p.nx, p.ny)).or_default().push(r)
@@ -365,7 +363,7 @@ fn write_failed(dir: &Path, spec: &RunSpec, error: &str) {
 
 /// Runs `specs` (same X × Y, small) together on an [`Ensemble`]: each run's
 /// [`RunMachine`] asks for its batches, which go to the device in rounds of
-/// at most WALLS_CAP steps per system. Returns whether each completed.
+/// at most BATCH_CAP steps per system. Returns whether each completed.
 fn run_ensemble(
     ctx: &Arc<GpuContext>,
     specs: &[&RunSpec],
@@ -432,7 +430,7 @@ fn run_ensemble(
             .iter()
             .map(|c| {
                 c.as_ref().map(|(b, off)| {
-                    let end = (off + WALLS_CAP).min(b.walls.len());
+                    let end = (off + BATCH_CAP).min(b.walls.len());
                     EnsReq {
                         walls: &b.walls[*off..end],
                         sample: b.sample && *off == 0,
@@ -448,7 +446,7 @@ fn run_ensemble(
                 continue;
             };
             if !observed[s] {
-                *off += WALLS_CAP;
+                *off += BATCH_CAP;
                 continue;
             }
             current[s] = None;
