@@ -432,6 +432,25 @@ fn run_cmd(
     };
     let o = study::run(&system, stepper.as_mut(), &opts)?;
     let plotted = plot_run(&out);
+    print_results(&o, p, &out, plotted.is_ok());
+    if let Err(e) = plotted {
+        eprintln!("warning: no µ(t) plot: {e}");
+    }
+    for w in &o.warnings {
+        eprintln!("warning: {w}");
+    }
+    if o.status == Status::Interrupted {
+        eprintln!(
+            "interrupted: the files hold everything up to t = {:.4}",
+            o.steps_done as f64 * p.dt
+        );
+        return Ok(ExitCode::from(EXIT_INTERRUPTED));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The results of a run as `run` prints them.
+fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
     let r = &o.results;
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.5}")).unwrap_or_else(|| "n/a".into());
     println!("status            {:?}", o.status);
@@ -481,26 +500,8 @@ fn run_cmd(
     println!(
         "written           {}/summary.json, timeseries.csv{}",
         out.display(),
-        if plotted.is_ok() {
-            ", mu_t.png, mu_t.svg"
-        } else {
-            ""
-        }
+        if plotted { ", mu_t.png, mu_t.svg" } else { "" }
     );
-    if let Err(e) = plotted {
-        eprintln!("warning: no µ(t) plot: {e}");
-    }
-    for w in &o.warnings {
-        eprintln!("warning: {w}");
-    }
-    if o.status == Status::Interrupted {
-        eprintln!(
-            "interrupted: the files hold everything up to t = {:.4}",
-            o.steps_done as f64 * p.dt
-        );
-        return Ok(ExitCode::from(EXIT_INTERRUPTED));
-    }
-    Ok(ExitCode::SUCCESS)
 }
 
 fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {

@@ -229,3 +229,82 @@ fn the_fingerprint_follows_every_resolved_number_and_the_height_file() {
     }
     assert_ne!(prints[0], prints[1]);
 }
+
+/// The default column of docs/config.md, by key: each row's keys
+/// (backticked, comma-separated) paired with its default cells.
+fn documented_defaults() -> std::collections::BTreeMap<String, String> {
+    let docs =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/config.md")).unwrap();
+    let mut out = std::collections::BTreeMap::new();
+    for line in docs.lines().filter(|l| l.starts_with("| `")) {
+        let cells: Vec<&str> = line.split(" | ").collect();
+        let keys: Vec<String> = cells[0]
+            .trim_start_matches("| ")
+            .split(", ")
+            .map(|k| k.trim_matches('`').to_string())
+            .collect();
+        let defaults: Vec<&str> = cells[2].split(", ").collect();
+        for (i, k) in keys.iter().enumerate() {
+            let d = if defaults.len() == keys.len() {
+                defaults[i]
+            } else {
+                cells[2]
+            };
+            out.insert(k.clone(), d.to_string());
+        }
+    }
+    out
+}
+
+#[test]
+fn docs_default_column_matches_the_one_defaults_table() {
+    use slidefric_gpu::config::defaults::{NUMBERS, WORDS};
+    let docs = documented_defaults();
+    for (key, value) in NUMBERS {
+        let cell = docs
+            .get(*key)
+            .unwrap_or_else(|| panic!("docs/config.md has no row for {key}"));
+        let first = cell.replace('−', "-");
+        let first = first.split_whitespace().next().unwrap_or("");
+        let doc: f64 = first
+            .parse()
+            .unwrap_or_else(|_| panic!("docs/config.md: {key}'s default {cell:?} is not a number"));
+        assert_eq!(
+            doc, *value,
+            "docs/config.md says {key} defaults to {cell}, the table {value}"
+        );
+    }
+    for (key, word) in WORDS {
+        let cell = docs
+            .get(*key)
+            .unwrap_or_else(|| panic!("docs/config.md has no row for {key}"));
+        assert_eq!(cell.trim_matches(|c| c == '`' || c == '"'), *word, "{key}");
+    }
+    // The words are the schema's own defaults.
+    use slidefric_gpu::config::{ContactRows, Distribution, Scheme, UnitSystem};
+    let name = |v: serde_json::Value| v.as_str().unwrap().to_string();
+    let schema = [
+        (
+            "units",
+            name(serde_json::to_value(UnitSystem::default()).unwrap()),
+        ),
+        (
+            "contact.rows",
+            name(serde_json::to_value(ContactRows::default()).unwrap()),
+        ),
+        (
+            "integrator.scheme",
+            name(serde_json::to_value(Scheme::default()).unwrap()),
+        ),
+        (
+            "…distribution",
+            name(serde_json::to_value(Distribution::default()).unwrap()),
+        ),
+    ];
+    for (key, got) in schema {
+        let want = WORDS.iter().find(|(k, _)| *k == key).unwrap().1;
+        assert_eq!(got, want, "{key}");
+    }
+    let flat = serde_json::to_value(slidefric_gpu::config::TopographyCfg::default()).unwrap();
+    assert_eq!(flat["kind"], "flat");
+}

@@ -4,7 +4,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use slidefric_gpu::study::fit::{
+use slidefric_gpu::observe::fit::{
     amontons_fit, convergence, linear_fit, mean_ci, rate_fit, student_t_975,
 };
 

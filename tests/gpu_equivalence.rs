@@ -411,7 +411,7 @@ fn two_gpu_runs_are_bit_identical_and_write_the_cpu_files() {
     let a = run_gpu(&ctx, p.clone(), Some(dir.path().to_path_buf()));
     let b = run_gpu(&ctx, p, None);
     let strip = |o: &study::RunOutcome| {
-        let mut v = o.summary.clone();
+        let mut v = serde_json::to_value(&o.summary).unwrap();
         v.as_object_mut().unwrap().remove("timing");
         v
     };

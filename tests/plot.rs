@@ -1,10 +1,10 @@
 //! The plots (MODEL §8–9): each writes a real PNG and an SVG carrying the
 //! title and axis titles it was given; bad input is an error, not a panic.
 
+use slidefric_gpu::observe::fit::{amontons_fit, rate_fit};
 use slidefric_gpu::output::plot::{
     plot_load, plot_mu_l0, plot_mu_t, plot_mu_v, ErrPoint, Labels, AREA_LABEL,
 };
-use slidefric_gpu::study::fit::{amontons_fit, rate_fit};
 use std::path::{Path, PathBuf};
 
 /// Where a test writes its plots: a fresh temporary directory, or, when

@@ -86,7 +86,7 @@ fn velocity_verlet_energy_error_falls_as_dt_squared() {
 #[test]
 fn same_seed_gives_a_bit_identical_summary_and_another_seed_does_not() {
     let strip = |o: &RunOutcome| {
-        let mut v = o.summary.clone();
+        let mut v = serde_json::to_value(&o.summary).unwrap();
         v.as_object_mut().unwrap().remove("timing");
         serde_json::to_string(&v).unwrap()
     };
@@ -139,7 +139,8 @@ fn run_writes_valid_files_and_measures_friction() {
     assert!(rows.iter().all(|r| !r.contains("NaN")));
     // The piston ends where the schedule says (MODEL §4).
     let last = o.rows.last().unwrap();
-    assert!((last.x_p - p.piston_position(p.total_time)).abs() < 1e-9);
+    let schedule = slidefric_gpu::config::PistonSchedule::from_params(&p);
+    assert!((last.x_p - schedule.position(p.total_time)).abs() < 1e-9);
     // The slider followed it: the frame moved along, keeping ux small.
     assert!(last.x_cm > 7.5 + 0.5 * p.travel, "x_cm = {}", last.x_cm);
     // µ from the piston and from the base agree on average once sliding is steady.

@@ -8,8 +8,14 @@
 //! m/s, accelerations in m/s², forces in N, stiffnesses in N/m. Field docs say
 //! "[l0 | m]" for "l0 in reduced units, metres in SI".
 
+pub mod defaults;
+mod heights;
+mod piston;
 mod resolve;
+pub mod sweep;
 
+pub use heights::read_heights;
+pub use piston::PistonSchedule;
 pub use resolve::{
     human_duration, resolve, BaseParams, Params, Scales, TopographyParams, REFERENCE_RATE,
 };
@@ -33,7 +39,7 @@ pub enum UnitSystem {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Config {
-    /// Unit system of every dimensional field. Default "reduced".
+    /// Unit system of every dimensional field (default in [`defaults`]).
     #[serde(default)]
     pub units: UnitSystem,
     pub slider: SliderCfg,
@@ -52,7 +58,7 @@ pub struct Config {
     pub run: RunCfg,
     /// A parameter sweep, read by `slidefric-gpu sweep` (ignored by `run`).
     #[serde(default)]
-    pub sweep: Option<crate::study::sweep::SweepCfg>,
+    pub sweep: Option<sweep::SweepCfg>,
 }
 
 /// The slider lattice (MODEL §1).
@@ -81,7 +87,7 @@ pub struct MaterialCfg {
     /// Time unit t0 [s]; SI only.
     pub t0: Option<f64>,
     /// Damping as a fraction q of critical damping of each spring,
-    /// η = 2 q √(k m) [1]. Default 0.1; 0 ≤ q ≤ 10.
+    /// η = 2 q √(k m) [1]; 0 ≤ q ≤ 10. Default [`defaults::Q`].
     pub q: Option<f64>,
 }
 
@@ -89,7 +95,7 @@ pub struct MaterialCfg {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ContactRows {
-    /// Only row 0 touches the base (the thesis). Default.
+    /// Only row 0 touches the base (the thesis). The default.
     #[default]
     Bottom,
     /// Every row is checked (for rough bases whose peaks reach row 1).
@@ -102,7 +108,8 @@ pub enum ContactRows {
 pub struct ContactCfg {
     /// Junction stiffness k_sb [m0/t0² | N/m]. Give this or `k_sb_over_k1`.
     pub k_sb: Option<f64>,
-    /// Junction stiffness as a multiple of k1 [1]. Default 1.
+    /// Junction stiffness as a multiple of k1 [1]. Default
+    /// [`defaults::K_SB_OVER_K1`].
     pub k_sb_over_k1: Option<f64>,
     /// Rows checked for base contacts: "bottom" (default) or "all".
     #[serde(default)]
@@ -115,12 +122,14 @@ pub struct ContactCfg {
 pub struct PistonCfg {
     /// Piston spring stiffness k_p [m0/t0² | N/m]. Give this or `k_p_over_k1`.
     pub k_p: Option<f64>,
-    /// Piston spring stiffness as a multiple of k1 [1]. Default 0.05 (soft).
+    /// Piston spring stiffness as a multiple of k1 [1]; soft. Default
+    /// [`defaults::K_P_OVER_K1`].
     pub k_p_over_k1: Option<f64>,
-    /// Final piston velocity v [l0/t0 | m/s]. Default 0.1 in reduced units.
+    /// Final piston velocity v [l0/t0 | m/s]. Default [`defaults::V`] in
+    /// reduced units.
     pub v: Option<f64>,
     /// Duration of the linear acceleration phase t_a [t0 | s]. Give this or
-    /// `a_p`. Default 20 t0 in reduced units.
+    /// `a_p`. Default [`defaults::T_A`] in reduced units.
     pub t_a: Option<f64>,
     /// Piston acceleration a_p [l0/t0² | m/s²]; then t_a = v / a_p.
     pub a_p: Option<f64>,
@@ -132,12 +141,13 @@ pub struct PistonCfg {
 #[serde(deny_unknown_fields)]
 pub struct LoadCfg {
     /// Gravitational acceleration g, negative = down [l0/t0² | m/s²].
-    /// Default −1 in reduced units. Give this or `n`.
+    /// Default [`defaults::G`] in reduced units. Give this or `n`.
     pub g: Option<f64>,
     /// Normal load from gravity N = −m X Y g [m0 l0/t0² | N]; sets g.
     pub n: Option<f64>,
     /// Extra downward load spread evenly over the top row [m0 l0/t0² | N].
-    /// Default 0. The total normal load is N = −m X Y g + top_force.
+    /// Default [`defaults::TOP_FORCE`]. The total normal load is
+    /// N = −m X Y g + top_force.
     pub top_force: Option<f64>,
 }
 
@@ -171,7 +181,8 @@ pub enum TopographyCfg {
         rms: f64,
         /// Hurst exponent H, 0 < H < 1.
         hurst: f64,
-        /// Shortest wavelength kept [l0 | m]; default 2 l0 (the Nyquist limit).
+        /// Shortest wavelength kept [l0 | m]; default
+        /// [`defaults::MIN_WAVELENGTH`] l0 (the Nyquist limit).
         min_wavelength: Option<f64>,
     },
     /// Heights read from a CSV file: one height per line (an optional header
@@ -202,9 +213,10 @@ pub enum Distribution {
 #[serde(deny_unknown_fields)]
 pub struct BaseCfg {
     /// Horizontal jitter of base spheres, uniform in ±jitter·l0 [1].
-    /// Default 0.2; 0 ≤ jitter < 0.5.
+    /// 0 ≤ jitter < 0.5. Default [`defaults::JITTER`].
     pub jitter: Option<f64>,
-    /// Seed of the base's random numbers (jitter and heights). Default 1.
+    /// Seed of the base's random numbers (jitter and heights). Default
+    /// [`defaults::SEED`].
     pub seed: Option<u64>,
     /// Number of base spheres. Default: long enough for the whole slide plus
     /// margins; a given length that is too short is an error saying how long.
@@ -236,7 +248,7 @@ pub struct IntegratorCfg {
     /// above the limit is refused.
     pub dt: Option<f64>,
     /// Fraction of the stability limit used when dt is not given [1].
-    /// Default 0.1; 0 < dt_safety ≤ 1.
+    /// 0 < dt_safety ≤ 1. Default [`defaults::DT_SAFETY`].
     pub dt_safety: Option<f64>,
 }
 
@@ -246,15 +258,18 @@ pub struct IntegratorCfg {
 pub struct RunCfg {
     /// Simulated time [t0 | s]. Give this or `distance`.
     pub duration: Option<f64>,
-    /// Piston travel over the whole run [l0 | m]. Default 40 l0 in reduced units.
+    /// Piston travel over the whole run [l0 | m]. Default
+    /// [`defaults::DISTANCE`] in reduced units.
     pub distance: Option<f64>,
     /// Piston travel after the acceleration phase before data collection
-    /// starts [l0 | m]. Default 0.
+    /// starts [l0 | m]. Default [`defaults::SETTLE_DISTANCE`].
     pub settle_distance: Option<f64>,
-    /// Slid distance d of one µ_d window [l0 | m]. Default 2 l0 in reduced units.
+    /// Slid distance d of one µ_d window [l0 | m]. Default
+    /// [`defaults::WINDOW`] in reduced units.
     pub window: Option<f64>,
     /// Steps between samples (timeseries rows, measurement updates). Give
-    /// this or `sample_interval`. Default: 20 samples per window.
+    /// this or `sample_interval`. Default:
+    /// [`defaults::SAMPLES_PER_WINDOW`] samples per window.
     pub sample_every: Option<u32>,
     /// Time between samples [t0 | s].
     pub sample_interval: Option<f64>,

@@ -4,15 +4,16 @@
 //! length it needs (MODEL §1), and validation of every value.
 
 use super::{
-    fnv1a64, Config, ContactRows, Distribution, MaterialCfg, Scheme, TopographyCfg, UnitSystem,
+    defaults, fnv1a64, Config, ContactRows, Distribution, MaterialCfg, Scheme, TopographyCfg,
+    UnitSystem,
 };
 use crate::error::{Error, Result};
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 use std::path::Path;
 
 /// Physical scales of the reduced units (MODEL §3). Present when the config
 /// was given in SI units.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Deserialize)]
 pub struct Scales {
     /// Young's modulus [Pa].
     pub e: f64,
@@ -54,7 +55,7 @@ impl Scales {
 }
 
 /// Base heights, in l0, resolved from the config.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum TopographyParams {
     Flat,
@@ -82,7 +83,7 @@ pub enum TopographyParams {
 }
 
 /// The base chain: sphere j (j_min ≤ j < j_min + length) sits near x = j l0.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct BaseParams {
     pub jitter: f64,
     pub seed: u64,
@@ -101,7 +102,7 @@ impl BaseParams {
 }
 
 /// Every number a run needs, non-dimensional (length l0, mass m0, time t0).
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct Params {
     /// Columns X and rows Y.
     pub nx: u32,
@@ -125,6 +126,8 @@ pub struct Params {
     /// Piston schedule (MODEL §4): x_p(t) = x_init + a_p t²/2 … then v.
     pub v: f64,
     pub t_a: f64,
+    /// v / t_a; infinite (JSON null) for t_a = 0.
+    #[serde(deserialize_with = "null_is_infinite")]
     pub a_p: f64,
     pub x_p_init: f64,
     /// Range of the piston spring x_p0 = l0.
@@ -153,6 +156,11 @@ pub struct Params {
     pub warnings: Vec<String>,
 }
 
+/// A number written as JSON null because it was infinite.
+fn null_is_infinite<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+}
+
 impl Params {
     pub fn n_particles(&self) -> u64 {
         self.nx as u64 * self.ny as u64
@@ -160,11 +168,6 @@ impl Params {
     pub fn particle_steps(&self) -> u64 {
         self.n_particles() * self.steps
     }
-    /// Piston position at time t (MODEL §4).
-    pub fn piston_position(&self, t: f64) -> f64 {
-        crate::model::piston_position(self, t)
-    }
-
     /// A digest of every resolved number a run depends on (the warnings
     /// aside): equal fingerprints mean the same system and schedule. Sweeps
     /// record it per run to resume and merge only runs of the same config.
@@ -386,34 +389,69 @@ fn stability(p: &Params) -> (f64, f64, f64) {
     (dt_max, w2.sqrt(), gamma)
 }
 
-fn piston_travel(v: f64, t_a: f64, t: f64) -> f64 {
-    if t < t_a {
-        0.5 * (v / t_a) * t * t
-    } else {
-        0.5 * v * t_a + v * (t - t_a)
-    }
+/// `v` > 0 and finite, or an error naming `key`.
+fn positive(key: &str, v: f64, why: &str) -> Result<()> {
+    check_range(key, v, 0.0, f64::INFINITY, true, why)
 }
 
-/// Validates a config and derives the reduced parameter set. `config_dir` is
-/// where relative file paths (topography files) are looked up.
+/// `v` ≥ 0 and finite, or an error naming `key`.
+fn non_negative(key: &str, v: f64, why: &str) -> Result<()> {
+    check_range(key, v, 0.0, f64::INFINITY, false, why)
+}
+
+/// Validates a config and derives the reduced parameter set, one config
+/// section after another. `config_dir` is where relative file paths
+/// (topography files) are looked up.
 pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
-    let mut warnings = Vec::new();
-    let (nx, ny) = (cfg.slider.x, cfg.slider.y);
-    if nx < 1 {
+    let mut w = Vec::new();
+    let (nx, ny) = slider(cfg)?;
+    let (k1, scales) = material(&cfg.material, cfg.units)?;
+    let conv = Conv {
+        units: cfg.units,
+        scales,
+    };
+    let mut p = lattice(cfg, (nx, ny), k1, scales)?;
+    springs(cfg, &conv, &mut p, &mut w)?;
+    piston(cfg, &conv, &mut p, &mut w)?;
+    load(cfg, &conv, &mut p)?;
+    let j = p.base.jitter;
+    if !(j.is_finite() && (0.0..0.5).contains(&j)) {
         return Err(Error::config(
-            "slider.x",
-            nx,
-            "[1, 16777216]",
-            "the slider needs at least one column",
+            "base.jitter",
+            j,
+            "[0, 0.5)",
+            "base spheres would overlap or swap order",
         ));
     }
-    if ny < 1 {
-        return Err(Error::config(
-            "slider.y",
-            ny,
-            "[1, 16777216]",
-            "the slider needs at least one row",
+    p.base.topography = topography(&cfg.base.topography, &conv, config_dir, &mut w)?;
+    time_step(cfg, &conv, &mut p, &mut w)?;
+    run_length(cfg, &conv, &mut p, &mut w)?;
+    sampling(cfg, &conv, &mut p)?;
+    base_length(cfg, &mut p)?;
+    let secs = p.reference_seconds();
+    if secs > 86_400.0 {
+        w.push(format!(
+            "{:.3e} particle-steps: about {} on one core of the CPU reference at its typical {REFERENCE_RATE:.0e} particle-steps/s (`check` times this machine); a GPU is faster for large sliders (`slidefric-gpu bench`), or shorten the run",
+            p.particle_steps() as f64,
+            human_duration(secs)
         ));
+    }
+    p.warnings = w;
+    Ok(p)
+}
+
+/// `[slider]`: X and Y.
+fn slider(cfg: &Config) -> Result<(u32, u32)> {
+    let (nx, ny) = (cfg.slider.x, cfg.slider.y);
+    for (key, n, what) in [("slider.x", nx, "column"), ("slider.y", ny, "row")] {
+        if n < 1 {
+            return Err(Error::config(
+                key,
+                n,
+                "[1, 16777216]",
+                format!("the slider needs at least one {what}"),
+            ));
+        }
     }
     if nx > 1 << 24 || ny > 1 << 24 || (nx as u64) * (ny as u64) > 1 << 28 {
         return Err(Error::config(
@@ -423,12 +461,13 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             "too large for f32 lattice indices and one device buffer",
         ));
     }
-    let (k1, scales) = material(&cfg.material, cfg.units)?;
-    let conv = Conv {
-        units: cfg.units,
-        scales,
-    };
-    let q = cfg.material.q.unwrap_or(0.1);
+    Ok((nx, ny))
+}
+
+/// `material.q` and the lattice's springs and damping (MODEL §2), in a
+/// parameter set whose other fields the later sections fill.
+fn lattice(cfg: &Config, (nx, ny): (u32, u32), k1: f64, scales: Option<Scales>) -> Result<Params> {
+    let q = cfg.material.q.unwrap_or(defaults::Q);
     check_range(
         "material.q",
         q,
@@ -439,105 +478,125 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
     )?;
     let k2 = 0.5 * k1;
     // MODEL §2: η_ij = q · 2 √(k_ij m), m = 1.
-    let eta1 = 2.0 * q * k1.sqrt();
-    let eta2 = 2.0 * q * k2.sqrt();
+    let (eta1, eta2) = (2.0 * q * k1.sqrt(), 2.0 * q * k2.sqrt());
+    let base = BaseParams {
+        jitter: cfg.base.jitter.unwrap_or(defaults::JITTER),
+        seed: cfg.base.seed.unwrap_or(defaults::SEED),
+        j_min: -8,
+        length: 0,
+        topography: TopographyParams::Flat,
+    };
+    Ok(Params {
+        nx,
+        ny,
+        k1,
+        k2,
+        q,
+        eta1,
+        eta2,
+        k_sb: 0.0,
+        k_p: 0.0,
+        contact_rows: cfg.contact.rows,
+        g: 0.0,
+        top_force: 0.0,
+        normal_load: 0.0,
+        v: 0.0,
+        t_a: 0.0,
+        a_p: 0.0,
+        x_p_init: -1.0,
+        x_p0: 1.0,
+        scheme: cfg.integrator.scheme,
+        dt: 0.0,
+        dt_max: 0.0,
+        omega_max: 0.0,
+        gamma_max: 0.0,
+        steps: 0,
+        total_time: 0.0,
+        travel: 0.0,
+        settle_distance: 0.0,
+        collect_from: 0.0,
+        window: 0.0,
+        sample_every: 1,
+        trajectory_every: 0,
+        base,
+        scales,
+        warnings: Vec::new(),
+    })
+}
 
-    let stiff = |key_abs: &str,
-                 abs: Option<f64>,
-                 key_rel: &str,
-                 rel: Option<f64>,
-                 default_rel: f64|
-     -> Result<f64> {
-        let (abs, rel) = one_of(key_abs, abs, key_rel, rel)?;
-        let k = match (conv.get(key_abs, abs, None, Scales::stiffness)?, rel) {
+/// A spring given absolutely (`key_abs`, [m0/t0² | N/m]) or as a multiple
+/// of k1 (`key_rel`), else `default_rel` × k1.
+fn stiffness(
+    conv: &Conv,
+    k1: f64,
+    (key_abs, abs): (&str, Option<f64>),
+    (key_rel, rel): (&str, Option<f64>),
+    default_rel: f64,
+) -> Result<f64> {
+    let (abs, rel) = one_of(key_abs, abs, key_rel, rel)?;
+    let why = "a spring stiffness must be positive";
+    Ok(
+        match (conv.get(key_abs, abs, None, Scales::stiffness)?, rel) {
             (Some(k), _) => {
-                check_range(
-                    key_abs,
-                    k,
-                    0.0,
-                    f64::INFINITY,
-                    true,
-                    "a spring stiffness must be positive",
-                )?;
+                positive(key_abs, k, why)?;
                 k
             }
             (None, Some(r)) => {
-                check_range(
-                    key_rel,
-                    r,
-                    0.0,
-                    f64::INFINITY,
-                    true,
-                    "a spring stiffness must be positive",
-                )?;
+                positive(key_rel, r, why)?;
                 r * k1
             }
             (None, None) => default_rel * k1,
-        };
-        Ok(k)
-    };
-    let k_sb = stiff(
-        "contact.k_sb",
-        cfg.contact.k_sb,
-        "contact.k_sb_over_k1",
-        cfg.contact.k_sb_over_k1,
-        1.0,
+        },
+    )
+}
+
+/// `[contact]` and the piston spring: k_sb, k_p (MODEL §2).
+fn springs(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Result<()> {
+    let c = &cfg.contact;
+    p.k_sb = stiffness(
+        conv,
+        p.k1,
+        ("contact.k_sb", c.k_sb),
+        ("contact.k_sb_over_k1", c.k_sb_over_k1),
+        defaults::K_SB_OVER_K1,
     )?;
-    let k_p = stiff(
-        "piston.k_p",
-        cfg.piston.k_p,
-        "piston.k_p_over_k1",
-        cfg.piston.k_p_over_k1,
-        0.05,
+    let pc = &cfg.piston;
+    p.k_p = stiffness(
+        conv,
+        p.k1,
+        ("piston.k_p", pc.k_p),
+        ("piston.k_p_over_k1", pc.k_p_over_k1),
+        defaults::K_P_OVER_K1,
     )?;
-    // The lattice's longitudinal sound speed √((k1 + k2)/m) (Params::sound_speed).
-    let c_sound = (k1 + k2).sqrt();
-    if k_p > 0.5 * k1 {
-        warnings.push(format!(
+    if p.k_p > 0.5 * p.k1 {
+        w.push(format!(
             "piston.k_p = {:.3} k1 is not soft (MODEL §2 wants k_p ≪ k1): the piston will dictate the slider's motion",
-            k_p / k1
+            p.k_p / p.k1
         ));
     }
+    Ok(())
+}
 
-    // Piston schedule (MODEL §4).
+/// `[piston]`: v, t_a (or a_p) (MODEL §4), against the sound speed.
+fn piston(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Result<()> {
+    let pc = &cfg.piston;
     let v = require(
         "piston.v",
-        conv.get("piston.v", cfg.piston.v, Some(0.1), Scales::velocity)?,
-        &conv,
+        conv.get("piston.v", pc.v, Some(defaults::V), Scales::velocity)?,
+        conv,
     )?;
-    check_range(
-        "piston.v",
-        v,
-        0.0,
-        f64::INFINITY,
-        true,
-        "the piston must move forward",
-    )?;
-    let (t_a_cfg, a_p_cfg) = one_of("piston.t_a", cfg.piston.t_a, "piston.a_p", cfg.piston.a_p)?;
+    positive("piston.v", v, "the piston must move forward")?;
+    let (t_a_cfg, a_p_cfg) = one_of("piston.t_a", pc.t_a, "piston.a_p", pc.a_p)?;
     let t_a = match (
         conv.get("piston.t_a", t_a_cfg, None, Scales::time)?,
         conv.get("piston.a_p", a_p_cfg, None, Scales::acceleration)?,
     ) {
         (Some(t), _) => {
-            check_range(
-                "piston.t_a",
-                t,
-                0.0,
-                f64::INFINITY,
-                false,
-                "an acceleration time cannot be negative",
-            )?;
+            non_negative("piston.t_a", t, "an acceleration time cannot be negative")?;
             t
         }
         (None, Some(a)) => {
-            check_range(
-                "piston.a_p",
-                a,
-                0.0,
-                f64::INFINITY,
-                true,
-                "the piston must accelerate forward",
-            )?;
+            positive("piston.a_p", a, "the piston must accelerate forward")?;
             v / a
         }
         (None, None) if conv.si() => {
@@ -548,22 +607,27 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 "units = \"si\" needs piston.t_a or piston.a_p",
             ))
         }
-        (None, None) => 20.0,
+        (None, None) => defaults::T_A,
     };
-    let a_p = if t_a > 0.0 { v / t_a } else { f64::INFINITY };
+    (p.v, p.t_a) = (v, t_a);
+    p.a_p = if t_a > 0.0 { v / t_a } else { f64::INFINITY };
+    let c_sound = p.sound_speed();
     if v >= c_sound {
-        warnings.push(format!(
+        w.push(format!(
             "piston.v = {v:.4} l0/t0 outruns the lattice's sound speed √((k1 + k2)/m) = {c_sound:.4} l0/t0: the slider is crushed against the piston before a stress wave crosses it, and ε, µ(t) and µ_d mean nothing; lower piston.v or raise the stiffness"
         ));
     } else if v >= 0.1 * c_sound {
-        warnings.push(format!(
+        w.push(format!(
             "piston.v = {v:.4} l0/t0 is {:.0} % of the lattice's sound speed ({c_sound:.4} l0/t0): expect compression waves, not quasi-static sliding",
             100.0 * v / c_sound
         ));
     }
+    Ok(())
+}
 
-    // Load (MODEL §2): N = −m X Y g + F_app.
-    let n_spheres = nx as f64 * ny as f64;
+/// `[load]`: g (or N) and the top load (MODEL §2): N = −m X Y g + F_app.
+fn load(cfg: &Config, conv: &Conv, p: &mut Params) -> Result<()> {
+    let n_spheres = p.nx as f64 * p.ny as f64;
     let (g_cfg, n_cfg) = one_of("load.g", cfg.load.g, "load.n", cfg.load.n)?;
     let g = match (
         conv.get("load.g", g_cfg, None, Scales::acceleration)?,
@@ -582,14 +646,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             g
         }
         (None, Some(n)) => {
-            check_range(
-                "load.n",
-                n,
-                0.0,
-                f64::INFINITY,
-                true,
-                "a normal load must press the slider down",
-            )?;
+            positive("load.n", n, "a normal load must press the slider down")?;
             -n / n_spheres
         }
         (None, None) if conv.si() => {
@@ -600,22 +657,19 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 "units = \"si\" needs load.g or load.n",
             ))
         }
-        (None, None) => -1.0,
+        (None, None) => defaults::G,
     };
     let top_force = conv
         .get(
             "load.top_force",
             cfg.load.top_force,
-            Some(0.0),
+            Some(defaults::TOP_FORCE),
             Scales::force,
         )?
-        .unwrap_or(0.0);
-    check_range(
+        .unwrap_or(defaults::TOP_FORCE);
+    non_negative(
         "load.top_force",
         top_force,
-        0.0,
-        f64::INFINITY,
-        false,
         "the top load presses down (≥ 0)",
     )?;
     let normal_load = -n_spheres * g + top_force;
@@ -627,22 +681,26 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             "the normal load N = −X Y g + top_force is zero, so µ = F/N is undefined",
         ));
     }
+    (p.g, p.top_force, p.normal_load) = (g, top_force, normal_load);
+    Ok(())
+}
 
-    // Base (MODEL §1, §6).
-    let jitter = cfg.base.jitter.unwrap_or(0.2);
-    if !(jitter.is_finite() && (0.0..0.5).contains(&jitter)) {
-        return Err(Error::config(
-            "base.jitter",
-            jitter,
-            "[0, 0.5)",
-            "base spheres would overlap or swap order",
-        ));
-    }
-    let seed = cfg.base.seed.unwrap_or(1);
+/// `[base.topography]` (MODEL §6), lengths in l0.
+fn topography(
+    t: &TopographyCfg,
+    conv: &Conv,
+    config_dir: Option<&Path>,
+    w: &mut Vec<String>,
+) -> Result<TopographyParams> {
     let len = |key: &str, v: f64| -> Result<f64> {
         Ok(conv.get(key, Some(v), None, Scales::length)?.unwrap_or(v))
     };
-    let topography = match &cfg.base.topography {
+    let rms_of = |rms: f64| -> Result<f64> {
+        let rms = len("base.topography.rms", rms)?;
+        non_negative("base.topography.rms", rms, "an rms height is ≥ 0")?;
+        Ok(rms)
+    };
+    Ok(match t {
         TopographyCfg::Flat {} => TopographyParams::Flat,
         TopographyCfg::Sine {
             amplitude,
@@ -650,24 +708,18 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         } => {
             let amplitude = len("base.topography.amplitude", *amplitude)?;
             let wavelength = len("base.topography.wavelength", *wavelength)?;
-            check_range(
+            non_negative(
                 "base.topography.amplitude",
                 amplitude,
-                0.0,
-                f64::INFINITY,
-                false,
                 "an amplitude is ≥ 0 (in l0)",
             )?;
-            check_range(
+            positive(
                 "base.topography.wavelength",
                 wavelength,
-                0.0,
-                f64::INFINITY,
-                true,
                 "a wavelength is > 0 (in l0)",
             )?;
             if wavelength < 2.0 {
-                warnings.push(format!(
+                w.push(format!(
                     "base.topography.wavelength = {wavelength} l0 is below 2 l0: the base spheres alias it"
                 ));
             }
@@ -676,35 +728,16 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 wavelength,
             }
         }
-        TopographyCfg::Random { rms, distribution } => {
-            let rms = len("base.topography.rms", *rms)?;
-            check_range(
-                "base.topography.rms",
-                rms,
-                0.0,
-                f64::INFINITY,
-                false,
-                "an rms height is ≥ 0",
-            )?;
-            TopographyParams::Random {
-                rms,
-                distribution: *distribution,
-            }
-        }
+        TopographyCfg::Random { rms, distribution } => TopographyParams::Random {
+            rms: rms_of(*rms)?,
+            distribution: *distribution,
+        },
         TopographyCfg::SelfAffine {
             rms,
             hurst,
             min_wavelength,
         } => {
-            let rms = len("base.topography.rms", *rms)?;
-            check_range(
-                "base.topography.rms",
-                rms,
-                0.0,
-                f64::INFINITY,
-                false,
-                "an rms height is ≥ 0",
-            )?;
+            let rms = rms_of(*rms)?;
             if !(hurst.is_finite() && *hurst > 0.0 && *hurst < 1.0) {
                 return Err(Error::config(
                     "base.topography.hurst",
@@ -714,16 +747,17 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 ));
             }
             let min_wavelength = match min_wavelength {
-                Some(w) => len("base.topography.min_wavelength", *w)?,
-                None => 2.0,
+                Some(wl) => len("base.topography.min_wavelength", *wl)?,
+                None => defaults::MIN_WAVELENGTH,
             };
+            let why = "wavelengths below 2 l0 cannot be resolved by spheres l0 apart";
             check_range(
                 "base.topography.min_wavelength",
                 min_wavelength,
                 2.0,
                 f64::INFINITY,
                 false,
-                "wavelengths below 2 l0 cannot be resolved by spheres l0 apart",
+                why,
             )?;
             TopographyParams::SelfAffine {
                 rms,
@@ -736,7 +770,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 Some(d) if Path::new(path).is_relative() => d.join(path),
                 _ => Path::new(path).to_path_buf(),
             };
-            let heights: Vec<f64> = crate::model::read_heights(&full)?
+            let heights: Vec<f64> = super::read_heights(&full)?
                 .into_iter()
                 .map(|h| match &conv.scales {
                     Some(s) => h / s.l0,
@@ -750,58 +784,14 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
                 digest: format!("{:016x}", fnv1a64(&bits)),
             }
         }
-    };
+    })
+}
 
-    let scheme = cfg.integrator.scheme;
-    let mut p = Params {
-        nx,
-        ny,
-        k1,
-        k2,
-        q,
-        eta1,
-        eta2,
-        k_sb,
-        k_p,
-        contact_rows: cfg.contact.rows,
-        g,
-        top_force,
-        normal_load,
-        v,
-        t_a,
-        a_p,
-        x_p_init: -1.0,
-        x_p0: 1.0,
-        scheme,
-        dt: 0.0,
-        dt_max: 0.0,
-        omega_max: 0.0,
-        gamma_max: 0.0,
-        steps: 0,
-        total_time: 0.0,
-        travel: 0.0,
-        settle_distance: 0.0,
-        collect_from: 0.0,
-        window: 0.0,
-        sample_every: 1,
-        trajectory_every: 0,
-        base: BaseParams {
-            jitter,
-            seed,
-            j_min: -8,
-            length: 0,
-            topography,
-        },
-        scales,
-        warnings: Vec::new(),
-    };
-
-    // Time step (MODEL §5).
-    let (dt_max, w, gamma) = stability(&p);
-    p.dt_max = dt_max;
-    p.omega_max = w;
-    p.gamma_max = gamma;
-    let safety = cfg.integrator.dt_safety.unwrap_or(0.1);
+/// `[integrator]`: dt against the stability limit (MODEL §5).
+fn time_step(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Result<()> {
+    let (dt_max, omega, gamma) = stability(p);
+    (p.dt_max, p.omega_max, p.gamma_max) = (dt_max, omega, gamma);
+    let safety = cfg.integrator.dt_safety.unwrap_or(defaults::DT_SAFETY);
     check_range(
         "integrator.dt_safety",
         safety,
@@ -810,71 +800,60 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         true,
         "the fraction of the stability limit used",
     )?;
-    let dt = match conv.get("integrator.dt", cfg.integrator.dt, None, Scales::time)? {
-        Some(dt) => {
-            if dt <= 0.0 || dt.is_nan() {
-                return Err(Error::config(
-                    "integrator.dt",
-                    cfg.integrator.dt.unwrap_or(dt),
-                    "(0, dt_max]",
-                    "a time step must be positive",
-                ));
-            }
-            if dt > dt_max {
-                let unit = if conv.si() { " s" } else { " t0" };
-                let f = conv.scales.map(|s| s.t0).unwrap_or(1.0);
-                return Err(Error::config(
-                    "integrator.dt",
-                    format!("{}{unit}", dt * f),
-                    format!("(0, {:.4e}{unit}]", dt_max * f),
-                    format!(
-                        "unstable for k1 = {k1:.4}, k_sb = {k_sb:.4}, k_p = {k_p:.4}, q = {q} with {:?} (ω_max = {w:.4}, γ_max = {gamma:.4}): needs dt < {dt_max:.4e} (MODEL §5); use a smaller dt or leave it out to get dt_safety × the limit",
-                        scheme
-                    ),
-                ));
-            }
-            dt
+    p.dt = match conv.get("integrator.dt", cfg.integrator.dt, None, Scales::time)? {
+        Some(dt) if dt <= 0.0 || dt.is_nan() => {
+            return Err(Error::config(
+                "integrator.dt",
+                cfg.integrator.dt.unwrap_or(dt),
+                "(0, dt_max]",
+                "a time step must be positive",
+            ))
         }
+        Some(dt) if dt > dt_max => {
+            let unit = if conv.si() { " s" } else { " t0" };
+            let f = conv.scales.map(|s| s.t0).unwrap_or(1.0);
+            let (k1, k_sb, k_p, q) = (p.k1, p.k_sb, p.k_p, p.q);
+            return Err(Error::config(
+                "integrator.dt",
+                format!("{}{unit}", dt * f),
+                format!("(0, {:.4e}{unit}]", dt_max * f),
+                format!(
+                    "unstable for k1 = {k1:.4}, k_sb = {k_sb:.4}, k_p = {k_p:.4}, q = {q} with {:?} (ω_max = {omega:.4}, γ_max = {gamma:.4}): needs dt < {dt_max:.4e} (MODEL §5); use a smaller dt or leave it out to get dt_safety × the limit",
+                    p.scheme
+                ),
+            ));
+        }
+        Some(dt) => dt,
         None => safety * dt_max,
     };
-    p.dt = dt;
-    if scheme == Scheme::EulerTrapezoid && q == 0.0 {
-        warnings.push(
+    if p.scheme == Scheme::EulerTrapezoid && p.q == 0.0 {
+        w.push(
             "euler-trapezoid with q = 0 is not energy-stable: each step multiplies an undamped mode's energy by ≈ 1 + ω²dt²/2 (MODEL §5); use q > 0 or velocity-verlet".to_string(),
         );
     }
+    Ok(())
+}
 
-    // Run length: time or piston travel (MODEL §4).
-    let (dur, dist) = one_of(
-        "run.duration",
-        cfg.run.duration,
-        "run.distance",
-        cfg.run.distance,
-    )?;
+/// `[run]`: the run's length in time or piston travel (MODEL §4), the
+/// settling distance and the µ_d window (MODEL §8).
+fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Result<()> {
+    let r = &cfg.run;
+    let (v, t_a, dt) = (p.v, p.t_a, p.dt);
+    let (dur, dist) = one_of("run.duration", r.duration, "run.distance", r.distance)?;
     let dur = conv.get("run.duration", dur, None, Scales::time)?;
     let dist = match (dur, conv.get("run.distance", dist, None, Scales::length)?) {
-        (None, None) if !conv.si() => Some(40.0),
+        (None, None) if !conv.si() => Some(defaults::DISTANCE),
         (_, d) => d,
     };
     let total_time = match (dur, dist) {
         (Some(t), _) => {
-            check_range(
-                "run.duration",
-                t,
-                0.0,
-                f64::INFINITY,
-                true,
-                "a run lasts a positive time",
-            )?;
+            positive("run.duration", t, "a run lasts a positive time")?;
             t
         }
         (None, Some(d)) => {
-            check_range(
+            positive(
                 "run.distance",
                 d,
-                0.0,
-                f64::INFINITY,
-                true,
                 "the piston must travel a positive distance",
             )?;
             if d <= 0.5 * v * t_a {
@@ -907,37 +886,32 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
     }
     p.steps = steps_f as u64;
     p.total_time = p.steps as f64 * dt;
-    p.travel = piston_travel(v, t_a, p.total_time);
-
+    let schedule = super::PistonSchedule::from_params(p);
+    p.travel = schedule.travel(p.total_time);
     let settle = conv
         .get(
             "run.settle_distance",
-            cfg.run.settle_distance,
-            Some(0.0),
+            r.settle_distance,
+            Some(defaults::SETTLE_DISTANCE),
             Scales::length,
         )?
-        .unwrap_or(0.0);
-    check_range(
-        "run.settle_distance",
-        settle,
-        0.0,
-        f64::INFINITY,
-        false,
-        "a distance ≥ 0",
-    )?;
+        .unwrap_or(defaults::SETTLE_DISTANCE);
+    non_negative("run.settle_distance", settle, "a distance ≥ 0")?;
     p.settle_distance = settle;
     p.collect_from = t_a + settle / v;
     let window = require(
         "run.window",
-        conv.get("run.window", cfg.run.window, Some(2.0), Scales::length)?,
-        &conv,
+        conv.get(
+            "run.window",
+            r.window,
+            Some(defaults::WINDOW),
+            Scales::length,
+        )?,
+        conv,
     )?;
-    check_range(
+    positive(
         "run.window",
         window,
-        0.0,
-        f64::INFINITY,
-        true,
         "a µ_d window is a positive slid distance",
     )?;
     p.window = window;
@@ -945,7 +919,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         return Err(Error::config(
             "run.distance",
             format!("{:.4} l0 of piston travel", p.travel),
-            format!("more than {:.4} l0", piston_travel(v, t_a, p.collect_from)),
+            format!("more than {:.4} l0", schedule.travel(p.collect_from)),
             format!(
                 "data collection starts at t = {:.4} (t_a + settle_distance / v), after the run ends at t = {:.4}",
                 p.collect_from, p.total_time
@@ -954,12 +928,16 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
     }
     let collected = v * (p.total_time - p.collect_from);
     if collected < 2.0 * window {
-        warnings.push(format!(
+        w.push(format!(
             "only {:.2} µ_d windows of d = {window} l0 fit in the data-collection phase ({collected:.3} l0): the standard error needs ≥ 2",
             collected / window
         ));
     }
+    Ok(())
+}
 
+/// `run.sample_every` / `run.sample_interval` and `run.trajectory_every`.
+fn sampling(cfg: &Config, conv: &Conv, p: &mut Params) -> Result<()> {
     let (se, si) = (cfg.run.sample_every, cfg.run.sample_interval);
     if let (Some(a), Some(b)) = (se, si) {
         return Err(Error::config(
@@ -969,6 +947,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             "both are given; remove one",
         ));
     }
+    let dt = p.dt;
     p.sample_every = match (se, conv.get("run.sample_interval", si, None, Scales::time)?) {
         (Some(0), _) => {
             return Err(Error::config(
@@ -999,13 +978,13 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             }
             n as u32
         }
-        // 20 samples per window, at least one step apart.
+        // defaults::SAMPLES_PER_WINDOW samples per window, ≥ 1 step apart.
         (None, None) => {
-            let n = (window / (20.0 * v) / dt).round();
+            let n = (p.window / (defaults::SAMPLES_PER_WINDOW * p.v) / dt).round();
             if n > u32::MAX as f64 {
                 return Err(Error::config(
                     "run.window",
-                    window,
+                    p.window,
                     "a window that the piston crosses in < 2^32 steps",
                     format!(
                         "20 samples per window would be {n:.3e} steps apart; give run.sample_every"
@@ -1015,42 +994,45 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             n.max(1.0) as u32
         }
     };
-    p.trajectory_every = cfg.run.trajectory_every.unwrap_or(0);
+    p.trajectory_every = cfg
+        .run
+        .trajectory_every
+        .unwrap_or(defaults::TRAJECTORY_EVERY);
+    Ok(())
+}
 
-    // Base long enough for the whole slide (MODEL §1): from 8 l0 behind the
-    // trailing edge to 8 l0 beyond where the leading edge can get.
-    let needed_end = (nx as f64 + p.travel + 8.0).ceil() as i64;
+/// `base.length`: long enough for the whole slide (MODEL §1), from 8 l0
+/// behind the trailing edge to 8 l0 beyond where the leading edge can get;
+/// and a height file long enough for it.
+fn base_length(cfg: &Config, p: &mut Params) -> Result<()> {
+    let nx = p.nx as f64;
+    let needed_end = (nx + p.travel + 8.0).ceil() as i64;
     let needed = (needed_end - p.base.j_min) as u64;
-    let length = match cfg.base.length {
-        Some(l) => {
-            if (l as u64) < needed {
-                return Err(Error::config(
-                    "base.length",
-                    l,
-                    format!("≥ {needed}"),
-                    format!(
-                        "the slider's leading edge travels to x ≈ {:.1} l0; the base must reach {needed_end} l0 from its start at {} l0",
-                        nx as f64 + p.travel,
-                        p.base.j_min
-                    ),
-                ));
-            }
-            l
+    p.base.length = match cfg.base.length {
+        Some(l) if (l as u64) < needed => {
+            return Err(Error::config(
+                "base.length",
+                l,
+                format!("≥ {needed}"),
+                format!(
+                    "the slider's leading edge travels to x ≈ {:.1} l0; the base must reach {needed_end} l0 from its start at {} l0",
+                    nx + p.travel,
+                    p.base.j_min
+                ),
+            ));
         }
-        None => {
-            let l = needed + 16;
-            if l > u32::MAX as u64 {
-                return Err(Error::config(
-                    "run.distance",
-                    p.travel,
-                    "a slide shorter than 4e9 l0",
-                    "the base would not fit in memory",
-                ));
-            }
-            l as u32
+        Some(l) => l,
+        None if needed + 16 > u32::MAX as u64 => {
+            return Err(Error::config(
+                "run.distance",
+                p.travel,
+                "a slide shorter than 4e9 l0",
+                "the base would not fit in memory",
+            ));
         }
+        None => (needed + 16) as u32,
     };
-    p.base.length = length;
+    let length = p.base.length;
     if let TopographyParams::File { path, heights, .. } = &p.base.topography {
         if heights.len() < length as usize {
             return Err(Error::config(
@@ -1064,14 +1046,5 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
             ));
         }
     }
-    let secs = p.reference_seconds();
-    if secs > 86_400.0 {
-        warnings.push(format!(
-            "{:.3e} particle-steps: about {} on one core of the CPU reference at its typical {REFERENCE_RATE:.0e} particle-steps/s (`check` times this machine); a GPU is faster for large sliders (`slidefric-gpu bench`), or shorten the run",
-            p.particle_steps() as f64,
-            human_duration(secs)
-        ));
-    }
-    p.warnings = warnings;
-    Ok(p)
+    Ok(())
 }

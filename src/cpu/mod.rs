@@ -94,13 +94,7 @@ impl<T: Real> CpuStepper<T> {
         let cur: Vec<[T; 4]> = state.iter().map(cast).collect();
         CpuStepper {
             c: Coeffs::from_params(p),
-            base: system
-                .base
-                .dx
-                .iter()
-                .zip(&system.base.z)
-                .map(|(&dx, &z)| [T::of(dx), T::of(z)])
-                .collect(),
+            base: system.base.table(T::of),
             base_origin: frame - system.base.j_min,
             frame,
             out: Outputs {

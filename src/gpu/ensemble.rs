@@ -299,7 +299,7 @@ impl Ensemble {
         let mut base: Vec<[f32; 2]> = Vec::new();
         for s in systems {
             let start = base.len() as u32;
-            base.extend(super::base_f32(s));
+            base.extend(s.base.table(|x| x as f32));
             let origin = (start as i64 - s.base.j_min) as i32;
             let mut p = StepParams::from_params(&s.params, s.base.len() as u32, origin);
             p.base_start = start;
@@ -433,10 +433,7 @@ impl Ensemble {
         let size = (stride * count * 16) as u64;
         self.ctx.submit("ensemble round", |enc| {
             {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("ensemble round"),
-                    timestamp_writes: None,
-                });
+                let mut pass = super::compute_pass(enc, "ensemble round");
                 pass.set_bind_group(0, &self.bind_group, &[]);
                 pass.set_pipeline(&self.step_pipe);
                 pass.dispatch_workgroups(count as u32, 1, 1);

@@ -218,6 +218,17 @@ pub(crate) fn compute_pipeline(
     })
 }
 
+/// A compute pass on `enc`, without timestamps.
+pub(crate) fn compute_pass<'a>(
+    enc: &'a mut wgpu::CommandEncoder,
+    label: &str,
+) -> wgpu::ComputePass<'a> {
+    enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some(label),
+        timestamp_writes: None,
+    })
+}
+
 /// A bind-group layout of `entries`.
 pub(crate) fn bind_layout(
     dev: &wgpu::Device,
@@ -274,15 +285,6 @@ pub(crate) fn to_f32(state: &[crate::model::ParticleState]) -> Vec<[f32; 4]> {
     state
         .iter()
         .map(|s| [s[0] as f32, s[1] as f32, s[2] as f32, s[3] as f32])
-        .collect()
-}
-
-/// A system's base as the shaders hold it: (dx, z) per base sphere.
-pub(crate) fn base_f32(system: &crate::model::System) -> Vec<[f32; 2]> {
-    let b = &system.base;
-    b.dx.iter()
-        .zip(&b.z)
-        .map(|(&dx, &z)| [dx as f32, z as f32])
         .collect()
 }
 

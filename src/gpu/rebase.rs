@@ -80,10 +80,7 @@ impl RebaseStage {
         ctx.queue
             .write_buffer(&self.params, 0, bytemuck::bytes_of(&p));
         ctx.submit("rebase", |enc| {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("rebase"),
-                timestamp_writes: None,
-            });
+            let mut pass = super::compute_pass(enc, "rebase");
             pass.set_pipeline(&self.pipe);
             pass.set_bind_group(0, &self.bind_groups[cur], &[]);
             pass.dispatch_workgroups(self.grid.0, self.grid.1, 1);

@@ -177,10 +177,7 @@ impl ReduceStage {
             &self.acc_only
         };
         {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("reduce"),
-                timestamp_writes: None,
-            });
+            let mut pass = super::compute_pass(enc, "reduce");
             pass.set_pipeline(&self.pipe);
             for d in &plan.dispatches {
                 let off = (d.param_entry as u64 * self.stride) as u32;

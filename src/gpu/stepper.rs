@@ -332,7 +332,7 @@ impl Buffers {
             index: mk("step index", &index, wgpu::BufferUsages::UNIFORM),
             base: mk(
                 "base",
-                bytemuck::cast_slice(&super::base_f32(system)),
+                bytemuck::cast_slice(&system.base.table(|x| x as f32)),
                 wgpu::BufferUsages::STORAGE,
             ),
             state: ["state A", "state B"].map(|l| mk(l, bytemuck::cast_slice(&st), rw)),
@@ -464,10 +464,7 @@ impl PerStep {
             let first_sample = sample && c == 0;
             let mut cur = self.cur;
             ctx.submit("steps", |enc| {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("steps"),
-                    timestamp_writes: None,
-                });
+                let mut pass = super::compute_pass(enc, "steps");
                 for k in 0..chunk.len() {
                     self.step.encode(&mut pass, k, cur, first_sample && k == 0);
                     cur ^= 1;

@@ -7,7 +7,6 @@ use crate::error::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rustfft::{num_complex::Complex, FftPlanner};
-use std::path::Path;
 
 /// The base: `dx[b]` and `z[b]` for sphere j = j_min + b.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,6 +76,16 @@ fn self_affine(
 }
 
 impl Base {
+    /// The base as the steppers hold it, `[δx_j, Z(j)]` per sphere from
+    /// j_min, each number converted by `f` (to the stepper's precision).
+    pub fn table<T>(&self, f: impl Fn(f64) -> T) -> Vec<[T; 2]> {
+        self.dx
+            .iter()
+            .zip(&self.z)
+            .map(|(&dx, &z)| [f(dx), f(z)])
+            .collect()
+    }
+
     /// Builds the base for a resolved parameter set.
     pub fn build(p: &BaseParams) -> Result<Self> {
         let n = p.length as usize;
@@ -157,77 +166,4 @@ impl Base {
         let mean = self.z.iter().sum::<f64>() / n;
         (self.z.iter().map(|h| (h - mean).powi(2)).sum::<f64>() / n).sqrt()
     }
-}
-
-/// Reads heights from a CSV: one number per line; a first line without a
-/// number is taken as a header. A line with several columns (an x, z
-/// profile) is an error: base sphere j sits at x = j l0 (MODEL §1), so only
-/// heights are read, and silently taking x for z would be wrong.
-pub fn read_heights(path: &Path) -> Result<Vec<f64>> {
-    // A measured profile of even 10⁷ heights is ~200 MB; anything larger,
-    // or not a file at all (/dev/zero, a folder), is refused before reading.
-    const MAX_BYTES: u64 = 1 << 30;
-    let meta = std::fs::metadata(path).map_err(|e| Error::read(path, e))?;
-    if !meta.is_file() || meta.len() > MAX_BYTES {
-        return Err(Error::config(
-            "base.topography.path",
-            path.display(),
-            "a CSV file of at most 1 GiB",
-            if meta.is_file() {
-                format!("the file has {} bytes", meta.len())
-            } else {
-                "it is not a regular file".to_string()
-            },
-        ));
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let numbers = fields.iter().filter(|f| !f.is_empty()).count();
-        if numbers == 0 {
-            continue;
-        }
-        let at = || format!("{}:{}", path.display(), i + 1);
-        let parsed: Vec<Option<f64>> = fields
-            .iter()
-            .filter(|f| !f.is_empty())
-            .map(|f| f.parse::<f64>().ok())
-            .collect();
-        // A header line (no number in it) is skipped.
-        if i == 0 && parsed.iter().all(Option::is_none) {
-            continue;
-        }
-        if numbers > 1 {
-            return Err(Error::config(
-                "base.topography.path",
-                at(),
-                "one height per line",
-                format!(
-                    "the line '{}' has {numbers} columns (x, z?); base sphere j sits at x = j l0, so the file gives only its height: keep the height column alone",
-                    line.trim()
-                ),
-            ));
-        }
-        match parsed[0] {
-            Some(v) if v.is_finite() => out.push(v),
-            _ => {
-                return Err(Error::config(
-                    "base.topography.path",
-                    at(),
-                    "one finite number per line",
-                    format!("'{}' is not a height", line.trim()),
-                ))
-            }
-        }
-    }
-    if out.is_empty() {
-        return Err(Error::config(
-            "base.topography.path",
-            path.display(),
-            "a CSV with one height per line",
-            "no heights found",
-        ));
-    }
-    Ok(out)
 }

@@ -2,12 +2,10 @@
 //! topography, the piston schedule, and the initial state.
 
 mod base;
-mod piston;
 
-pub use base::{read_heights, Base};
-pub use piston::{piston_position, PistonSchedule};
+pub use base::Base;
 
-use crate::config::Params;
+use crate::config::{Params, PistonSchedule};
 use crate::error::Result;
 
 /// Per-particle state as the steppers store it: `[ux, y, vx, vy]`.

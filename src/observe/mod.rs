@@ -2,6 +2,7 @@
 //! accumulator flushes: µ(t) three ways, µ_d over slid-distance windows,
 //! ε, v_cm, A_r and the energy balance.
 
+pub mod fit;
 mod stats;
 
 pub use stats::{MeanStd, Stats};
@@ -75,7 +76,7 @@ pub struct Measurements {
 }
 
 /// The run's summary numbers (MODEL §8), reduced units.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct Results {
     /// µ_d windows: mean, standard deviation, standard error, count, values.
     pub mu_d: MeanStd,
@@ -94,7 +95,7 @@ pub struct Results {
 }
 
 /// Energy terms from the first to the last sample.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct EnergyBalance {
     pub initial: Option<f64>,
     #[serde(rename = "final")]

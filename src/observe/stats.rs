@@ -1,7 +1,7 @@
 //! Running mean and spread (Welford), and the mean ± standard error of a set
 //! of values. Undefined numbers are `None` (JSON null), never NaN.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Running statistics of a stream of values.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -25,7 +25,7 @@ impl Stats {
 }
 
 /// Mean, sample standard deviation and standard error of the mean.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 pub struct MeanStd {
     pub n: u64,
     pub mean: Option<f64>,

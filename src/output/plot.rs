@@ -12,7 +12,7 @@
 //! itself, in metres).
 //!
 //! Error bars are drawn from [`ErrPoint::lo`] to [`ErrPoint::hi`], meant to be
-//! the 95% interval (e.g. [`crate::study::fit::MeanCi::ci95`]).
+//! the 95% interval (e.g. [`crate::observe::fit::MeanCi::ci95`]).
 //!
 //! Degenerate input: no data is an [`Error::Output`] naming the stem; a single
 //! point, or values that are all equal, still draw, with the axis range padded
@@ -21,7 +21,7 @@
 //! plotters, which labels nothing below the first power of ten in the range.
 
 use crate::error::{Error, Result};
-use crate::study::fit::{AmontonsFit, LinearFit, RateFit};
+use crate::observe::fit::{AmontonsFit, LinearFit, RateFit};
 use plotters::coord::combinators::LogCoord;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;

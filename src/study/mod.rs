@@ -1,9 +1,11 @@
 //! Runs (and, later, sweeps and ensembles) on top of any [`crate::Stepper`].
 
+pub mod aggregate;
 pub mod bench;
 pub mod estimate;
-pub mod fit;
+pub mod merge;
 mod run;
+pub mod summary;
 pub mod sweep;
 pub mod sweep_exec;
 

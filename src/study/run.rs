@@ -1,15 +1,15 @@
 //! The run driver: advances a stepper in batches between samples, feeds the
 //! measurements, writes the outputs as it goes, and stops cleanly on Ctrl-C.
 
+use super::summary::{RunState, Summary};
 use crate::config::{Config, Params, Scheme};
 use crate::cpu::{step_particle, Coeffs};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::observe::{Measurements, Results, Row};
-use crate::output::{folder, write_json, TimeseriesWriter, XyzWriter};
+use crate::output::{folder, TimeseriesWriter, XyzWriter};
 use crate::stepper::{Observation, Stepper};
-use serde::Serialize;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -57,7 +57,7 @@ impl Default for RunOptions {
 }
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Status {
     /// Written when the run starts: a folder left in this state was killed.
@@ -79,7 +79,7 @@ pub struct RunOutcome {
     /// `summary.json` `warnings`, after the config's own warnings).
     pub warnings: Vec<String>,
     /// The whole `summary.json`.
-    pub summary: serde_json::Value,
+    pub summary: Summary,
 }
 
 /// Energy-balance error |ΔE − W + D| / W above which a run is flagged.
@@ -132,13 +132,7 @@ pub fn start_state(system: &System) -> Vec<ParticleState> {
     let mut s = system.initial_state();
     if system.params.scheme == Scheme::VelocityVerlet {
         let c = Coeffs::<f64>::from_params(&system.params);
-        let base: Vec<[f64; 2]> = system
-            .base
-            .dx
-            .iter()
-            .zip(&system.base.z)
-            .map(|(&a, &b)| [a, b])
-            .collect();
+        let base = system.base.table(|x| x);
         let wall = system.schedule.position(0.0) + system.params.x_p0;
         let prev = s.clone();
         let nx = system.params.nx as usize;
@@ -322,18 +316,16 @@ impl<'a> RunMachine<'a> {
         // says "running", with the config it ran.
         if let Some(d) = &opts.out_dir {
             let r = m.meas.results(p.v);
-            let s = summary_json(
-                system,
-                &m.backend,
-                opts,
-                Status::Running,
-                None,
-                &r,
-                &[],
-                0,
-                0.0,
-            );
-            write_json(&d.join("summary.json"), &s)?;
+            let state = RunState {
+                backend: &m.backend,
+                status: Status::Running,
+                failure: None,
+                results: &r,
+                run_warnings: &[],
+                steps_done: 0,
+                wall_time: 0.0,
+            };
+            Summary::of_run(system, opts.config.as_ref(), &state).write(&d.join("summary.json"))?;
         }
         Ok(m)
     }
@@ -436,19 +428,18 @@ impl<'a> RunMachine<'a> {
         let wall_time = self.started.elapsed().as_secs_f64();
         let results = self.meas.results(self.system.params.v);
         let warnings = run_warnings(&self.system.params, &results);
-        let summary = summary_json(
-            self.system,
-            &self.backend,
-            self.opts,
-            self.status,
-            failure.as_ref(),
-            &results,
-            &warnings,
-            self.k,
+        let state = RunState {
+            backend: &self.backend,
+            status: self.status,
+            failure: failure.as_ref(),
+            results: &results,
+            run_warnings: &warnings,
+            steps_done: self.k,
             wall_time,
-        );
+        };
+        let summary = Summary::of_run(self.system, self.opts.config.as_ref(), &state);
         let written = match &self.opts.out_dir {
-            Some(d) => write_json(&d.join("summary.json"), &summary),
+            Some(d) => summary.write(&d.join("summary.json")),
             None => Ok(()),
         };
         match (failure, written) {
@@ -493,75 +484,4 @@ pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
         Ok(())
     })();
     m.finish(result.err())
-}
-
-/// The parameters in SI units, when the config gave physical scales.
-pub fn physical_params(p: &Params) -> serde_json::Value {
-    let Some(s) = p.scales else {
-        return serde_json::Value::Null;
-    };
-    json!({
-        "l0_m": s.l0, "t0_s": s.t0, "m0_kg": s.m0, "e_pa": s.e, "rho_kg_m3": s.rho,
-        "k1_n_m": p.k1 * s.stiffness(), "k2_n_m": p.k2 * s.stiffness(),
-        "eta1_kg_s": p.eta1 * s.damping(), "eta2_kg_s": p.eta2 * s.damping(),
-        "k_sb_n_m": p.k_sb * s.stiffness(), "k_p_n_m": p.k_p * s.stiffness(),
-        "g_m_s2": p.g * s.acceleration(), "top_force_n": p.top_force * s.force(),
-        "normal_load_n": p.normal_load * s.force(),
-        "v_m_s": p.v * s.velocity(), "t_a_s": p.t_a * s.time(),
-        "dt_s": p.dt * s.time(), "dt_max_s": p.dt_max * s.time(),
-        "total_time_s": p.total_time * s.time(), "travel_m": p.travel * s.length(),
-        "window_m": p.window * s.length(),
-    })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn summary_json(
-    system: &System,
-    backend: &str,
-    opts: &RunOptions,
-    status: Status,
-    failure: Option<&Error>,
-    r: &Results,
-    run_warnings: &[String],
-    steps_done: u64,
-    wall_time: f64,
-) -> serde_json::Value {
-    let p = &system.params;
-    let ps = p.n_particles() as f64 * steps_done as f64;
-    let physical_results = p.scales.map(|s| {
-        json!({
-            "epsilon_m": r.epsilon.map(|e| e * s.length()),
-            "epsilon_over_v_s": r.epsilon_over_v.map(|e| e * s.time()),
-            "v_cm_mean_m_s": r.v_cm.mean.map(|v| v * s.velocity()),
-            "piston_work_j": r.energy.piston_work * s.energy(),
-            "dissipation_j": r.energy.dissipation * s.energy(),
-        })
-    });
-    json!({
-        "program": "slidefric-gpu",
-        "version": env!("CARGO_PKG_VERSION"),
-        "backend": backend,
-        "status": status,
-        "error": failure.map(|e| e.to_string()),
-        "config": opts.config,
-        "config_hash": p.fingerprint(),
-        "params": p,
-        "physical_params": physical_params(p),
-        "derived": {
-            "n_particles": p.n_particles(),
-            "normal_load": p.normal_load,
-            "steps": p.steps,
-            "particle_steps": p.particle_steps(),
-            "base_length": system.base.len(),
-        },
-        "results": r,
-        "physical_results": physical_results,
-        "steps_done": steps_done,
-        "simulated_time": steps_done as f64 * p.dt,
-        "timing": {
-            "wall_time_s": wall_time,
-            "particle_steps_per_s": if wall_time > 0.0 { ps / wall_time } else { 0.0 },
-        },
-        "warnings": p.warnings.iter().chain(run_warnings).collect::<Vec<_>>(),
-    })
 }

@@ -16,128 +16,10 @@
 //! slider's physical size fixed: X and Y follow as round(X₀ l0₀ / l0), and
 //! the non-dimensional parameters are recomputed for each point.
 
+use crate::config::sweep::{MAX_RUNS, RESOLUTION_KEY};
 use crate::config::{resolve, set_value, Config, Params, UnitSystem};
 use crate::error::{Error, Result};
-use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// The `[sweep]` table.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepCfg {
-    /// Independent base seeds per point (base.seed + r). Default 1.
-    pub replicas: Option<u32>,
-    /// The swept parameters; several give their Cartesian product.
-    pub param: Vec<SweepParam>,
-}
-
-/// One swept key with its values.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepParam {
-    /// A config key such as "piston.v", "load.g", "load.n", or "resolution.l0".
-    pub key: String,
-    /// Explicit values.
-    pub values: Option<Vec<f64>>,
-    /// `points` values evenly spaced in log from `from` to `to` (both > 0).
-    pub log: Option<Range>,
-    /// `points` values evenly spaced from `from` to `to`.
-    pub lin: Option<Range>,
-}
-
-/// A range of values for a swept key.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Range {
-    pub from: f64,
-    pub to: f64,
-    pub points: u32,
-}
-
-/// The key that sweeps the resolution l0 at fixed physical size.
-pub const RESOLUTION_KEY: &str = "resolution.l0";
-
-/// The most runs one sweep may have (points × replicas). Each run is a
-/// folder and a row; beyond this a plan is almost surely a typo, and its
-/// expansion alone would take seconds.
-pub const MAX_RUNS: u64 = 10_000;
-
-impl SweepParam {
-    /// The values this parameter takes, validated.
-    pub fn expand(&self) -> Result<Vec<f64>> {
-        let key = format!("sweep.param[{}]", self.key);
-        let range = |r: &Range, log: bool| -> Result<Vec<f64>> {
-            if r.points < 1 || r.points as u64 > MAX_RUNS {
-                return Err(Error::config(
-                    format!("{key}.points"),
-                    r.points,
-                    format!("[1, {MAX_RUNS}]"),
-                    "a range needs at least one point, and a sweep at most MAX_RUNS runs",
-                ));
-            }
-            if !(r.from.is_finite() && r.to.is_finite()) {
-                return Err(Error::config(
-                    format!("{key}.from / to"),
-                    format!("{} / {}", r.from, r.to),
-                    "finite numbers",
-                    "a range needs finite ends",
-                ));
-            }
-            if log && !(r.from > 0.0 && r.to > 0.0) {
-                return Err(Error::config(
-                    format!("{key}.log"),
-                    format!("from = {}, to = {}", r.from, r.to),
-                    "both > 0",
-                    "a log range needs positive ends",
-                ));
-            }
-            Ok((0..r.points)
-                .map(|k| {
-                    // Ends exactly as written; in between evenly spaced.
-                    let f = if r.points == 1 {
-                        0.0
-                    } else {
-                        k as f64 / (r.points - 1) as f64
-                    };
-                    if k == 0 {
-                        r.from
-                    } else if k + 1 == r.points {
-                        r.to
-                    } else if log {
-                        r.from * (r.to / r.from).powf(f)
-                    } else {
-                        r.from + f * (r.to - r.from)
-                    }
-                })
-                .collect())
-        };
-        let vals = match (&self.values, &self.log, &self.lin) {
-            (Some(v), None, None) => v.clone(),
-            (None, Some(r), None) => range(r, true)?,
-            (None, None, Some(r)) => range(r, false)?,
-            _ => {
-                return Err(Error::config(
-                    &key,
-                    "values / log / lin",
-                    "exactly one of values, log, lin",
-                    "a swept key needs one list or range of values",
-                ))
-            }
-        };
-        if vals.is_empty() {
-            return Err(Error::config(
-                &key,
-                "[]",
-                "at least one value",
-                "nothing to sweep",
-            ));
-        }
-        if let Some(v) = vals.iter().find(|v| !v.is_finite()) {
-            return Err(Error::config(&key, v, "finite numbers", "not finite"));
-        }
-        Ok(vals)
-    }
-}
 
 /// One run of a sweep.
 #[derive(Debug, Clone)]
@@ -202,7 +84,7 @@ impl SweepPlan {
                 "nothing to sweep",
             ));
         }
-        let replicas = sweep.replicas.unwrap_or(1);
+        let replicas = sweep.replicas.unwrap_or(crate::config::defaults::REPLICAS);
         if replicas < 1 {
             return Err(Error::config(
                 "sweep.replicas",
@@ -263,7 +145,7 @@ impl SweepPlan {
                 })
                 .collect();
         }
-        let seed0 = cfg.base.seed.unwrap_or(1);
+        let seed0 = cfg.base.seed.unwrap_or(crate::config::defaults::SEED);
         let mut runs = Vec::new();
         for (pi, values) in points.iter().enumerate() {
             for r in 0..replicas {
@@ -418,5 +300,81 @@ fn check_key(table: &toml::Table, key: &str, value: f64, origin: &str) -> Result
             Error::Parse { message, .. } => message,
             other => other.to_string(),
         }),
+    }
+}
+
+/// `sweep_plan.json`: the plan as a sweep folder records it (for resume,
+/// merge, aggregation and plot): the shared config, the swept values, each
+/// run's seed and fingerprint, and which shard the folder holds.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PlanFile {
+    pub base_config: serde_json::Value,
+    pub keys: Vec<String>,
+    pub replicas: u32,
+    pub points: Vec<Vec<f64>>,
+    /// `[k, n]`: shard k of n; a merge writes `[1, 1]`.
+    pub shard: [usize; 2],
+    pub runs: Vec<PlanRun>,
+}
+
+/// One run of a [`PlanFile`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PlanRun {
+    pub index: usize,
+    pub id: String,
+    pub point: usize,
+    pub replica: u32,
+    pub seed: u64,
+    pub values: Vec<f64>,
+    /// [`Params::fingerprint`] of the run's config; None when it did not
+    /// resolve.
+    pub config_hash: Option<String>,
+    pub particle_steps: Option<u64>,
+}
+
+impl PlanFile {
+    /// The file of `plan` for the folder of shard `(k, n)`.
+    pub fn of(plan: &SweepPlan, shard: (usize, usize)) -> Self {
+        PlanFile {
+            base_config: plan.base.clone(),
+            keys: plan.keys.clone(),
+            replicas: plan.replicas,
+            points: plan.points.clone(),
+            shard: [shard.0, shard.1],
+            runs: plan
+                .runs
+                .iter()
+                .map(|r| PlanRun {
+                    index: r.index,
+                    id: r.id.clone(),
+                    point: r.point,
+                    replica: r.replica,
+                    seed: r.seed,
+                    values: r.values.clone(),
+                    config_hash: r.fingerprint(),
+                    particle_steps: r.config.as_ref().ok().map(|(_, p)| p.particle_steps()),
+                })
+                .collect(),
+        }
+    }
+
+    /// Reads `dir/sweep_plan.json`, with an error naming it.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = dir.join("sweep_plan.json");
+        let text = std::fs::read_to_string(&path)
+            .map_err(|_| Error::output(&path, "missing or unreadable: not a sweep folder"))?;
+        serde_json::from_str(&text).map_err(|e| {
+            Error::output(
+                &path,
+                format!("not a sweep plan of this version ({e}); rerun the sweep with --overwrite"),
+            )
+        })
+    }
+
+    /// Writes it into `dir` (atomically).
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        let path = dir.join("sweep_plan.json");
+        let v = serde_json::to_value(self).map_err(|e| Error::output(&path, e.to_string()))?;
+        crate::output::write_json(&path, &v)
     }
 }

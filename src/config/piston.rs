@@ -1,8 +1,10 @@
 //! The piston's prescribed motion (MODEL §4), applied as a position so no
-//! piston velocity is integrated. Later protocols (velocity steps,
-//! slide–hold–slide) are further schedules with the same `position(t)`.
+//! piston velocity is integrated: the only place the schedule is written
+//! (the run length and the base length are resolved with it too). Later
+//! protocols (velocity steps, slide–hold–slide) are further schedules with
+//! the same `position(t)`.
 
-use crate::config::Params;
+use super::Params;
 use serde::Serialize;
 
 /// Linear acceleration to v over t_a, then constant velocity.
@@ -22,6 +24,16 @@ impl PistonSchedule {
         }
     }
 
+    /// Distance the piston has travelled at time t (the same terms as
+    /// `position` without x_init).
+    pub fn travel(&self, t: f64) -> f64 {
+        if t < self.t_a {
+            0.5 * (self.v / self.t_a) * t * t
+        } else {
+            0.5 * self.v * self.t_a + self.v * (t - self.t_a)
+        }
+    }
+
     /// MODEL §4: x_p = x_init + a_p t²/2 for t < t_a, then
     /// x_init + a_p t_a²/2 + v (t − t_a), with a_p = v / t_a.
     pub fn position(&self, t: f64) -> f64 {
@@ -31,9 +43,4 @@ impl PistonSchedule {
             self.x_init + 0.5 * self.v * self.t_a + self.v * (t - self.t_a)
         }
     }
-}
-
-/// Piston position of a parameter set at time t (MODEL §4).
-pub fn piston_position(p: &Params, t: f64) -> f64 {
-    PistonSchedule::from_params(p).position(t)
 }

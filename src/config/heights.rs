@@ -1,0 +1,77 @@
+//! Base heights read from a file (MODEL §6, `base.topography.kind = "file"`).
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// Reads heights from a CSV: one number per line; a first line without a
+/// number is taken as a header. A line with several columns (an x, z
+/// profile) is an error: base sphere j sits at x = j l0 (MODEL §1), so only
+/// heights are read, and silently taking x for z would be wrong.
+pub fn read_heights(path: &Path) -> Result<Vec<f64>> {
+    // A measured profile of even 10⁷ heights is ~200 MB; anything larger,
+    // or not a file at all (/dev/zero, a folder), is refused before reading.
+    const MAX_BYTES: u64 = 1 << 30;
+    let meta = std::fs::metadata(path).map_err(|e| Error::read(path, e))?;
+    if !meta.is_file() || meta.len() > MAX_BYTES {
+        return Err(Error::config(
+            "base.topography.path",
+            path.display(),
+            "a CSV file of at most 1 GiB",
+            if meta.is_file() {
+                format!("the file has {} bytes", meta.len())
+            } else {
+                "it is not a regular file".to_string()
+            },
+        ));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let numbers = fields.iter().filter(|f| !f.is_empty()).count();
+        if numbers == 0 {
+            continue;
+        }
+        let at = || format!("{}:{}", path.display(), i + 1);
+        let parsed: Vec<Option<f64>> = fields
+            .iter()
+            .filter(|f| !f.is_empty())
+            .map(|f| f.parse::<f64>().ok())
+            .collect();
+        // A header line (no number in it) is skipped.
+        if i == 0 && parsed.iter().all(Option::is_none) {
+            continue;
+        }
+        if numbers > 1 {
+            return Err(Error::config(
+                "base.topography.path",
+                at(),
+                "one height per line",
+                format!(
+                    "the line '{}' has {numbers} columns (x, z?); base sphere j sits at x = j l0, so the file gives only its height: keep the height column alone",
+                    line.trim()
+                ),
+            ));
+        }
+        match parsed[0] {
+            Some(v) if v.is_finite() => out.push(v),
+            _ => {
+                return Err(Error::config(
+                    "base.topography.path",
+                    at(),
+                    "one finite number per line",
+                    format!("'{}' is not a height", line.trim()),
+                ))
+            }
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::config(
+            "base.topography.path",
+            path.display(),
+            "a CSV with one height per line",
+            "no heights found",
+        ));
+    }
+    Ok(out)
+}

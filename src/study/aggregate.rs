@@ -1,0 +1,334 @@
+//! A sweep folder's results from its run folders: `runs.csv` (a row per
+//! run), `sweep.json` (per point over replicas, the fits, the count of runs
+//! done) and the plots; and the µ(t) plot of one run. Deterministic: the
+//! same run folders give the same files, however they were produced
+//! (sharded or not, on any backend).
+
+use super::summary::Summary;
+use super::sweep::{PlanFile, PlanRun};
+use super::Status;
+use crate::config::sweep::RESOLUTION_KEY;
+use crate::error::{Error, Result};
+use crate::observe::fit::{self, MeanCi};
+use crate::output::folder::RUNS_DIR;
+use crate::output::plot::{self, ErrPoint, Labels};
+use crate::output::{csv_error, write_atomic, write_json};
+use serde::Serialize;
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// The µ(t) plot of one finished run, from its timeseries.csv.
+pub fn plot_run(dir: &Path) -> Result<()> {
+    let path = dir.join("timeseries.csv");
+    let mut rdr = csv::Reader::from_path(&path).map_err(|e| csv_error(&path, e))?;
+    let (mut t, mut a, mut b, mut c) = (vec![], vec![], vec![], vec![]);
+    for rec in rdr.deserialize::<crate::observe::Row>() {
+        let r = rec.map_err(|e| Error::output(&path, e.to_string()))?;
+        t.push(r.t);
+        a.push(r.mu_load);
+        b.push(r.mu_normal);
+        c.push(r.mu_piston);
+    }
+    let collect = Summary::read(&dir.join("summary.json"))
+        .and_then(|s| s.params)
+        .map(|p| p.collect_from);
+    let series = [
+        ("µ = −F_x/N", &a[..]),
+        ("µ = −F_x/F_y", &b[..]),
+        ("µ = F_piston/N", &c[..]),
+    ];
+    plot::plot_mu_t(&dir.join("mu_t"), &Labels::MU_T, &t, &series, collect)
+}
+
+/// A run's status as summary.json spells it.
+fn status_name(s: Status) -> String {
+    serde_json::to_value(s)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
+/// The row of one run in runs.csv (numbers as `{:e}`, blank when absent).
+fn csv_row(r: &PlanRun, s: &Summary) -> Vec<String> {
+    let f = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();
+    let mut rec = vec![
+        r.index.to_string(),
+        r.id.clone(),
+        r.point.to_string(),
+        r.replica.to_string(),
+        r.seed.to_string(),
+    ];
+    rec.extend(r.values.iter().map(|&v| f(Some(v))));
+    rec.push(status_name(s.status));
+    rec.push(s.error.clone().unwrap_or_default());
+    let res = s.results.as_ref();
+    let m = |g: fn(&crate::observe::Results) -> Option<f64>| f(res.and_then(g));
+    rec.extend([
+        m(|r| r.mu_d.mean),
+        m(|r| r.mu_d.std),
+        m(|r| r.mu_d.sem),
+        m(|r| Some(r.mu_d.n as f64)),
+        m(|r| r.mu_load.mean),
+        m(|r| r.mu_normal.mean),
+        m(|r| r.mu_piston.mean),
+        m(|r| r.epsilon),
+        m(|r| r.contact_fraction.mean),
+        m(|r| r.junctions.mean),
+    ]);
+    // A run that never started has no steps or time to report.
+    let started = s.derived.is_some();
+    rec.push(f(s.derived.map(|d| d.normal_load)));
+    rec.push(f(started.then_some(s.steps_done as f64)));
+    rec.push(f(started.then_some(s.timing.wall_time_s)));
+    rec
+}
+
+const CSV_COLUMNS: [&str; 15] = [
+    "status",
+    "error",
+    "mu_d_mean",
+    "mu_d_std",
+    "mu_d_sem",
+    "mu_d_windows",
+    "mu_load_mean",
+    "mu_normal_mean",
+    "mu_piston_mean",
+    "epsilon",
+    "contact_fraction_mean",
+    "junctions_mean",
+    "normal_load",
+    "steps",
+    "wall_time_s",
+];
+
+/// Statistics of one point over its completed replicas (sweep.json).
+#[derive(Debug, Clone, Serialize)]
+struct PointStats {
+    values: Option<Vec<f64>>,
+    runs: usize,
+    normal_load: Option<f64>,
+    mu_d: Option<MeanCi>,
+    /// With one replica the error bar is the run's own µ_d standard error.
+    mu_d_single_run_sem: Option<f64>,
+    mu_load: Option<MeanCi>,
+    mu_piston: Option<MeanCi>,
+    friction_force: Option<MeanCi>,
+    contact_fraction: Option<MeanCi>,
+    junctions: Option<MeanCi>,
+    epsilon: Option<MeanCi>,
+}
+
+impl PointStats {
+    fn of(values: Option<&Vec<f64>>, list: &[&Summary]) -> Self {
+        let stat = |f: &dyn Fn(&Summary) -> Option<f64>| -> Option<MeanCi> {
+            let v: Vec<f64> = list.iter().filter_map(|s| f(s)).collect();
+            fit::mean_ci(&v)
+        };
+        let res = |s: &Summary| s.results.clone();
+        let load = |s: &Summary| s.derived.map(|d| d.normal_load);
+        PointStats {
+            values: values.cloned(),
+            runs: list.len(),
+            normal_load: list.first().and_then(|s| load(s)),
+            mu_d: stat(&|s| res(s)?.mu_d.mean),
+            mu_d_single_run_sem: (list.len() == 1).then(|| res(list[0])?.mu_d.sem).flatten(),
+            mu_load: stat(&|s| res(s)?.mu_load.mean),
+            mu_piston: stat(&|s| res(s)?.mu_piston.mean),
+            friction_force: stat(&|s| Some(res(s)?.mu_d.mean? * load(s)?)),
+            contact_fraction: stat(&|s| res(s)?.contact_fraction.mean),
+            junctions: stat(&|s| res(s)?.junctions.mean),
+            epsilon: stat(&|s| res(s)?.epsilon),
+        }
+    }
+
+    /// The error bar's half-width sem of a statistic (for µ_d of a single
+    /// replica, the run's own), else 0.
+    fn err(&self, m: Option<&MeanCi>, is_mu_d: bool) -> f64 {
+        m.and_then(|m| m.sem)
+            .or_else(|| is_mu_d.then_some(self.mu_d_single_run_sem).flatten())
+            .unwrap_or(0.0)
+    }
+
+    /// A plotted point of a statistic at x: the 95 % interval where there
+    /// is one, else ± 2 standard errors.
+    fn point(&self, x: f64, m: Option<&MeanCi>, is_mu_d: bool) -> Option<ErrPoint> {
+        let y = m?.mean;
+        let (lo, hi) = match m?.ci95 {
+            Some([l, h]) => (l, h),
+            None => (
+                y - 2.0 * self.err(m, is_mu_d),
+                y + 2.0 * self.err(m, is_mu_d),
+            ),
+        };
+        Some(ErrPoint { x, y, lo, hi })
+    }
+}
+
+/// One statistic of a point.
+type Stat = fn(&PointStats) -> Option<&MeanCi>;
+
+/// The fit and plot of a one-parameter sweep over `key`, from the points
+/// with a µ_d.
+fn fits(out: &Path, key: &str, points: &[PointStats]) -> Value {
+    let pts: Vec<(f64, &PointStats)> = points
+        .iter()
+        .filter_map(|a| Some((*a.values.as_ref()?.first()?, a)))
+        .filter(|(_, a)| a.mu_d.is_some())
+        .collect();
+    let sig = |g: Stat, is_mu_d: bool| -> Option<Vec<f64>> {
+        let s: Vec<f64> = pts.iter().map(|(_, a)| a.err(g(a), is_mu_d)).collect();
+        s.iter().all(|v| *v > 0.0).then_some(s)
+    };
+    let mu_d: Stat = |a| a.mu_d.as_ref();
+    let x: Vec<f64> = pts.iter().map(|p| p.0).collect();
+    let mu: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(a.mu_d?.mean)).collect();
+    let mu_points = || -> Vec<ErrPoint> {
+        pts.iter()
+            .filter_map(|(x, a)| a.point(*x, mu_d(a), true))
+            .collect()
+    };
+    match key {
+        "piston.v" => {
+            let rf = fit::rate_fit(&x, &mu, sig(mu_d, true).as_deref(), None);
+            let _ = plot::plot_mu_v(
+                &out.join("mu_v"),
+                &Labels::MU_V,
+                &mu_points(),
+                rf.as_ref().ok(),
+            );
+            json!({"rate_state": rf.as_ref().ok(), "rate_state_error": rf.as_ref().err().map(|e| e.to_string())})
+        }
+        "load.g" | "load.n" | "load.top_force" => {
+            let ff: Stat = |a| a.friction_force.as_ref();
+            let ar: Stat = |a| a.contact_fraction.as_ref();
+            let nl: Vec<f64> = pts.iter().filter_map(|(_, a)| a.normal_load).collect();
+            let fv: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(ff(a)?.mean)).collect();
+            let av: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(ar(a)?.mean)).collect();
+            let af = fit::amontons_fit(
+                &nl,
+                &fv,
+                sig(ff, false).as_deref(),
+                Some((&av, sig(ar, false).as_deref())),
+            );
+            let at = |g: Stat| -> Vec<ErrPoint> {
+                pts.iter()
+                    .filter_map(|(_, a)| a.point(a.normal_load?, g(a), false))
+                    .collect()
+            };
+            let _ = plot::plot_load(
+                &out.join("load"),
+                &Labels::LOAD,
+                plot::AREA_LABEL,
+                &at(ff),
+                &at(ar),
+                af.as_ref().ok(),
+            );
+            json!({"amontons": af.as_ref().ok(), "amontons_error": af.as_ref().err().map(|e| e.to_string())})
+        }
+        RESOLUTION_KEY => {
+            let cv = fit::convergence(&x, &mu);
+            let _ = plot::plot_mu_l0(&out.join("mu_l0"), &Labels::MU_L0, &mu_points());
+            json!({"convergence": cv.as_ref().ok(), "convergence_error": cv.as_ref().err().map(|e| e.to_string())})
+        }
+        _ => json!({}),
+    }
+}
+
+/// sweep.json.
+#[derive(Serialize)]
+struct SweepFile<'a> {
+    keys: &'a [String],
+    replicas: u32,
+    runs_planned: usize,
+    runs_completed: usize,
+    runs_failed: usize,
+    runs_missing: usize,
+    complete: bool,
+    points: Vec<PointStats>,
+    fits: Value,
+}
+
+/// The summaries of the plan's runs found under `out`, checked against the
+/// plan's fingerprints.
+fn summaries(out: &Path, plan: &PlanFile) -> Result<Vec<Option<Summary>>> {
+    plan.runs
+        .iter()
+        .map(|r| {
+            let dir = out.join(RUNS_DIR).join(&r.id);
+            let Some(s) = Summary::read(&dir.join("summary.json")) else {
+                return Ok(None);
+            };
+            if s.config_hash != r.config_hash {
+                return Err(Error::output(
+                    &dir,
+                    format!(
+                        "ran config {:?} but sweep_plan.json gives this run config {:?}: a sweep aggregates only runs of its own configs; rerun the sweep with --overwrite, or remove the folder",
+                        s.config_hash, r.config_hash
+                    ),
+                ));
+            }
+            Ok(Some(s))
+        })
+        .collect()
+}
+
+/// Writes runs.csv, sweep.json and the sweep plots from the run folders
+/// under `out` and its sweep_plan.json.
+pub fn aggregate(out: &Path) -> Result<()> {
+    let plan = PlanFile::read(out)?;
+    let found = summaries(out, &plan)?;
+    let csv_path = out.join("runs.csv");
+    let mut w = csv::Writer::from_writer(vec![]);
+    let header = ["index", "id", "point", "replica", "seed"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain(plan.keys.iter().cloned())
+        .chain(CSV_COLUMNS.iter().map(|s| s.to_string()));
+    w.write_record(header)
+        .map_err(|e| csv_error(&csv_path, e))?;
+    let mut per_point: Vec<Vec<&Summary>> = vec![vec![]; plan.points.len()];
+    let (mut completed, mut failed) = (0, 0);
+    for (r, s) in plan.runs.iter().zip(&found) {
+        let Some(s) = s else { continue };
+        w.write_record(csv_row(r, s))
+            .map_err(|e| csv_error(&csv_path, e))?;
+        match s.status {
+            Status::Completed => {
+                completed += 1;
+                if let Some(v) = per_point.get_mut(r.point) {
+                    v.push(s);
+                }
+            }
+            Status::Failed => failed += 1,
+            _ => {}
+        }
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| Error::output(&csv_path, e.to_string()))?;
+    write_atomic(&csv_path, &bytes)?;
+    let points: Vec<PointStats> = per_point
+        .iter()
+        .enumerate()
+        .map(|(pi, list)| PointStats::of(plan.points.get(pi), list))
+        .collect();
+    let fits = match &plan.keys[..] {
+        [key] => fits(out, key, &points),
+        _ => json!({}),
+    };
+    let missing = plan.runs.len() - completed - failed;
+    let file = SweepFile {
+        keys: &plan.keys,
+        replicas: plan.replicas,
+        runs_planned: plan.runs.len(),
+        runs_completed: completed,
+        runs_failed: failed,
+        runs_missing: missing,
+        complete: missing == 0,
+        points,
+        fits,
+    };
+    let path = out.join("sweep.json");
+    let v = serde_json::to_value(&file).map_err(|e| Error::output(&path, e.to_string()))?;
+    write_json(&path, &v)
+}
