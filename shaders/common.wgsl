@@ -139,12 +139,66 @@ fn add_bond(acc: Bonds, me: vec4<f32>, nb: vec4<f32>, dc: f32, diag: bool, sampl
     return add_pair(acc, bond(me, nb, dc, diag, sample), sample);
 }
 
+// A sphere's sample terms at a sampled step (MODEL §8), in three groups
+// of four, one storage buffer each (obs0–obs2; their sums are the sample),
+// and what it adds to the accumulators each step. Keep in sync with
+// ForceTerms, EnergyTerms, MotionTerms and AccTerms in src/stepper.rs
+// (tests/shaders.rs checks every field's offset).
+struct ForceTerms {
+    base_fx: f32,
+    base_fy: f32,
+    piston_f: f32,
+    junctions: f32,
+}
+
+struct EnergyTerms {
+    kinetic: f32,
+    lattice: f32,
+    contact: f32,
+    gravity: f32,
+}
+
+struct MotionTerms {
+    ux: f32,
+    vx: f32,
+    bottom_contact: f32,
+    pad: f32,
+}
+
+struct AccTerms {
+    piston_work: f32,
+    dissipation: f32,
+    bottom_work: f32,
+    bottom_dx: f32,
+}
+
+fn no_acc() -> AccTerms {
+    return AccTerms(0.0, 0.0, 0.0, 0.0);
+}
+
+// AccTerms as a vec4 and back, for the column walker's workgroup array:
+// llvmpipe ran an array of these structs in workgroup memory 12 % slower
+// than one of vec4 at 32 × 8 (BENCHMARKS.md).
+fn acc_vec(a: AccTerms) -> vec4<f32> {
+    return vec4<f32>(a.piston_work, a.dissipation, a.bottom_work, a.bottom_dx);
+}
+
+fn vec_acc(v: vec4<f32>) -> AccTerms {
+    return AccTerms(v.x, v.y, v.z, v.w);
+}
+
+// Field by field a + b, one addition each (src/stepper.rs: AccTerms::add).
+fn add_acc(a: AccTerms, b: AccTerms) -> AccTerms {
+    return AccTerms(a.piston_work + b.piston_work, a.dissipation + b.dissipation,
+                    a.bottom_work + b.bottom_work, a.bottom_dx + b.bottom_dx);
+}
+
 struct Step {
     state: vec4<f32>,
-    acc: vec4<f32>,
-    obs0: vec4<f32>,
-    obs1: vec4<f32>,
-    obs2: vec4<f32>,
+    acc: AccTerms,
+    forces: ForceTerms,
+    energies: EnergyTerms,
+    motion: MotionTerms,
     trail: f32,
 }
 
@@ -235,10 +289,10 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sampl
     out.state = vec4<f32>(ux + sx, y + sy, nvx, nvy);
     var diss = 0.0 - b.f.z * wx;
     diss = diss - b.f.w * wy;
-    out.acc = vec4<f32>(fp * wx, diss, fbx * wx, wx);
-    out.obs0 = vec4<f32>(0.0);
-    out.obs1 = vec4<f32>(0.0);
-    out.obs2 = vec4<f32>(0.0);
+    out.acc = AccTerms(fp * wx, diss, fbx * wx, wx);
+    out.forces = ForceTerms(0.0, 0.0, 0.0, 0.0);
+    out.energies = EnergyTerms(0.0, 0.0, 0.0, 0.0);
+    out.motion = MotionTerms(0.0, 0.0, 0.0, 0.0);
     if (sample) {
         let ke = 0.5 * (svx * svx + svy * svy);
         var pe_grav = 0.0 - P.g * y;
@@ -249,9 +303,9 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sampl
         if (row == 0u && n_contacts > 0.0) {
             bottom = 1.0;
         }
-        out.obs0 = vec4<f32>(fbx, fby, fp, n_contacts);
-        out.obs1 = vec4<f32>(ke, b.pe, pe_con, pe_grav);
-        out.obs2 = vec4<f32>(ux, svx, bottom, 0.0);
+        out.forces = ForceTerms(fbx, fby, fp, n_contacts);
+        out.energies = EnergyTerms(ke, b.pe, pe_con, pe_grav);
+        out.motion = MotionTerms(ux, svx, bottom, 0.0);
     }
     out.trail = x - wall;
     return out;

@@ -6,8 +6,8 @@
 //                      observe, shift, base_start … per system)
 //   @binding(1) base   storage read  vec2 per base sphere, all systems
 //   @binding(2) state  storage rw    vec4 per sphere, system s at s·n
-//   @binding(3) acc    storage rw    vec4 accumulators per sphere
-//   @binding(4–6) obs0–2 storage rw  vec4 sample terms per sphere
+//   @binding(3) acc    storage rw    AccTerms per sphere (common.wgsl)
+//   @binding(4–6) obs0–2 storage rw  Force/Energy/MotionTerms per sphere
 //   @binding(7) trail  storage rw    vec2 per row, system s at s·ny
 //   @binding(8) walls  storage read  f32, system s at s·WALLS_CAP
 //   @binding(9) out    storage rw    per system: 4 sums, nx bottom-row
@@ -19,10 +19,10 @@ override WALLS_CAP: u32 = 1024u;
 @group(0) @binding(0) var<storage, read> PS: array<StepParams>;
 @group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read_write> state: array<vec4<f32>>;
-@group(0) @binding(3) var<storage, read_write> acc: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> obs0: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> obs1: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read_write> obs2: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> acc: array<AccTerms>;
+@group(0) @binding(4) var<storage, read_write> obs0: array<ForceTerms>;
+@group(0) @binding(5) var<storage, read_write> obs1: array<EnergyTerms>;
+@group(0) @binding(6) var<storage, read_write> obs2: array<MotionTerms>;
 @group(0) @binding(7) var<storage, read_write> trail: array<vec2<f32>>;
 @group(0) @binding(8) var<storage, read> walls: array<f32>;
 @group(0) @binding(9) var<storage, read_write> out: array<vec4<f32>>;

@@ -23,24 +23,24 @@ fn gather_bonds(i: u32, nx: u32, me: vec4<f32>, left: bool, right: bool, down: b
 // accumulators and trail extremes (max, min of x − wall; column 0 only).
 struct WgStep {
     next: vec4<f32>,
-    acc: vec4<f32>,
+    acc: AccTerms,
     trail: vec2<f32>,
 }
 
 // One step of sphere i = (col, row) with running sums `a` and `t`; the sample
 // terms go to obs0–2[oi] when `sample`.
-fn step_wg(i: u32, oi: u32, col: u32, row: u32, left: bool, right: bool, down: bool, up: bool, a: vec4<f32>, t: vec2<f32>, wall: f32, sample: bool) -> WgStep {
+fn step_wg(i: u32, oi: u32, col: u32, row: u32, left: bool, right: bool, down: bool, up: bool, a: AccTerms, t: vec2<f32>, wall: f32, sample: bool) -> WgStep {
     let me = cur[i];
     let b = gather_bonds(i, P.nx, me, left, right, down, up, sample);
     let o = finish_particle(col, row, me, b, wall, sample, true);
-    var r = WgStep(o.state, vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w), t);
+    var r = WgStep(o.state, add_acc(a, o.acc), t);
     if (col == 0u) {
         r.trail = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
     }
     if (sample) {
-        obs0[oi] = o.obs0;
-        obs1[oi] = o.obs1;
-        obs2[oi] = o.obs2;
+        obs0[oi] = o.forces;
+        obs1[oi] = o.energies;
+        obs2[oi] = o.motion;
     }
     return r;
 }

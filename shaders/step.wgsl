@@ -16,7 +16,7 @@
 // and to CpuStepper::step_once.
 // Accumulators (MODEL §8): row 0 keeps one vec4 per sphere (bottom_work and
 // bottom_dx are per bottom sphere); the rows above add their terms, in the
-// walk's order, into one vec4 per strip: acc[nx + band · strips + strip]
+// walk's order, into one AccTerms per strip: acc[nx + band · strips + strip]
 // (see acc_len in src/gpu/step.rs). Only the flush's sums over spheres
 // change order, as a reduction's do; each sphere's terms are the twin's.
 // One dispatch per pass; the step index comes through a dynamic uniform
@@ -168,15 +168,11 @@ fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) ->
     let o = finish_particle(col, row, me, b, wall, sample, CONTACTS);
     state_out[i] = o.state;
     if (sample) {
-        obs0[i] = o.obs0;
-        obs1[i] = o.obs1;
-        obs2[i] = o.obs2;
+        obs0[i] = o.forces;
+        obs1[i] = o.energies;
+        obs2[i] = o.motion;
     }
     return o;
-}
-
-fn add4(a: vec4<f32>, b: vec4<f32>) -> vec4<f32> {
-    return vec4<f32>(a.x + b.x, a.y + b.y, a.z + b.z, a.w + b.w);
 }
 
 // Column 0's running extremes of x − wall, updated once per invocation
@@ -224,7 +220,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     var t1 = 0.0;
     var t2 = 0.0;
     var t3 = 0.0;
-    var part = zero;
+    var part = no_acc();
     for (var c = c0; c < c1; c++) {
         let left = c > 0u;
         let right = c + 1u < nx;
@@ -249,9 +245,9 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
         let o0 = emit(c, a, m.r0, s0, wall, sample);
         if (c == c0) { t0 = o0.trail; }
         if (FIRST_ROW == 0u) {
-            acc[c] = add4(acc[c], o0.acc);
+            acc[c] = add_acc(acc[c], o0.acc);
         } else {
-            part = add4(part, o0.acc);
+            part = add_acc(part, o0.acc);
         }
         if (h1) {
             let up1 = select(h2, hu, ROWS == 2u);
@@ -259,7 +255,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
                           n.h1, n.up1, v1, p.dn1, p.h1, p.up0, v0, n.dn0, l, m, r, sample);
             let o1 = emit(c, a + 1u, m.r1, s1, wall, sample);
             if (c == c0) { t1 = o1.trail; }
-            part = add4(part, o1.acc);
+            part = add_acc(part, o1.acc);
         }
         if (h2) {
             let up2 = select(h3, hu, ROWS == 3u);
@@ -267,14 +263,14 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
                           n.h2, n.up2, v2, p.dn2, p.h2, p.up1, v1, n.dn1, l, m, r, sample);
             let o2 = emit(c, a + 2u, m.r2, s2, wall, sample);
             if (c == c0) { t2 = o2.trail; }
-            part = add4(part, o2.acc);
+            part = add_acc(part, o2.acc);
         }
         if (h3) {
             let s3 = sums(m.r3, right, left, hu, true, true, false,
                           n.h3, z, z, z, p.h3, p.up2, v2, n.dn2, l, m, r, sample);
             let o3 = emit(c, a + 3u, m.r3, s3, wall, sample);
             if (c == c0) { t3 = o3.trail; }
-            part = add4(part, o3.acc);
+            part = add_acc(part, o3.acc);
         }
 
         l = m;
@@ -284,7 +280,7 @@ fn step(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (FIRST_ROW != 0u) {
         let strips = (nx + STRIP - 1u) / STRIP;
         let k = nx + gid.y * strips + gid.x;
-        acc[k] = add4(acc[k], part);
+        acc[k] = add_acc(acc[k], part);
     }
     if (c0 == 0u) {
         update_trail(a, t0);

@@ -5,8 +5,8 @@
 //   @binding(1) base       storage read  vec2 per base sphere (common.wgsl)
 //   @binding(2) state_in   storage read  vec4 (ux, y, vx, vy) per sphere
 //   @binding(3) state_out  storage rw    vec4 per sphere
-//   @binding(4) acc        storage rw    vec4 accumulators per sphere
-//   @binding(5–7) obs0–2   storage rw    vec4 sample terms per sphere
+//   @binding(4) acc        storage rw    AccTerms per sphere (common.wgsl)
+//   @binding(5–7) obs0–2   storage rw    Force/Energy/MotionTerms per sphere
 //   @binding(8) trail      storage rw    vec2 (max, min) of x − wall per row
 //   @binding(9) W          uniform       piston walls of the batch
 //   @binding(10) S         uniform, dynamic offset: the step's index in its
@@ -27,10 +27,10 @@ struct StepIndex {
 @group(0) @binding(1) var<storage, read> base: array<vec2<f32>>;
 @group(0) @binding(2) var<storage, read> state_in: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> state_out: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> acc: array<vec4<f32>>;
-@group(0) @binding(5) var<storage, read_write> obs0: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read_write> obs1: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read_write> obs2: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> acc: array<AccTerms>;
+@group(0) @binding(5) var<storage, read_write> obs0: array<ForceTerms>;
+@group(0) @binding(6) var<storage, read_write> obs1: array<EnergyTerms>;
+@group(0) @binding(7) var<storage, read_write> obs2: array<MotionTerms>;
 @group(0) @binding(8) var<storage, read_write> trail: array<vec2<f32>>;
 @group(0) @binding(9) var<uniform> W: Walls;
 @group(0) @binding(10) var<uniform> S: StepIndex;

@@ -35,7 +35,7 @@ fn step_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
     let right = col + 1u < nx;
     let down = row > 0u;
     let up = row + 1u < P.ny;
-    var a = vec4<f32>(0.0);
+    var a = no_acc();
     var t = vec2<f32>(0.0);
     if (live) {
         let s = state[off + i];
@@ -72,10 +72,10 @@ fn step_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
 
 fn element(seg: u32, e: u32) -> vec4<f32> {
     switch (seg) {
-        case 0u: { return obs0[e]; }
-        case 1u: { return obs1[e]; }
-        case 2u: { return obs2[e]; }
-        default: { return acc[e]; }
+        case 0u: { let f = obs0[e]; return vec4<f32>(f.base_fx, f.base_fy, f.piston_f, f.junctions); }
+        case 1u: { let g = obs1[e]; return vec4<f32>(g.kinetic, g.lattice, g.contact, g.gravity); }
+        case 2u: { let m = obs2[e]; return vec4<f32>(m.ux, m.vx, m.bottom_contact, m.pad); }
+        default: { let a = acc[e]; return vec4<f32>(a.piston_work, a.dissipation, a.bottom_work, a.bottom_dx); }
     }
 }
 
@@ -124,7 +124,7 @@ fn reduce_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
     }
     if (observe) {
         for (var c = t; c < p.nx; c += 256u) {
-            out[o + 4u + c] = acc[off + c];
+            out[o + 4u + c] = element(3u, off + c);
         }
         for (var r = t; r < p.ny; r += 256u) {
             let tr = trail[sys * p.ny + r];
@@ -134,7 +134,7 @@ fn reduce_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
     workgroupBarrier();
     if (observe) {
         for (var e = t; e < n; e += 256u) {
-            acc[off + e] = vec4<f32>(0.0);
+            acc[off + e] = no_acc();
         }
         for (var r = t; r < p.ny; r += 256u) {
             trail[sys * p.ny + r] = vec2<f32>(bitcast<f32>(0xff800000u), bitcast<f32>(0x7f800000u));

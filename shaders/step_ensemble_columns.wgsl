@@ -32,7 +32,7 @@ fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_i
     for (var i = lid; i < n; i += WG) {
         let s = state[off + i];
         cur[i] = vec4<f32>(s.x - P.shift, s.y, s.z, s.w);
-        accs[i] = acc[off + i];
+        accs[i] = acc_vec(acc[off + i]);
     }
     for (var r = lid; r < ROWS; r += WG) {
         trails[r] = trail[sys * ROWS + r];
@@ -45,7 +45,7 @@ fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_i
     let last = (n_steps & 1u) * CAP;
     for (var i = lid; i < n; i += WG) {
         state[off + i] = cur[last + i];
-        acc[off + i] = accs[i];
+        acc[off + i] = vec_acc(accs[i]);
     }
     for (var r = lid; r < ROWS; r += WG) {
         trail[sys * ROWS + r] = trails[r];

@@ -81,16 +81,15 @@ fn walk_finish(dst: u32, oi: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wal
     let i = row * NX + c;
     let o = finish_particle(c, row, me, b, wall, sample, contacts);
     cur[dst + i] = o.state;
-    let a = accs[i];
-    accs[i] = vec4<f32>(a.x + o.acc.x, a.y + o.acc.y, a.z + o.acc.z, a.w + o.acc.w);
+    accs[i] = acc_vec(add_acc(vec_acc(accs[i]), o.acc));
     if (c == 0u) {
         let t = trails[row];
         trails[row] = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));
     }
     if (sample) {
-        obs0[oi + i] = o.obs0;
-        obs1[oi + i] = o.obs1;
-        obs2[oi + i] = o.obs2;
+        obs0[oi + i] = o.forces;
+        obs1[oi + i] = o.energies;
+        obs2[oi + i] = o.motion;
     }
 }
 

@@ -45,11 +45,154 @@ pub struct Flush {
     pub trail_min: f64,
 }
 
+/// A `#[repr(C)]` group of four per-sphere terms with named fields, generic
+/// over the precision (the CPU twin's f64 or f32; the f32 instance is the
+/// element of a GPU buffer, Pod, with a WGSL twin of the same name in
+/// shaders/common.wgsl whose field offsets tests/shaders.rs checks).
+macro_rules! four_terms {
+    ($(#[$doc:meta])* $name:ident { $a:ident, $b:ident, $c:ident, $d:ident }) => {
+        $(#[$doc])*
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq)]
+        pub struct $name<T> {
+            pub $a: T,
+            pub $b: T,
+            pub $c: T,
+            pub $d: T,
+        }
+
+        impl<T: Copy> $name<T> {
+            /// Each field converted by `f`.
+            pub fn map<U>(self, f: impl Fn(T) -> U) -> $name<U> {
+                $name { $a: f(self.$a), $b: f(self.$b), $c: f(self.$c), $d: f(self.$d) }
+            }
+
+            /// The fields in order, as the kernels' vec4.
+            pub fn to_array(self) -> [T; 4] {
+                [self.$a, self.$b, self.$c, self.$d]
+            }
+        }
+
+        /// Field by field, one addition each.
+        impl<T: std::ops::Add<Output = T>> std::ops::Add for $name<T> {
+            type Output = Self;
+            fn add(self, o: Self) -> Self {
+                $name { $a: self.$a + o.$a, $b: self.$b + o.$b, $c: self.$c + o.$c, $d: self.$d + o.$d }
+            }
+        }
+
+        // SAFETY: repr(C), four f32 fields, no padding (asserted).
+        unsafe impl bytemuck::Zeroable for $name<f32> {}
+        unsafe impl bytemuck::Pod for $name<f32> {}
+        const _: () = assert!(std::mem::size_of::<$name<f32>>() == 16);
+    };
+}
+
+four_terms!(
+    /// A sphere's forces at a sampled step (MODEL §8; buffer obs0): base
+    /// force, piston force, junctions.
+    ForceTerms { base_fx, base_fy, piston_f, junctions }
+);
+four_terms!(
+    /// A sphere's energies at a sampled step (obs1): kinetic, its half of its
+    /// bonds', its junctions', gravity's and the top load's potential.
+    EnergyTerms { kinetic, lattice, contact, gravity }
+);
+four_terms!(
+    /// A sphere's motion at a sampled step (obs2): ux, vx (synchronous),
+    /// whether it is a bottom sphere in contact; `pad` is 0.
+    MotionTerms { ux, vx, bottom_contact, pad }
+);
+four_terms!(
+    /// What a sphere adds to the accumulators each step (MODEL §8): piston
+    /// work F_p w_x, damping dissipation −F_d·w, base work F_bx w_x and
+    /// displacement w_x, with w the displacement the step's force acts over.
+    AccTerms { piston_work, dissipation, bottom_work, bottom_dx }
+);
+
+/// A sphere's sample terms, the three groups; summed over the slider they
+/// make a [`Sample`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SampleTerms<T> {
+    pub forces: ForceTerms<T>,
+    pub energies: EnergyTerms<T>,
+    pub motion: MotionTerms<T>,
+}
+
+// SAFETY: repr(C) of three Pod groups of 16 B, no padding (asserted).
+unsafe impl bytemuck::Zeroable for SampleTerms<f32> {}
+unsafe impl bytemuck::Pod for SampleTerms<f32> {}
+const _: () = assert!(std::mem::size_of::<SampleTerms<f32>>() == 48);
+
+impl<T: Copy> SampleTerms<T> {
+    pub fn map<U>(self, f: impl Fn(T) -> U + Copy) -> SampleTerms<U> {
+        SampleTerms {
+            forces: self.forces.map(f),
+            energies: self.energies.map(f),
+            motion: self.motion.map(f),
+        }
+    }
+}
+
+impl<T: std::ops::Add<Output = T>> std::ops::Add for SampleTerms<T> {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        SampleTerms {
+            forces: self.forces + o.forces,
+            energies: self.energies + o.energies,
+            motion: self.motion + o.motion,
+        }
+    }
+}
+
 /// What one observation returns.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Observation {
     pub sample: Option<Sample>,
     pub flush: Flush,
+}
+
+impl Observation {
+    /// The observation of every backend from its sums over the slider: of
+    /// the sample terms (when sampled) and the accumulators, the bottom
+    /// row's accumulators and each row's (max, min) of x − wall.
+    pub fn from_sums(
+        sample: Option<SampleTerms<f64>>,
+        acc: AccTerms<f64>,
+        row0: impl Iterator<Item = AccTerms<f64>>,
+        trail: impl Iterator<Item = (f64, f64)>,
+    ) -> Self {
+        let (bottom_work, bottom_dx) = row0.map(|a| (a.bottom_work, a.bottom_dx)).unzip();
+        let (mut trail_max, mut trail_min) = (f64::NEG_INFINITY, f64::INFINITY);
+        for (hi, lo) in trail {
+            trail_max = trail_max.max(hi);
+            trail_min = trail_min.min(lo);
+        }
+        Observation {
+            sample: sample.map(|s| Sample {
+                base_fx: s.forces.base_fx,
+                base_fy: s.forces.base_fy,
+                piston_f: s.forces.piston_f,
+                junctions: s.forces.junctions,
+                bottom_in_contact: s.motion.bottom_contact,
+                kinetic: s.energies.kinetic,
+                lattice: s.energies.lattice,
+                contact: s.energies.contact,
+                gravity: s.energies.gravity,
+                sum_ux: s.motion.ux,
+                sum_vx: s.motion.vx,
+            }),
+            flush: Flush {
+                piston_work: acc.piston_work,
+                dissipation: acc.dissipation,
+                bottom_work,
+                bottom_dx,
+                trail_max,
+                trail_min,
+            },
+        }
+    }
 }
 
 /// A backend that advances the slider.

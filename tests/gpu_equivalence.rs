@@ -464,10 +464,18 @@ fn reduction_matches_its_cpu_twin_bit_for_bit() {
     let w = walls(&sys, 0, 1);
     cpu.advance(&w, true).unwrap();
     gpu.advance(&w, true).unwrap();
+    let group = |k: usize, o: &slidefric_gpu::stepper::SampleTerms<f32>| match k {
+        0 => o.forces.to_array(),
+        1 => o.energies.to_array(),
+        _ => o.motion.to_array(),
+    };
     let tree: Vec<[f32; 4]> = (0..3)
         .map(|k| {
             slidefric_gpu::cpu::reduce::reduce_tree(
-                &cpu.obs_raw().iter().map(|o| o[k]).collect::<Vec<_>>(),
+                &cpu.obs_raw()
+                    .iter()
+                    .map(|o| group(k, o))
+                    .collect::<Vec<_>>(),
             )
         })
         .collect();

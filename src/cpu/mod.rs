@@ -18,7 +18,7 @@ pub use step::{bond, finish_particle, step_particle, Coeffs, ParticleStep};
 
 use crate::error::Result;
 use crate::model::{ParticleState, System};
-use crate::stepper::{Flush, Observation, Sample, Stepper};
+use crate::stepper::{AccTerms, Observation, SampleTerms, Stepper};
 
 /// The reference stepper, single-threaded.
 pub struct CpuStepper<T: Real> {
@@ -37,11 +37,11 @@ pub struct CpuStepper<T: Real> {
 /// and the sample terms.
 struct Outputs<T> {
     next: Vec<[T; 4]>,
-    acc: Vec<[T; 4]>,
+    acc: Vec<AccTerms<T>>,
     /// Per row of column 0: [max, min] of x − wall since the last flush.
     trail: Vec<[T; 2]>,
-    /// Per sphere, the three sample vectors of the last sampled step.
-    obs: Vec<[[T; 4]; 3]>,
+    /// Per sphere, the sample terms of the last sampled step.
+    obs: Vec<SampleTerms<T>>,
 }
 
 impl<T: Real> Outputs<T> {
@@ -52,9 +52,7 @@ impl<T: Real> Outputs<T> {
     /// compares those sums to rounding, the bottom row's bit for bit).
     fn store(&mut self, i: usize, row: usize, first_col: bool, r: &ParticleStep<T>, sample: bool) {
         self.next[i] = r.state;
-        for (ak, rk) in self.acc[i].iter_mut().zip(r.acc) {
-            *ak = *ak + rk;
-        }
+        self.acc[i] = self.acc[i] + r.acc;
         if first_col {
             let t = &mut self.trail[row];
             t[0] = t[0].max(r.trail);
@@ -99,9 +97,9 @@ impl<T: Real> CpuStepper<T> {
             frame,
             out: Outputs {
                 next: cur.clone(),
-                acc: vec![[T::zero(); 4]; n],
+                acc: vec![AccTerms::default(); n],
                 trail: vec![[T::neg_infinity(), T::infinity()]; p.ny as usize],
-                obs: vec![[[T::zero(); 4]; 3]; n],
+                obs: vec![SampleTerms::default(); n],
             },
             cur,
             bonds: [
@@ -204,13 +202,13 @@ impl<T: Real> CpuStepper<T> {
         &self.cur
     }
 
-    /// The per-sphere sample vectors of the last sampled step.
-    pub fn obs_raw(&self) -> &[[[T; 4]; 3]] {
+    /// The per-sphere sample terms of the last sampled step.
+    pub fn obs_raw(&self) -> &[SampleTerms<T>] {
         &self.out.obs
     }
 
     /// The per-sphere accumulators since the last observation.
-    pub fn acc_raw(&self) -> &[[T; 4]] {
+    pub fn acc_raw(&self) -> &[AccTerms<T>] {
         &self.out.acc
     }
 }
@@ -228,46 +226,26 @@ impl<T: Real> Stepper for CpuStepper<T> {
     }
 
     fn observe(&mut self, with_sample: bool) -> Result<Observation> {
-        let nx = self.c.nx;
+        // Sums in f64, sphere after sphere.
         let sample = with_sample.then(|| {
-            let mut s = Sample::default();
-            for o in &self.out.obs {
-                s.base_fx += o[0][0].to64();
-                s.base_fy += o[0][1].to64();
-                s.piston_f += o[0][2].to64();
-                s.junctions += o[0][3].to64();
-                s.kinetic += o[1][0].to64();
-                s.lattice += o[1][1].to64();
-                s.contact += o[1][2].to64();
-                s.gravity += o[1][3].to64();
-                s.sum_ux += o[2][0].to64();
-                s.sum_vx += o[2][1].to64();
-                s.bottom_in_contact += o[2][2].to64();
-            }
-            s
+            let zero = SampleTerms::<f64>::default();
+            self.out.obs.iter().fold(zero, |s, o| s + o.map(T::to64))
         });
-        let mut f = Flush {
-            bottom_work: Vec::with_capacity(nx),
-            bottom_dx: Vec::with_capacity(nx),
-            trail_max: f64::NEG_INFINITY,
-            trail_min: f64::INFINITY,
-            ..Flush::default()
-        };
-        for (i, a) in self.out.acc.iter_mut().enumerate() {
-            f.piston_work += a[0].to64();
-            f.dissipation += a[1].to64();
-            if i < nx {
-                f.bottom_work.push(a[2].to64());
-                f.bottom_dx.push(a[3].to64());
-            }
-            *a = [T::zero(); 4];
-        }
-        for t in self.out.trail.iter_mut() {
-            f.trail_max = f.trail_max.max(t[0].to64());
-            f.trail_min = f.trail_min.min(t[1].to64());
-            *t = [T::neg_infinity(), T::infinity()];
-        }
-        Ok(Observation { sample, flush: f })
+        let acc = self
+            .out
+            .acc
+            .iter()
+            .fold(AccTerms::default(), |s, a| s + a.map(T::to64));
+        let row0 = self.out.acc[..self.c.nx].iter().map(|a| a.map(T::to64));
+        let trail = self.out.trail.iter().map(|t| (t[0].to64(), t[1].to64()));
+        let o = Observation::from_sums(sample, acc, row0, trail);
+        let zero = AccTerms::default();
+        self.out.acc.iter_mut().for_each(|a| *a = zero);
+        self.out
+            .trail
+            .iter_mut()
+            .for_each(|t| *t = [T::neg_infinity(), T::infinity()]);
+        Ok(o)
     }
 
     fn read_state(&mut self) -> Result<Vec<ParticleState>> {

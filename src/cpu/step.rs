@@ -20,6 +20,7 @@
 use super::laws::{contact_force, pair_damping, piston_force, spring_force};
 use super::Real;
 use crate::config::{ContactRows, Params, Scheme};
+use crate::stepper::{AccTerms, EnergyTerms, ForceTerms, MotionTerms, SampleTerms};
 
 /// Non-dimensional coefficients, computed once on the host (MODEL §3).
 #[derive(Debug, Clone, Copy)]
@@ -69,13 +70,11 @@ impl<T: Real> Coeffs<T> {
 pub struct ParticleStep<T> {
     /// New state [ux, y, vx, vy].
     pub state: [T; 4],
-    /// Increments of the accumulators: piston work F_p w_x, dissipation
-    /// −F_d·w, base work F_bx w_x, displacement w_x, with w the displacement
-    /// the step's force acts over (see the integration).
-    pub acc: [T; 4],
-    /// Sample terms: [F_bx, F_by, F_p, junctions], [kinetic, lattice/2 per
-    /// bond, contact, gravity], [ux, vx, bottom-in-contact, 0].
-    pub obs: [[T; 4]; 3],
+    /// Increments of the accumulators (w the displacement the step's force
+    /// acts over, see the integration).
+    pub acc: AccTerms<T>,
+    /// Sample terms (zero when the step does not sample).
+    pub obs: SampleTerms<T>,
     /// x_i − wall, for the trailing-edge gap ε (meaningful in column 0).
     pub trail: T,
 }
@@ -165,6 +164,45 @@ pub fn step_particle<T: Real>(
     finish_particle(c, base, base_origin, col, row, me, sums, wall, sample)
 }
 
+/// The base junctions of a sphere at (x, y) (MODEL §2): its base force,
+/// number of junctions and (when `sample`) their energy. The candidates
+/// j_rel = ⌊x⌋ − 1 … ⌊x⌋ + 2 cover every base sphere within l0 because
+/// |δx| < 0.5. The contact loop of finish_particle in common.wgsl.
+#[inline(always)]
+fn base_contacts<T: Real>(
+    c: &Coeffs<T>,
+    base: &[[T; 2]],
+    base_origin: i64,
+    x: T,
+    y: T,
+    sample: bool,
+) -> (T, T, T, T) {
+    let (mut fbx, mut fby, mut n, mut pe) = (T::zero(), T::zero(), T::zero(), T::zero());
+    let j0 = x.floor_i64() - 1;
+    for m in 0..4 {
+        let j_rel = j0 + m;
+        let b = j_rel + base_origin;
+        // common.wgsl checks base_start ≤ b < base_start + base_len, as the
+        // ensemble keeps every system's base in one buffer; here `base` is
+        // this system's alone (base_start = 0).
+        if b < 0 || b >= base.len() as i64 {
+            continue;
+        }
+        let [bdx, bz] = base[b as usize];
+        let dx = (T::of(j_rel as f64) + bdx) - x;
+        let dy = bz - y;
+        if let Some(s) = contact_force(dx, dy, c.k_sb) {
+            fbx = fbx + s.fx;
+            fby = fby + s.fy;
+            n = n + T::one();
+            if sample {
+                pe = pe + T::of(0.5) * c.k_sb * s.ext * s.ext;
+            }
+        }
+    }
+    (fbx, fby, n, pe)
+}
+
 /// Base contacts, piston, gravity, integration and the measurement terms of
 /// sphere (col, row) whose bond sums are `sums` (MODEL §2, §5, §8). Mirrors
 /// finish_particle in shaders/common.wgsl.
@@ -187,35 +225,11 @@ pub fn finish_particle<T: Real>(
     let half = T::of(0.5);
     let [fsx, fsy, fdx, fdy, pe_lat] = sums;
 
-    // Base junctions (MODEL §2): candidates j_rel = ⌊x⌋ − 1 … ⌊x⌋ + 2 cover
-    // every base sphere within l0 because |δx| < 0.5.
-    let (mut fbx, mut fby) = (zero, zero);
-    let mut n_contacts = zero;
-    let mut pe_con = zero;
-    if row == 0 || c.all_rows {
-        let j0 = x.floor_i64() - 1;
-        for m in 0..4 {
-            let j_rel = j0 + m;
-            let b = j_rel + base_origin;
-            // common.wgsl checks base_start ≤ b < base_start + base_len, as
-            // step_ensemble.wgsl keeps every system's base in one buffer;
-            // here `base` is this system's alone (base_start = 0).
-            if b < 0 || b >= base.len() as i64 {
-                continue;
-            }
-            let [bdx, bz] = base[b as usize];
-            let dx = (T::of(j_rel as f64) + bdx) - x;
-            let dy = bz - y;
-            if let Some(s) = contact_force(dx, dy, c.k_sb) {
-                fbx = fbx + s.fx;
-                fby = fby + s.fy;
-                n_contacts = n_contacts + T::one();
-                if sample {
-                    pe_con = pe_con + half * c.k_sb * s.ext * s.ext;
-                }
-            }
-        }
-    }
+    let (fbx, fby, n_contacts, pe_con) = if row == 0 || c.all_rows {
+        base_contacts(c, base, base_origin, x, y, sample)
+    } else {
+        (zero, zero, zero, zero)
+    };
 
     let fp = piston_force(c.k_p, wall, x);
 
@@ -254,7 +268,12 @@ pub fn finish_particle<T: Real>(
     // MODEL §8: work of the piston, of damping and of the base's horizontal force.
     let mut diss = zero - fdx * wx;
     diss = diss - fdy * wy;
-    let acc = [fp * wx, diss, fbx * wx, wx];
+    let acc = AccTerms {
+        piston_work: fp * wx,
+        dissipation: diss,
+        bottom_work: fbx * wx,
+        bottom_dx: wx,
+    };
 
     let obs = if sample {
         let ke = half * (svx * svx + svy * svy);
@@ -267,13 +286,28 @@ pub fn finish_particle<T: Real>(
         } else {
             zero
         };
-        [
-            [fbx, fby, fp, n_contacts],
-            [ke, pe_lat, pe_con, pe_grav],
-            [ux, svx, bottom_contact, zero],
-        ]
+        SampleTerms {
+            forces: ForceTerms {
+                base_fx: fbx,
+                base_fy: fby,
+                piston_f: fp,
+                junctions: n_contacts,
+            },
+            energies: EnergyTerms {
+                kinetic: ke,
+                lattice: pe_lat,
+                contact: pe_con,
+                gravity: pe_grav,
+            },
+            motion: MotionTerms {
+                ux,
+                vx: svx,
+                bottom_contact,
+                pad: zero,
+            },
+        }
     } else {
-        [[zero; 4]; 3]
+        SampleTerms::default()
     };
     ParticleStep {
         state,

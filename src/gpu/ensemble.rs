@@ -450,19 +450,20 @@ impl Ensemble {
             return Ok(vec![None; count]);
         }
         let bytes = self.ctx.read_buffer(&self.bufs.staging, size)?;
-        let f: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
         let (nx, ny) = (self.nx as usize, self.ny as usize);
         Ok(reqs
             .iter()
             .enumerate()
             .map(|(s, r)| {
                 r.as_ref().filter(|r| r.observe)?;
-                let o = &f[s * stride..(s + 1) * stride];
+                let o = &bytes[s * stride * 16..(s + 1) * stride * 16];
+                let trail: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&o[(4 + nx) * 16..]);
+                let trail: Vec<[f32; 2]> = trail.iter().take(ny).map(|t| [t[0], t[1]]).collect();
                 let sampled = std::mem::take(&mut self.sampled[s]);
                 Some(observation(
-                    &[o[0], o[1], o[2], o[3]],
-                    &o[4..4 + nx],
-                    o[4 + nx..4 + nx + ny].iter().map(|t| (t[0], t[1])),
+                    &o[..64],
+                    &o[64..(4 + nx) * 16],
+                    &trail,
                     sampled,
                 ))
             })

@@ -14,7 +14,7 @@ use super::step::{self, StepBindings, StepStage, DEFAULT_STRIP_ROWS, MAX_STRIP_R
 use super::{check, init_buffer, staging_buffer, Needs, BATCH_CAP};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
-use crate::stepper::{Flush, Observation, Sample, Stepper};
+use crate::stepper::{AccTerms, Observation, SampleTerms, Stepper};
 use std::sync::Arc;
 
 /// How the step loop runs on the device.
@@ -48,44 +48,24 @@ pub struct GpuOptions {
     pub per_sphere_loop: bool,
 }
 
-/// An observation from the device's sums `[obs0, obs1, obs2, acc]`, the
-/// bottom row's accumulators and the per-row trail extremes (max, min).
+/// An observation from the device's bytes: `sums` the reduced segments
+/// obs0, obs1, obs2 and acc (64 B: a SampleTerms and an AccTerms), `row0`
+/// the bottom row's AccTerms, `trail` each row's (max, min) of x − wall.
 pub(crate) fn observation(
-    sums: &[[f32; 4]; 4],
-    row0: &[[f32; 4]],
-    trail: impl Iterator<Item = (f32, f32)>,
+    sums: &[u8],
+    row0: &[u8],
+    trail: &[[f32; 2]],
     with_sample: bool,
 ) -> Observation {
-    let v = |slot: usize, c: usize| sums[slot][c] as f64;
-    let sample = with_sample.then(|| Sample {
-        base_fx: v(0, 0),
-        base_fy: v(0, 1),
-        piston_f: v(0, 2),
-        junctions: v(0, 3),
-        kinetic: v(1, 0),
-        lattice: v(1, 1),
-        contact: v(1, 2),
-        gravity: v(1, 3),
-        sum_ux: v(2, 0),
-        sum_vx: v(2, 1),
-        bottom_in_contact: v(2, 2),
-    });
-    let (mut tmax, mut tmin) = (f64::NEG_INFINITY, f64::INFINITY);
-    for (hi, lo) in trail {
-        tmax = tmax.max(hi as f64);
-        tmin = tmin.min(lo as f64);
-    }
-    Observation {
-        sample,
-        flush: Flush {
-            piston_work: v(3, 0),
-            dissipation: v(3, 1),
-            bottom_work: row0.iter().map(|a| a[2] as f64).collect(),
-            bottom_dx: row0.iter().map(|a| a[3] as f64).collect(),
-            trail_max: tmax,
-            trail_min: tmin,
-        },
-    }
+    let terms: SampleTerms<f32> = bytemuck::pod_read_unaligned(&sums[..48]);
+    let acc: AccTerms<f32> = bytemuck::pod_read_unaligned(&sums[48..64]);
+    let row0: Vec<AccTerms<f32>> = bytemuck::pod_collect_to_vec(row0);
+    Observation::from_sums(
+        with_sample.then(|| terms.map(f64::from)),
+        acc.map(f64::from),
+        row0.iter().map(|a| a.map(f64::from)),
+        trail.iter().map(|t| (t[0] as f64, t[1] as f64)),
+    )
 }
 
 /// The GPU stepper (f32).
@@ -486,20 +466,17 @@ impl PerStep {
             enc.copy_buffer_to_buffer(&b.trail_init, 0, &b.trail, 0, ny * 8);
         });
         let bytes = ctx.read_buffer(&b.staging, 64 + nx * 16 + ny * 8)?;
-        let f: &[[f32; 4]] = bytemuck::cast_slice(&bytes[..64 + nx as usize * 16]);
-        let tr: &[[f32; 2]] = bytemuck::cast_slice(&bytes[64 + nx as usize * 16..]);
-        let zero = [0f32; 4];
-        let sums = if with_sample {
-            [f[0], f[1], f[2], f[3]]
+        let (sums, rest) = bytes.split_at(64);
+        let (row0, trail) = rest.split_at(nx as usize * 16);
+        let trail: Vec<[f32; 2]> = bytemuck::pod_collect_to_vec(trail);
+        // Without a sample only the accumulators were reduced (slot 0).
+        let mut all = [0u8; 64];
+        if with_sample {
+            all.copy_from_slice(sums);
         } else {
-            [zero, zero, zero, f[0]]
-        };
-        Ok(observation(
-            &sums,
-            &f[4..],
-            tr.iter().map(|t| (t[0], t[1])),
-            with_sample,
-        ))
+            all[48..].copy_from_slice(&sums[..16]);
+        }
+        Ok(observation(&all, row0, &trail, with_sample))
     }
 
     fn state_f32(&self, ctx: &GpuContext) -> Result<Vec<[f32; 4]>> {
