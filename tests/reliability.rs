@@ -454,3 +454,46 @@ fn auto_never_takes_gl_unless_asked() {
         "cpu (f64 reference)"
     );
 }
+
+#[test]
+fn a_really_full_disk_names_the_folder_and_leaves_no_temporary_file() {
+    // A 64 KiB tmpfs, where root may mount one (CI is root); else skipped.
+    let dir = tempfile::tempdir().unwrap();
+    let fs = dir.path().join("small");
+    std::fs::create_dir(&fs).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .arg(&fs)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        gpu_common::skip("the full-disk test: cannot mount a tmpfs here (needs root)");
+        return;
+    }
+    let out = fs.join("r");
+    let o = quick(
+        &[
+            "--backend",
+            "cpu",
+            "--set",
+            "run.sample_every=2",
+            "--set",
+            "run.distance=40",
+        ],
+        &out,
+    );
+    let names_left = names(&out);
+    let _ = Command::new("umount").arg(&fs).status();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains(&out.display().to_string())
+            && e.contains("No space left on device")
+            && e.contains("disk is full"),
+        "{e}"
+    );
+    assert!(
+        names_left.iter().all(|n| !n.contains(".tmp")),
+        "{names_left:?}"
+    );
+}
