@@ -34,6 +34,15 @@ pub enum Error {
     /// The slider reached the end of the base.
     #[error("the slider reached the end of the base at t = {t:.3} (leading edge at x = {x:.1} l0, base ends at {end} l0); give a longer base.length or a shorter run")]
     BaseOverrun { t: f64, x: f64, end: i64 },
+    /// A slider sphere met more base spheres than it has junction slots.
+    #[error("slider sphere {sphere} (column {col}, row {row}) met more base spheres than its {slots} junction slots at step {step} (MODEL §7); raise adhesion.slots")]
+    JunctionSlots {
+        sphere: u64,
+        col: u64,
+        row: u64,
+        step: u64,
+        slots: u32,
+    },
     /// No GPU adapter could be used.
     #[error("{0}")]
     Gpu(String),

@@ -43,6 +43,36 @@ pub struct Flush {
     /// Extremes over the steps and over column 0 of x_i − (x_p + x_p0).
     pub trail_max: f64,
     pub trail_min: f64,
+    /// Junctions formed and broken (with adhesion, MODEL §7).
+    pub junctions: JunctionCounts,
+}
+
+/// Bins of junction lifetimes: bin k counts junctions that broke at an age
+/// of 2^k to 2^(k+1) − 1 steps (bin 0 also age 0).
+pub const LIFETIME_BINS: usize = 32;
+
+/// Junctions formed and broken since the last observation, and the
+/// lifetimes of those that broke (MODEL §7).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JunctionCounts {
+    pub formed: u64,
+    pub broken: u64,
+    pub lifetimes: [u64; LIFETIME_BINS],
+}
+
+impl JunctionCounts {
+    /// The lifetime bin of a junction that broke `age` steps after forming.
+    pub fn bin(age: u32) -> usize {
+        (31 - age.max(1).leading_zeros()) as usize
+    }
+
+    pub fn add(&mut self, o: &JunctionCounts) {
+        self.formed += o.formed;
+        self.broken += o.broken;
+        for (a, b) in self.lifetimes.iter_mut().zip(&o.lifetimes) {
+            *a += b;
+        }
+    }
 }
 
 /// A `#[repr(C)]` group of four per-sphere terms with named fields, generic
@@ -162,6 +192,7 @@ impl Observation {
         acc: AccTerms<f64>,
         row0: impl Iterator<Item = AccTerms<f64>>,
         trail: impl Iterator<Item = (f64, f64)>,
+        junctions: JunctionCounts,
     ) -> Self {
         let (bottom_work, bottom_dx) = row0.map(|a| (a.bottom_work, a.bottom_dx)).unzip();
         let (mut trail_max, mut trail_min) = (f64::NEG_INFINITY, f64::INFINITY);
@@ -190,6 +221,7 @@ impl Observation {
                 bottom_dx,
                 trail_max,
                 trail_min,
+                junctions,
             },
         }
     }

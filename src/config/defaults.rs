@@ -23,6 +23,9 @@ pub const WINDOW: f64 = 2.0;
 pub const SAMPLES_PER_WINDOW: f64 = 20.0;
 pub const TRAJECTORY_EVERY: u64 = 0;
 pub const REPLICAS: u32 = 1;
+pub const BETA: f64 = 0.0;
+pub const TAU_C: f64 = 1.0;
+pub const SLOTS: u32 = 4;
 
 /// Every numeric default by its key (docs/config.md's default column).
 pub const NUMBERS: &[(&str, f64)] = &[
@@ -42,6 +45,9 @@ pub const NUMBERS: &[(&str, f64)] = &[
     ("run.window", WINDOW),
     ("run.trajectory_every", TRAJECTORY_EVERY as f64),
     ("sweep.replicas", REPLICAS as f64),
+    ("adhesion.beta", BETA),
+    ("adhesion.tau_c", TAU_C),
+    ("adhesion.slots", SLOTS as f64),
 ];
 
 /// Every default that is a word (the `Default` of its enum; the test checks

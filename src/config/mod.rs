@@ -17,7 +17,8 @@ pub mod sweep;
 pub use heights::read_heights;
 pub use piston::PistonSchedule;
 pub use resolve::{
-    human_duration, resolve, BaseParams, Params, Scales, TopographyParams, REFERENCE_RATE,
+    human_duration, resolve, AdhesionParams, BaseParams, Params, Scales, TopographyParams,
+    REFERENCE_RATE,
 };
 
 use crate::error::{Error, Result};
@@ -56,6 +57,10 @@ pub struct Config {
     pub integrator: IntegratorCfg,
     #[serde(default)]
     pub run: RunCfg,
+    /// Junction adhesion and ageing (MODEL §7); absent = none (pure
+    /// geometric friction).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adhesion: Option<AdhesionCfg>,
     /// A parameter sweep, read by `slidefric-gpu sweep` (ignored by `run`).
     #[serde(default)]
     pub sweep: Option<sweep::SweepCfg>,
@@ -114,6 +119,28 @@ pub struct ContactCfg {
     /// Rows checked for base contacts: "bottom" (default) or "all".
     #[serde(default)]
     pub rows: ContactRows,
+}
+
+/// Junction adhesion (MODEL §7 [ext]): a junction formed on contact acts as
+/// a spring k_sb in tension as well as compression until its extension
+/// passes the break length δ_b, which grows with the junction's age τ as
+/// δ_b(τ) = δ_b0 (1 + β ln(1 + τ/τ_c)).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdhesionCfg {
+    /// Break length δ_b0 [l0 | m]. Give this or `break_force`.
+    pub break_length: Option<f64>,
+    /// Break force k_sb δ_b0 [m0 l0/t0² | N].
+    pub break_force: Option<f64>,
+    /// Ageing strength β [1], ≥ 0; 0 = constant adhesion. Default
+    /// [`defaults::BETA`].
+    pub beta: Option<f64>,
+    /// Ageing time τ_c [t0 | s]. Default [`defaults::TAU_C`] in reduced
+    /// units.
+    pub tau_c: Option<f64>,
+    /// Junction slots per slider sphere that can touch the base, 1–16: how
+    /// many junctions it may hold at once. Default [`defaults::SLOTS`].
+    pub slots: Option<u32>,
 }
 
 /// The piston and its schedule (MODEL §2, §4).

@@ -94,6 +94,18 @@ pub struct BaseParams {
     pub topography: TopographyParams,
 }
 
+/// Adhesion in reduced units (MODEL §7).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq, Deserialize)]
+pub struct AdhesionParams {
+    /// Break length δ_b0 [l0].
+    pub break_length: f64,
+    /// Ageing δ_b(τ) = δ_b0 (1 + β ln(1 + τ/τ_c)); β = 0 for none.
+    pub beta: f64,
+    pub tau_c: f64,
+    /// Junctions a sphere may hold at once.
+    pub slots: u32,
+}
+
 impl BaseParams {
     /// One past the index of the last base sphere.
     pub fn j_end(&self) -> i64 {
@@ -150,6 +162,9 @@ pub struct Params {
     pub sample_every: u32,
     pub trajectory_every: u64,
     pub base: BaseParams,
+    /// Junction adhesion and ageing (MODEL §7); absent without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adhesion: Option<AdhesionParams>,
     /// Present when the config was in SI units.
     pub scales: Option<Scales>,
     /// Things that are allowed but probably not what the user wants.
@@ -374,10 +389,15 @@ fn material(m: &MaterialCfg, units: UnitSystem) -> Result<(f64, Option<Scales>)>
 /// 1 − γ dt + ω² dt² / 2), which damped lattice modes satisfy at the same
 /// ratio.
 fn stability(p: &Params) -> (f64, f64, f64) {
-    let n_c = match p.contact_rows {
+    let mut n_c = match p.contact_rows {
         ContactRows::Bottom => 2.0,
         ContactRows::All => 3.0,
     };
+    // A sphere may hold as many stretched or compressed junctions as it
+    // has slots (MODEL §7).
+    if let Some(a) = &p.adhesion {
+        n_c = f64::max(n_c, a.slots as f64);
+    }
     let w2 = 4.0 * p.k1 + 4.0 * p.k2 + n_c * p.k_sb + p.k_p;
     let gamma = 4.0 * p.eta1 + 8.0 * p.eta2;
     let crit = (-gamma + (gamma * gamma + 4.0 * w2).sqrt()) / w2;
@@ -424,6 +444,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
         ));
     }
     p.base.topography = topography(&cfg.base.topography, &conv, config_dir, &mut w)?;
+    p.adhesion = adhesion(cfg, &conv, p.k_sb)?;
     time_step(cfg, &conv, &mut p, &mut w)?;
     run_length(cfg, &conv, &mut p, &mut w)?;
     sampling(cfg, &conv, &mut p)?;
@@ -519,6 +540,7 @@ fn lattice(cfg: &Config, (nx, ny): (u32, u32), k1: f64, scales: Option<Scales>) 
         sample_every: 1,
         trajectory_every: 0,
         base,
+        adhesion: None,
         scales,
         warnings: Vec::new(),
     })
@@ -785,6 +807,86 @@ fn topography(
             }
         }
     })
+}
+
+/// `[adhesion]` (MODEL §7), in reduced units.
+fn adhesion(cfg: &Config, conv: &Conv, k_sb: f64) -> Result<Option<AdhesionParams>> {
+    let Some(a) = &cfg.adhesion else {
+        return Ok(None);
+    };
+    let (len, force) = one_of(
+        "adhesion.break_length",
+        a.break_length,
+        "adhesion.break_force",
+        a.break_force,
+    )?;
+    let break_length = match (
+        conv.get("adhesion.break_length", len, None, Scales::length)?,
+        conv.get("adhesion.break_force", force, None, Scales::force)?,
+    ) {
+        (Some(d), _) => {
+            positive(
+                "adhesion.break_length",
+                d,
+                "a junction breaks beyond a positive extension",
+            )?;
+            d
+        }
+        (None, Some(f)) => {
+            positive(
+                "adhesion.break_force",
+                f,
+                "a junction breaks beyond a positive pull",
+            )?;
+            f / k_sb
+        }
+        (None, None) => {
+            return Err(Error::config(
+                "adhesion.break_length",
+                "(missing)",
+                "(0, ∞) [l0 | m], or adhesion.break_force",
+                "an [adhesion] table needs the junctions' break length or break force",
+            ))
+        }
+    };
+    let beta = a.beta.unwrap_or(defaults::BETA);
+    non_negative(
+        "adhesion.beta",
+        beta,
+        "junctions do not weaken with age (β ≥ 0)",
+    )?;
+    let tau_c = require(
+        "adhesion.tau_c",
+        conv.get(
+            "adhesion.tau_c",
+            a.tau_c,
+            Some(defaults::TAU_C),
+            Scales::time,
+        )?,
+        conv,
+    );
+    let tau_c = match tau_c {
+        Ok(t) => t,
+        // Without ageing τ_c is never used.
+        Err(_) if beta == 0.0 => defaults::TAU_C,
+        Err(e) => return Err(e),
+    };
+    positive("adhesion.tau_c", tau_c, "an ageing time is positive")?;
+    let slots = a.slots.unwrap_or(defaults::SLOTS);
+    if !(1..=16).contains(&slots) {
+        return Err(Error::config(
+            "adhesion.slots",
+            slots,
+            "[1, 16]",
+            "junction slots per sphere",
+        ));
+    }
+    Ok(Some(AdhesionParams {
+        break_length,
+        beta,
+        tau_c,
+        slots,
+    }))
 }
 
 /// `[integrator]`: dt against the stability limit (MODEL §5).

@@ -14,9 +14,12 @@ pub mod reduce;
 pub mod step;
 
 pub use real::Real;
-pub use step::{bond, finish_particle, step_particle, Coeffs, ParticleStep};
+pub use step::{
+    bond, finish_particle, step_particle, AdhesionCoeffs, Coeffs, Contacts, JunctionEvents,
+    ParticleStep, Slot,
+};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::{AccTerms, Observation, SampleTerms, Stepper};
 
@@ -31,6 +34,37 @@ pub struct CpuStepper<T: Real> {
     out: Outputs<T>,
     /// Forward bonds (step::FORWARD) of the previous and the current row.
     bonds: [Vec<[[T; 5]; 4]>; 2],
+    /// With adhesion: the junctions of every sphere that can touch the base.
+    junctions: Junctions,
+}
+
+/// The junction state of a slider (MODEL §7): `slots` per sphere of the
+/// contact rows (row 0, or every row with contact.rows = "all"), the global
+/// step count that ages them, and what they did since the last observation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Junctions {
+    pub slots_per_sphere: usize,
+    pub slots: Vec<Slot>,
+    pub step: u32,
+    pub events: JunctionEvents,
+    /// The first sphere that met more base spheres than it has slots, and
+    /// the step.
+    pub overflow: Option<(usize, u32)>,
+}
+
+impl Junctions {
+    /// Empty slots for the contact rows of `c` (none without adhesion).
+    fn new<T: Real>(c: &Coeffs<T>) -> Self {
+        let per = c.adhesion.map_or(0, |a| a.slots);
+        let spheres = if c.all_rows { c.nx * c.ny } else { c.nx };
+        Junctions {
+            slots_per_sphere: per,
+            slots: vec![Slot::EMPTY; per * spheres],
+            step: 0,
+            events: JunctionEvents::default(),
+            overflow: None,
+        }
+    }
 }
 
 /// What a step writes: the next state, the accumulators, the trail extremes
@@ -64,6 +98,44 @@ impl<T: Real> Outputs<T> {
     }
 }
 
+/// The base's terms on sphere i of `row` at state `me`: none above the
+/// contact rows, junctions with adhesion, else the geometric contacts.
+fn contacts<T: Real>(
+    c: &Coeffs<T>,
+    base: &[[T; 2]],
+    base_origin: i64,
+    j: &mut Junctions,
+    (i, row): (usize, usize),
+    me: [T; 4],
+    sample: bool,
+) -> Contacts<T> {
+    if !(row == 0 || c.all_rows) {
+        return Contacts::default();
+    }
+    let x = T::of((i % c.nx) as f64) + me[0];
+    let Some(a) = c.adhesion else {
+        return step::base_contacts(c, base, base_origin, x, me[1], sample);
+    };
+    let per = j.slots_per_sphere;
+    let slots = &mut j.slots[i * per..(i + 1) * per];
+    let before = j.events.overflow;
+    let ct = step::junction_contacts(
+        c,
+        &a,
+        base,
+        base_origin,
+        (x, me[1]),
+        slots,
+        j.step,
+        sample,
+        &mut j.events,
+    );
+    if j.events.overflow && !before {
+        j.overflow = Some((i, j.step));
+    }
+    ct
+}
+
 impl<T: Real> CpuStepper<T> {
     /// Heap bytes a stepper for `p` allocates in [`Self::with_frame`] (state,
     /// next state, accumulators and sample terms per sphere, two rows of
@@ -90,8 +162,9 @@ impl<T: Real> CpuStepper<T> {
         assert_eq!(state.len(), n, "state has one entry per sphere");
         let cast = |s: &ParticleState| [T::of(s[0]), T::of(s[1]), T::of(s[2]), T::of(s[3])];
         let cur: Vec<[T; 4]> = state.iter().map(cast).collect();
+        let c = Coeffs::from_params(p);
         CpuStepper {
-            c: Coeffs::from_params(p),
+            c,
             base: system.base.table(T::of),
             base_origin: frame - system.base.j_min,
             frame,
@@ -101,6 +174,7 @@ impl<T: Real> CpuStepper<T> {
                 trail: vec![[T::neg_infinity(), T::infinity()]; p.ny as usize],
                 obs: vec![SampleTerms::default(); n],
             },
+            junctions: Junctions::new(&c),
             cur,
             bonds: [
                 vec![[[T::zero(); 5]; 4]; p.nx as usize],
@@ -156,21 +230,31 @@ impl<T: Real> CpuStepper<T> {
                         step::add_bond(&mut sums, neg(prev[col + 1][3]), sample);
                     }
                 }
-                let r = finish_particle(
+                let ct = contacts(
                     &self.c,
                     &self.base,
                     self.base_origin,
-                    col,
-                    row,
-                    self.cur[i],
-                    sums,
-                    wall,
+                    &mut self.junctions,
+                    (i, row),
+                    me,
                     sample,
                 );
+                let r = finish_particle(&self.c, col, row, me, sums, ct, wall, sample);
                 self.out.store(i, row, col == 0, &r, sample);
             }
         }
         std::mem::swap(&mut self.cur, &mut self.out.next);
+        self.junctions.step = self.junctions.step.wrapping_add(1);
+    }
+
+    /// The junction state (MODEL §7): for a restart, and for tests.
+    pub fn junctions(&self) -> &Junctions {
+        &self.junctions
+    }
+
+    /// Continues from junction state `j` (a restart).
+    pub fn set_junctions(&mut self, j: Junctions) {
+        self.junctions = j;
     }
 
     /// One step of every sphere by the plain gather of step_particle: the
@@ -221,6 +305,15 @@ impl<T: Real> Stepper for CpuStepper<T> {
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         for (k, &w) in walls.iter().enumerate() {
             self.step_once(w, sample && k == 0);
+            if let Some((sphere, step)) = self.junctions.overflow {
+                return Err(Error::JunctionSlots {
+                    sphere: sphere as u64,
+                    col: (sphere % self.c.nx) as u64,
+                    row: (sphere / self.c.nx) as u64,
+                    step: step as u64,
+                    slots: self.junctions.slots_per_sphere as u32,
+                });
+            }
         }
         Ok(())
     }
@@ -238,7 +331,8 @@ impl<T: Real> Stepper for CpuStepper<T> {
             .fold(AccTerms::default(), |s, a| s + a.map(T::to64));
         let row0 = self.out.acc[..self.c.nx].iter().map(|a| a.map(T::to64));
         let trail = self.out.trail.iter().map(|t| (t[0].to64(), t[1].to64()));
-        let o = Observation::from_sums(sample, acc, row0, trail);
+        let events = std::mem::take(&mut self.junctions.events);
+        let o = Observation::from_sums(sample, acc, row0, trail, events.counts);
         let zero = AccTerms::default();
         self.out.acc.iter_mut().for_each(|a| *a = zero);
         self.out

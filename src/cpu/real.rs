@@ -11,6 +11,10 @@ pub trait Real: Float + Default + Send + Sync + std::fmt::Debug + 'static {
     fn to64(self) -> f64;
     /// ⌊self⌋ as an integer (for the base-sphere search).
     fn floor_i64(self) -> i64;
+    /// ln(1 + self) for self ≥ 0 (junction ageing, MODEL §7): f64's own;
+    /// for f32 by basic operations only, as ln1p_twin in
+    /// shaders/junctions.wgsl (llvmpipe's log is not IEEE-exact).
+    fn ln1p_twin(self) -> Self;
     const NAME: &'static str;
 }
 
@@ -27,6 +31,28 @@ impl Real for f32 {
         let t = self as i64;
         t - ((t as f32) > self) as i64
     }
+    /// 1 + u = m 2^e with m in [√½, √2) (exponent from the bits); ln m =
+    /// 2 atanh z, z = (m − 1)/(m + 1), |z| ≤ 0.172, by its series to z⁹
+    /// (error below 1e-8): one rounding per operation, in the order of the
+    /// WGSL.
+    fn ln1p_twin(self) -> Self {
+        let x = 1.0 + self;
+        let bits = x.to_bits();
+        let mut e = ((bits >> 23) & 0xff) as i32 - 127;
+        let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+        if m > std::f32::consts::SQRT_2 {
+            m *= 0.5;
+            e += 1;
+        }
+        let z = (m - 1.0) / (m + 1.0);
+        let z2 = z * z;
+        let mut p: f32 = 0.111_111_11;
+        p = p * z2 + 0.142_857_14;
+        p = p * z2 + 0.2;
+        p = p * z2 + 0.333_333_34;
+        p = p * z2 + 1.0;
+        (e as f32) * std::f32::consts::LN_2 + (2.0 * z) * p
+    }
     const NAME: &'static str = "f32";
 }
 
@@ -40,6 +66,9 @@ impl Real for f64 {
     fn floor_i64(self) -> i64 {
         let t = self as i64;
         t - ((t as f64) > self) as i64
+    }
+    fn ln1p_twin(self) -> Self {
+        self.ln_1p()
     }
     const NAME: &'static str = "f64";
 }

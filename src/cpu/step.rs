@@ -17,10 +17,10 @@
 //! (rows_above_the_bottom_meet_the_base_in_every_kernel and the sampling
 //! checks) fails when a switch drops more.
 
-use super::laws::{contact_force, pair_damping, piston_force, spring_force};
+use super::laws::{contact_force, pair_damping, piston_force, spring_force, Spring};
 use super::Real;
 use crate::config::{ContactRows, Params, Scheme};
-use crate::stepper::{AccTerms, EnergyTerms, ForceTerms, MotionTerms, SampleTerms};
+use crate::stepper::{AccTerms, EnergyTerms, ForceTerms, JunctionCounts, MotionTerms, SampleTerms};
 
 /// Non-dimensional coefficients, computed once on the host (MODEL §3).
 #[derive(Debug, Clone, Copy)]
@@ -41,6 +41,17 @@ pub struct Coeffs<T> {
     pub half_dt: T,
     pub all_rows: bool,
     pub verlet: bool,
+    /// Junction adhesion (MODEL §7), when on.
+    pub adhesion: Option<AdhesionCoeffs<T>>,
+}
+
+/// The adhesion coefficients: δ_b(τ) = δ_b0 (1 + β ln(1 + τ/τ_c)).
+#[derive(Debug, Clone, Copy)]
+pub struct AdhesionCoeffs<T> {
+    pub break_length: T,
+    pub beta: T,
+    pub inv_tau_c: T,
+    pub slots: usize,
 }
 
 impl<T: Real> Coeffs<T> {
@@ -61,6 +72,12 @@ impl<T: Real> Coeffs<T> {
             half_dt: T::of(0.5 * p.dt),
             all_rows: p.contact_rows == ContactRows::All,
             verlet: p.scheme == Scheme::VelocityVerlet,
+            adhesion: p.adhesion.map(|a| AdhesionCoeffs {
+                break_length: T::of(a.break_length),
+                beta: T::of(a.beta),
+                inv_tau_c: T::of(1.0 / a.tau_c),
+                slots: a.slots as usize,
+            }),
         }
     }
 }
@@ -161,23 +178,53 @@ pub fn step_particle<T: Real>(
             add_bond(&mut sums, bond(c, me, nb, dc, diag, sample), sample);
         }
     }
-    finish_particle(c, base, base_origin, col, row, me, sums, wall, sample)
+    let x = T::of(col as f64) + me[0];
+    let ct = if row == 0 || c.all_rows {
+        base_contacts(c, base, base_origin, x, me[1], sample)
+    } else {
+        Contacts::default()
+    };
+    finish_particle(c, col, row, me, sums, ct, wall, sample)
 }
 
-/// The base junctions of a sphere at (x, y) (MODEL §2): its base force,
-/// number of junctions and (when `sample`) their energy. The candidates
-/// j_rel = ⌊x⌋ − 1 … ⌊x⌋ + 2 cover every base sphere within l0 because
-/// |δx| < 0.5. The contact loop of finish_particle in common.wgsl.
+/// A sphere's terms from the base this step: force, number of junctions,
+/// their energy (when sampled) and (with adhesion) the elastic energy of
+/// the junctions that broke, which the step books as dissipated.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Contacts<T> {
+    pub fx: T,
+    pub fy: T,
+    pub n: T,
+    pub pe: T,
+    pub lost: T,
+}
+
+/// One junction slot of a sphere (MODEL §7): the base sphere's index in the
+/// base table (−1: empty) and the step the junction formed. Mirrors the
+/// slots of shaders/junctions.wgsl.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slot {
+    pub b: i32,
+    pub formed: u32,
+}
+
+impl Slot {
+    pub const EMPTY: Slot = Slot { b: -1, formed: 0 };
+}
+
+/// The geometric contacts of a sphere at (x, y) (MODEL §2): a spring while
+/// compressed. The candidates j_rel = ⌊x⌋ − 1 … ⌊x⌋ + 2 cover every base
+/// sphere within l0 because |δx| < 0.5. base_contacts in common.wgsl.
 #[inline(always)]
-fn base_contacts<T: Real>(
+pub fn base_contacts<T: Real>(
     c: &Coeffs<T>,
     base: &[[T; 2]],
     base_origin: i64,
     x: T,
     y: T,
     sample: bool,
-) -> (T, T, T, T) {
-    let (mut fbx, mut fby, mut n, mut pe) = (T::zero(), T::zero(), T::zero(), T::zero());
+) -> Contacts<T> {
+    let mut ct = Contacts::default();
     let j0 = x.floor_i64() - 1;
     for m in 0..4 {
         let j_rel = j0 + m;
@@ -192,15 +239,98 @@ fn base_contacts<T: Real>(
         let dx = (T::of(j_rel as f64) + bdx) - x;
         let dy = bz - y;
         if let Some(s) = contact_force(dx, dy, c.k_sb) {
-            fbx = fbx + s.fx;
-            fby = fby + s.fy;
-            n = n + T::one();
-            if sample {
-                pe = pe + T::of(0.5) * c.k_sb * s.ext * s.ext;
+            add_contact(&mut ct, s, c.k_sb, sample);
+        }
+    }
+    ct
+}
+
+#[inline(always)]
+fn add_contact<T: Real>(ct: &mut Contacts<T>, s: Spring<T>, k_sb: T, sample: bool) {
+    ct.fx = ct.fx + s.fx;
+    ct.fy = ct.fy + s.fy;
+    ct.n = ct.n + T::one();
+    if sample {
+        ct.pe = ct.pe + T::of(0.5) * k_sb * s.ext * s.ext;
+    }
+}
+
+/// The adhesive contacts of a sphere at (x, y) whose junctions are `slots`,
+/// at global step `step` (MODEL §7, §5 step 2): each junction is a spring
+/// k_sb in tension and compression, and breaks (its energy booked as lost)
+/// once stretched beyond δ_b(τ); then every candidate within l0 that is not
+/// a junction yet becomes one. Counts go to `ev`; a sphere that meets more
+/// base spheres than it has slots sets `ev.overflow`. Mirrors
+/// junction_contacts in shaders/junctions.wgsl.
+#[allow(clippy::too_many_arguments)]
+pub fn junction_contacts<T: Real>(
+    c: &Coeffs<T>,
+    a: &AdhesionCoeffs<T>,
+    base: &[[T; 2]],
+    base_origin: i64,
+    (x, y): (T, T),
+    slots: &mut [Slot],
+    step: u32,
+    sample: bool,
+    ev: &mut JunctionEvents,
+) -> Contacts<T> {
+    let mut ct = Contacts::default();
+    let half = T::of(0.5);
+    for slot in slots.iter_mut().filter(|s| s.b >= 0) {
+        let j_rel = slot.b as i64 - base_origin;
+        let [bdx, bz] = base[slot.b as usize];
+        let dx = (T::of(j_rel as f64) + bdx) - x;
+        let dy = bz - y;
+        let s = spring_force(dx, dy, c.k_sb, T::one());
+        let age = step.wrapping_sub(slot.formed);
+        let limit = if a.beta > T::zero() {
+            let tau = T::of(age as f64) * c.dt;
+            a.break_length * (T::one() + a.beta * (tau * a.inv_tau_c).ln1p_twin())
+        } else {
+            a.break_length
+        };
+        if s.ext > limit {
+            *slot = Slot::EMPTY;
+            ev.counts.broken += 1;
+            ev.counts.lifetimes[JunctionCounts::bin(age)] += 1;
+            ct.lost = ct.lost + half * c.k_sb * s.ext * s.ext;
+        } else {
+            add_contact(&mut ct, s, c.k_sb, sample);
+        }
+    }
+    let j0 = x.floor_i64() - 1;
+    for m in 0..4 {
+        let j_rel = j0 + m;
+        let b = j_rel + base_origin;
+        if b < 0 || b >= base.len() as i64 || slots.iter().any(|s| s.b as i64 == b) {
+            continue;
+        }
+        let [bdx, bz] = base[b as usize];
+        let dx = (T::of(j_rel as f64) + bdx) - x;
+        let dy = bz - y;
+        if let Some(s) = contact_force(dx, dy, c.k_sb) {
+            add_contact(&mut ct, s, c.k_sb, sample);
+            match slots.iter_mut().find(|s| s.b < 0) {
+                Some(free) => {
+                    *free = Slot {
+                        b: b as i32,
+                        formed: step,
+                    };
+                    ev.counts.formed += 1;
+                }
+                None => ev.overflow = true,
             }
         }
     }
-    (fbx, fby, n, pe)
+    ct
+}
+
+/// What the junctions of a step did (with adhesion).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct JunctionEvents {
+    pub counts: JunctionCounts,
+    /// A sphere met more base spheres than it has slots.
+    pub overflow: bool,
 }
 
 /// Base contacts, piston, gravity, integration and the measurement terms of
@@ -210,12 +340,11 @@ fn base_contacts<T: Real>(
 #[inline(always)]
 pub fn finish_particle<T: Real>(
     c: &Coeffs<T>,
-    base: &[[T; 2]],
-    base_origin: i64,
     col: usize,
     row: usize,
     me: [T; 4],
     sums: [T; 5],
+    ct: Contacts<T>,
     wall: T,
     sample: bool,
 ) -> ParticleStep<T> {
@@ -225,11 +354,7 @@ pub fn finish_particle<T: Real>(
     let half = T::of(0.5);
     let [fsx, fsy, fdx, fdy, pe_lat] = sums;
 
-    let (fbx, fby, n_contacts, pe_con) = if row == 0 || c.all_rows {
-        base_contacts(c, base, base_origin, x, y, sample)
-    } else {
-        (zero, zero, zero, zero)
-    };
+    let (fbx, fby, n_contacts, pe_con) = (ct.fx, ct.fy, ct.n, ct.pe);
 
     let fp = piston_force(c.k_p, wall, x);
 
@@ -268,6 +393,9 @@ pub fn finish_particle<T: Real>(
     // MODEL §8: work of the piston, of damping and of the base's horizontal force.
     let mut diss = zero - fdx * wx;
     diss = diss - fdy * wy;
+    if c.adhesion.is_some() {
+        diss = diss + ct.lost;
+    }
     let acc = AccTerms {
         piston_work: fp * wx,
         dissipation: diss,

@@ -236,6 +236,11 @@ impl Ensemble {
                 "an ensemble's systems must all have the same X × Y".into(),
             ));
         }
+        if systems.iter().any(|s| s.params.adhesion.is_some()) {
+            return Err(Error::Gpu(
+                "[adhesion] runs on the CPU reference only so far (--backend cpu)".into(),
+            ));
+        }
         let mode = small_mode(&ctx, size, systems.len() as u64, per_sphere_loop)?;
         Self::with_mode(ctx, systems, states, mode)
     }

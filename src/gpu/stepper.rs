@@ -65,6 +65,7 @@ pub(crate) fn observation(
         acc.map(f64::from),
         row0.iter().map(|a| a.map(f64::from)),
         trail.iter().map(|t| (t[0] as f64, t[1] as f64)),
+        Default::default(),
     )
 }
 
@@ -95,6 +96,11 @@ impl GpuStepper {
         opts: GpuOptions,
     ) -> Result<Self> {
         let size = (system.params.nx, system.params.ny);
+        if system.params.adhesion.is_some() {
+            return Err(Error::Gpu(
+                "[adhesion] runs on the CPU reference only so far (--backend cpu)".into(),
+            ));
+        }
         if !opts.force_per_step {
             if let Ok(mode) = small_mode(&ctx, size, 1, opts.per_sphere_loop) {
                 let ens = Ensemble::with_mode(ctx.clone(), &[system], &[state.to_vec()], mode)?;

@@ -73,6 +73,9 @@ pub struct Measurements {
     pub junctions: Stats,
     pub contact_fraction: Stats,
     pub last: Option<Row>,
+    /// With adhesion: junctions formed and broken over the whole run, and
+    /// the time step (for the lifetimes).
+    junction_events: Option<(crate::stepper::JunctionCounts, f64)>,
 }
 
 /// The run's summary numbers (MODEL §8), reduced units.
@@ -92,6 +95,28 @@ pub struct Results {
     pub junctions: MeanStd,
     pub contact_fraction: MeanStd,
     pub energy: EnergyBalance,
+    /// With adhesion (MODEL §7): junctions formed and broken over the run,
+    /// and the lifetimes of those that broke.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub junction_stats: Option<JunctionStats>,
+}
+
+/// Junction statistics of a run with adhesion.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct JunctionStats {
+    pub formed: u64,
+    pub broken: u64,
+    /// Histogram of the lifetimes of the junctions that broke, in bins
+    /// doubling in width: [from, to) in t0 and the count; up to the last
+    /// bin with a count.
+    pub lifetimes: Vec<LifetimeBin>,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct LifetimeBin {
+    pub from: f64,
+    pub to: f64,
+    pub count: u64,
 }
 
 /// Energy terms from the first to the last sample.
@@ -137,6 +162,7 @@ impl Measurements {
             junctions: Stats::default(),
             contact_fraction: Stats::default(),
             last: None,
+            junction_events: p.adhesion.map(|_| (Default::default(), p.dt)),
         }
     }
 
@@ -218,6 +244,9 @@ impl Measurements {
 
     /// Adds the accumulators of the batch that followed the last sample.
     pub fn absorb(&mut self, f: &Flush) {
+        if let Some((j, _)) = self.junction_events.as_mut() {
+            j.add(&f.junctions);
+        }
         self.w_cum += f.piston_work;
         self.d_cum += f.dissipation;
         if self.collecting {
@@ -260,6 +289,24 @@ impl Measurements {
                 dissipation: self.d_cum,
                 balance_error,
             },
+            junction_stats: self.junction_events.map(|(j, dt)| {
+                let last = j
+                    .lifetimes
+                    .iter()
+                    .rposition(|&n| n > 0)
+                    .map_or(0, |k| k + 1);
+                JunctionStats {
+                    formed: j.formed,
+                    broken: j.broken,
+                    lifetimes: (0..last)
+                        .map(|k| LifetimeBin {
+                            from: if k == 0 { 0.0 } else { (1u64 << k) as f64 * dt },
+                            to: (1u64 << (k + 1)) as f64 * dt,
+                            count: j.lifetimes[k],
+                        })
+                        .collect(),
+                }
+            }),
         }
     }
 }
