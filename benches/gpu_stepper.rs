@@ -1,6 +1,7 @@
 //! GPU stepper against the CPU reference in particle-steps per second
 //! (criterion's elements/s), base contacts on, one observation per 1000
-//! steps as in a run. Skips with a message when no adapter exists.
+//! steps as in a run, and with junction adhesion and ageing on (MODEL §7)
+//! up to 512 × 128. Skips with a message when no adapter exists.
 //! Run: cargo bench --bench gpu_stepper
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -28,7 +29,7 @@ fn benches(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(4))
         .warm_up_time(Duration::from_secs(1));
     for (nx, ny) in SIZES {
-        let sys = bench_system(nx, ny).unwrap();
+        let sys = bench_system(nx, ny, &[]).unwrap();
         let n = (nx * ny) as u64;
         let wall = sys.params.x_p_init + sys.params.x_p0;
         let walls = vec![wall; BATCH];
@@ -43,6 +44,28 @@ fn benches(c: &mut Criterion) {
         );
         for _ in 0..settle {
             gpu.advance(&walls, false).unwrap();
+        }
+        if n <= 65536 {
+            let sets = [
+                "adhesion.break_length=0.01".to_string(),
+                "adhesion.beta=0.5".to_string(),
+            ];
+            let adh = bench_system(nx, ny, &sets).unwrap();
+            let st = study::start_state(&adh);
+            let mut gpu = GpuStepper::new(ctx.clone(), &adh, &st, GpuOptions::default()).unwrap();
+            for _ in 0..settle {
+                gpu.advance(&walls, false).unwrap();
+            }
+            g.bench_with_input(
+                BenchmarkId::new("gpu_adhesion", format!("{nx}x{ny}")),
+                &walls,
+                |b, w| {
+                    b.iter(|| {
+                        gpu.advance(w, false).unwrap();
+                        gpu.observe(false).unwrap()
+                    })
+                },
+            );
         }
         g.bench_with_input(
             BenchmarkId::new("gpu", format!("{nx}x{ny}")),

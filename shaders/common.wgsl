@@ -21,7 +21,7 @@ struct StepParams {
     sample: u32,
     observe: u32,
     base_start: u32,
-    pad1: u32,
+    step0: u32,
     k1: f32,
     k2: f32,
     d2: f32,
@@ -34,6 +34,14 @@ struct StepParams {
     dt: f32,
     half_dt: f32,
     shift: f32,
+    break_length: f32,
+    beta: f32,
+    inv_tau_c: f32,
+    slot_start: u32,
+    stats_start: u32,
+    pad2: u32,
+    pad3: u32,
+    pad4: u32,
 }
 
 struct Spring {
@@ -202,50 +210,73 @@ struct Step {
     trail: f32,
 }
 
-// Base contacts, piston, gravity, integration and measurement terms of sphere
-// (col, row) whose bond sums are `b`. Mirrors the second half of
-// step_particle in src/cpu/step.rs. `contacts` = false leaves the base
-// contacts out; callers pass a constant, so the code is dropped at pipeline
-// creation. Software adapters run every branch, masked, for every lane, so
-// a sphere far above the base would otherwise pay for four contact
-// candidates each step (a third of step.wgsl's time on llvmpipe at
-// 2048 × 512): step.wgsl and the column walker compile it only where a
-// sphere can meet the base.
-fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) -> Step {
+// A sphere's terms from the base this step: force, junctions, their
+// energy (when sampled), and with adhesion the energy of the junctions that
+// broke. Mirrors Contacts in src/cpu/step.rs.
+struct Contacts {
+    f: vec2<f32>,
+    n: f32,
+    pe: f32,
+    lost: f32,
+}
+
+fn no_contacts() -> Contacts {
+    return Contacts(vec2<f32>(0.0, 0.0), 0.0, 0.0, 0.0);
+}
+
+// Whether junctions hold in tension and age (MODEL §7; junctions.wgsl).
+override ADHESION: bool = false;
+
+fn add_contact(ct: Contacts, f: vec2<f32>, ext: f32, sample: bool) -> Contacts {
+    var o = ct;
+    o.f = vec2<f32>(ct.f.x + f.x, ct.f.y + f.y);
+    o.n = ct.n + 1.0;
+    if (sample) {
+        o.pe = ct.pe + 0.5 * P.k_sb * ext * ext;
+    }
+    return o;
+}
+
+// The geometric contacts of a sphere at (x, y) (MODEL §2): candidates
+// ⌊x⌋ − 1 … ⌊x⌋ + 2 (|δx| < 0.5); this system's base spheres are
+// base[base_start .. base_start + base_len]. Mirrors base_contacts in
+// src/cpu/step.rs.
+fn base_contacts(x: f32, y: f32, sample: bool) -> Contacts {
+    var ct = no_contacts();
+    let j0 = i32(floor(x)) - 1;
+    for (var m = 0; m < 4; m++) {
+        let j_rel = j0 + m;
+        let bi = j_rel + P.base_origin;
+        if (bi < i32(P.base_start) || bi >= i32(P.base_start + P.base_len)) {
+            continue;
+        }
+        let bs = base[bi];
+        let dx = (f32(j_rel) + bs.x) - x;
+        let dy = bs.y - y;
+        let c = contact_force(dx, dy, P.k_sb);
+        if (c.on) {
+            ct = add_contact(ct, c.f, c.ext, sample);
+        }
+    }
+    return ct;
+}
+
+// Piston, gravity, integration and measurement terms of sphere (col, row)
+// whose bond sums are `b` and base terms `ct` (sphere_contacts in
+// junctions.wgsl; callers compile the contacts only where a sphere can
+// meet the base: software adapters run every branch, masked, for every
+// lane, and four contact candidates were a third of step.wgsl's time on
+// llvmpipe at 2048 × 512). Mirrors finish_particle in src/cpu/step.rs.
+fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, ct: Contacts, wall: f32, sample: bool) -> Step {
     let ux = me.x;
     let y = me.y;
     let vx = me.z;
     let vy = me.w;
     let x = f32(col) + ux;
-
-    // Base junctions: candidates ⌊x⌋ − 1 … ⌊x⌋ + 2 (|δx| < 0.5); this
-    // system's base spheres are base[base_start .. base_start + base_len].
-    var fbx = 0.0;
-    var fby = 0.0;
-    var n_contacts = 0.0;
-    var pe_con = 0.0;
-    if (contacts && (row == 0u || P.all_rows != 0u)) {
-        let j0 = i32(floor(x)) - 1;
-        for (var m = 0; m < 4; m++) {
-            let j_rel = j0 + m;
-            let bi = j_rel + P.base_origin;
-            if (bi < i32(P.base_start) || bi >= i32(P.base_start + P.base_len)) {
-                continue;
-            }
-            let bs = base[bi];
-            let dx = (f32(j_rel) + bs.x) - x;
-            let dy = bs.y - y;
-            let c = contact_force(dx, dy, P.k_sb);
-            if (c.on) {
-                fbx = fbx + c.f.x;
-                fby = fby + c.f.y;
-                n_contacts = n_contacts + 1.0;
-                if (sample) {
-                    pe_con = pe_con + 0.5 * P.k_sb * c.ext * c.ext;
-                }
-            }
-        }
-    }
+    let fbx = ct.f.x;
+    let fby = ct.f.y;
+    let n_contacts = ct.n;
+    let pe_con = ct.pe;
 
     let fp = piston_force(P.k_p, wall, x);
 
@@ -289,6 +320,9 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sampl
     out.state = vec4<f32>(ux + sx, y + sy, nvx, nvy);
     var diss = 0.0 - b.f.z * wx;
     diss = diss - b.f.w * wy;
+    if (ADHESION) {
+        diss = diss + ct.lost;
+    }
     out.acc = AccTerms(fp * wx, diss, fbx * wx, wx);
     out.forces = ForceTerms(0.0, 0.0, 0.0, 0.0);
     out.energies = EnergyTerms(0.0, 0.0, 0.0, 0.0);

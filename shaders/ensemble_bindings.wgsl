@@ -12,6 +12,8 @@
 //   @binding(8) walls  storage read  f32, system s at s·WALLS_CAP
 //   @binding(9) out    storage rw    per system: 4 sums, nx bottom-row
 //                      accumulators, ny trail extremes (vec4 each)
+//   @binding(10) jslots, @binding(11) jstats: junctions (junctions.wgsl),
+//                      each system's from P.slot_start / P.stats_start
 
 // Steps of one round, the walls each system has (src/gpu: BATCH_CAP).
 override WALLS_CAP: u32 = 1024u;
@@ -26,5 +28,7 @@ override WALLS_CAP: u32 = 1024u;
 @group(0) @binding(7) var<storage, read_write> trail: array<vec2<f32>>;
 @group(0) @binding(8) var<storage, read> walls: array<f32>;
 @group(0) @binding(9) var<storage, read_write> out: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> jslots: array<vec2<i32>>;
+@group(0) @binding(11) var<storage, read_write> jstats: array<atomic<u32>>;
 
 var<private> P: StepParams;

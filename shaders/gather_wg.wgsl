@@ -29,10 +29,11 @@ struct WgStep {
 
 // One step of sphere i = (col, row) with running sums `a` and `t`; the sample
 // terms go to obs0–2[oi] when `sample`.
-fn step_wg(i: u32, oi: u32, col: u32, row: u32, left: bool, right: bool, down: bool, up: bool, a: AccTerms, t: vec2<f32>, wall: f32, sample: bool) -> WgStep {
+fn step_wg(i: u32, oi: u32, col: u32, row: u32, left: bool, right: bool, down: bool, up: bool, a: AccTerms, t: vec2<f32>, wall: f32, step: u32, sample: bool) -> WgStep {
     let me = cur[i];
     let b = gather_bonds(i, P.nx, me, left, right, down, up, sample);
-    let o = finish_particle(col, row, me, b, wall, sample, true);
+    let ct = sphere_contacts(col, row, me, step, sample, true);
+    let o = finish_particle(col, row, me, b, ct, wall, sample);
     var r = WgStep(o.state, add_acc(a, o.acc), t);
     if (col == 0u) {
         r.trail = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));

@@ -165,7 +165,8 @@ fn sums(me: vec4<f32>, right: bool, left: bool, up: bool, down: bool, top: bool,
 // sample terms); returns its step for the accumulators and the trail.
 fn emit(col: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool) -> Step {
     let i = row * P.nx + col;
-    let o = finish_particle(col, row, me, b, wall, sample, CONTACTS);
+    let ct = sphere_contacts(col, row, me, P.step0 + S.k, sample, CONTACTS);
+    let o = finish_particle(col, row, me, b, ct, wall, sample);
     state_out[i] = o.state;
     if (sample) {
         obs0[i] = o.forces;

@@ -11,6 +11,7 @@
 //   @binding(9) W          uniform       piston walls of the batch
 //   @binding(10) S         uniform, dynamic offset: the step's index in its
 //                          batch
+//   @binding(11) jslots, @binding(12) jstats: junctions (junctions.wgsl)
 
 struct Walls {
     w: array<vec4<f32>, 256>,
@@ -34,3 +35,5 @@ struct StepIndex {
 @group(0) @binding(8) var<storage, read_write> trail: array<vec2<f32>>;
 @group(0) @binding(9) var<uniform> W: Walls;
 @group(0) @binding(10) var<uniform> S: StepIndex;
+@group(0) @binding(11) var<storage, read_write> jslots: array<vec2<i32>>;
+@group(0) @binding(12) var<storage, read_write> jstats: array<atomic<u32>>;

@@ -50,7 +50,7 @@ fn step_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocatio
         let sample = P.sample != 0u && k == 0u;
         var next = vec4<f32>(0.0);
         if (live) {
-            let r = step_wg(i, off + i, col, row, left, right, down, up, a, t, walls[sys * WALLS_CAP + k], sample);
+            let r = step_wg(i, off + i, col, row, left, right, down, up, a, t, walls[sys * WALLS_CAP + k], P.step0 + k, sample);
             next = r.next;
             a = r.acc;
             t = r.trail;

@@ -77,9 +77,10 @@ fn walk_bonds(d: Row3, m: Row3, u: Row3, below: Bonds, left: bool, right: bool, 
 // Integrates sphere (c, row) from its bond sums and writes its next state
 // to half `dst`, its accumulators, (column 0) its trail and, when
 // sampling, its sample terms at obs0–2[oi + sphere].
-fn walk_finish(dst: u32, oi: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, sample: bool, contacts: bool) {
+fn walk_finish(dst: u32, oi: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wall: f32, step: u32, sample: bool, contacts: bool) {
     let i = row * NX + c;
-    let o = finish_particle(c, row, me, b, wall, sample, contacts);
+    let ct = sphere_contacts(c, row, me, step, sample, contacts);
+    let o = finish_particle(c, row, me, b, ct, wall, sample);
     cur[dst + i] = o.state;
     accs[i] = acc_vec(add_acc(vec_acc(accs[i]), o.acc));
     if (c == 0u) {
@@ -107,7 +108,8 @@ fn column_step(k: u32, oi: u32, c: u32, left: bool, right: bool, wall: f32, samp
     let up0 = ny > 1u;
     if (up0) { u = load_row(src, c, 1u, left, right); }
     let w0 = walk_bonds(no_row, m, u, none, left, right, false, up0, sample);
-    walk_finish(dst, oi, c, 0u, m.m, w0.b, wall, sample, true);
+    let step = P.step0 + k;
+    walk_finish(dst, oi, c, 0u, m.m, w0.b, wall, step, sample, true);
     var below = w0.up;
     // Rows 1 … ny − 1.
     for (var r = 1u; r < ny; r++) {
@@ -117,7 +119,7 @@ fn column_step(k: u32, oi: u32, c: u32, left: bool, right: bool, wall: f32, samp
         u = no_row;
         if (up) { u = load_row(src, c, r + 1u, left, right); }
         let w = walk_bonds(d, m, u, below, left, right, true, up, sample);
-        walk_finish(dst, oi, c, r, m.m, w.b, wall, sample, REST_CONTACTS);
+        walk_finish(dst, oi, c, r, m.m, w.b, wall, step, sample, REST_CONTACTS);
         below = w.up;
     }
 }

@@ -232,34 +232,41 @@ enum Cmd {
     /// List every GPU adapter wgpu can see, with the limits that matter.
     Adapters,
     /// Measure particle-steps per second of the CPU reference and a GPU.
-    Bench {
-        #[command(flatten)]
-        device: DeviceArgs,
-        /// Slider sizes, e.g. 32x8,128x32,512x128,2048x512.
-        #[arg(
-            long,
-            default_value = "32x8,128x32,512x128,2048x512",
-            value_delimiter = ','
-        )]
-        sizes: Vec<String>,
-        /// Minimum seconds per measurement.
-        #[arg(long, default_value_t = 2.0)]
-        seconds: f64,
-        /// Steps between observations (device round trips).
-        #[arg(long, default_value_t = 1000)]
-        batch: usize,
-        /// Skip the CPU reference column.
-        #[arg(long)]
-        no_cpu: bool,
-        /// Columns per invocation of the per-step kernel, e.g. 1,8 to compare
-        /// (default: 8 on software adapters, 1 on hardware GPUs).
-        #[arg(long, value_delimiter = ',')]
-        strip: Vec<u32>,
-        /// Rows per invocation of the per-step kernel above row 0, 1 to 4,
-        /// e.g. 2,4 to compare (default: 4).
-        #[arg(long, value_delimiter = ',')]
-        rows: Vec<u32>,
-    },
+    Bench(BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct BenchArgs {
+    #[command(flatten)]
+    device: DeviceArgs,
+    /// Slider sizes, e.g. 32x8,128x32,512x128,2048x512.
+    #[arg(
+        long,
+        default_value = "32x8,128x32,512x128,2048x512",
+        value_delimiter = ','
+    )]
+    sizes: Vec<String>,
+    /// Minimum seconds per measurement.
+    #[arg(long, default_value_t = 2.0)]
+    seconds: f64,
+    /// Steps between observations (device round trips).
+    #[arg(long, default_value_t = 1000)]
+    batch: usize,
+    /// Skip the CPU reference column.
+    #[arg(long)]
+    no_cpu: bool,
+    /// Columns per invocation of the per-step kernel, e.g. 1,8 to compare
+    /// (default: 8 on software adapters, 1 on hardware GPUs).
+    #[arg(long, value_delimiter = ',')]
+    strip: Vec<u32>,
+    /// Rows per invocation of the per-step kernel above row 0, 1 to 4,
+    /// e.g. 2,4 to compare (default: 4).
+    #[arg(long, value_delimiter = ',')]
+    rows: Vec<u32>,
+    /// Override a field of the default config, e.g. --set
+    /// adhesion.break_length=0.01 to time junction adhesion.
+    #[command(flatten)]
+    cfg: ConfigArgs,
 }
 
 fn load(path: &Path, set: &[String]) -> anyhow::Result<(Config, Params)> {
@@ -518,15 +525,9 @@ fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
     ))
 }
 
-fn bench_cmd(
-    device: &DeviceArgs,
-    sizes: &[String],
-    seconds: f64,
-    batch: usize,
-    no_cpu: bool,
-    strips: &[u32],
-    rows: &[u32],
-) -> anyhow::Result<()> {
+fn bench_cmd(b: &BenchArgs) -> anyhow::Result<()> {
+    let (device, sizes, seconds, batch) = (&b.device, &b.sizes, b.seconds, b.batch);
+    let (no_cpu, strips, rows) = (b.no_cpu, &b.strip, &b.rows);
     if seconds.is_nan() || seconds <= 0.0 || batch == 0 {
         bail!("--seconds must be > 0 and --batch ≥ 1 (got {seconds}, {batch})");
     }
@@ -560,15 +561,20 @@ fn bench_cmd(
         Device::Cpu(p) => format!("cpu {p:?}"),
     };
     println!(
-        "slidefric-gpu {} bench: default config, junctions on, {batch} steps per observation",
-        env!("CARGO_PKG_VERSION")
+        "slidefric-gpu {} bench: default config{}, junctions on, {batch} steps per observation",
+        env!("CARGO_PKG_VERSION"),
+        b.cfg
+            .set
+            .iter()
+            .map(|s| format!(" --set {s}"))
+            .collect::<String>()
     );
     println!("device: {label}");
     println!();
     println!("| slider | spheres | CPU reference f64, 1 thread | {label} | GPU mode | GPU / CPU |");
     println!("|---|---|---|---|---|---|");
     for &(nx, ny) in &sizes {
-        let sys = study::bench::bench_system(nx, ny)?;
+        let sys = study::bench::bench_system(nx, ny, &b.cfg.set)?;
         let st = study::start_state(&sys);
         let cpu = if no_cpu {
             None
@@ -859,16 +865,7 @@ fn dispatch(cmd: Cmd) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Cmd::Bench {
-            device,
-            sizes,
-            seconds,
-            batch,
-            no_cpu,
-            strip,
-            rows,
-        } => bench_cmd(&device, &sizes, seconds, batch, no_cpu, &strip, &rows)
-            .map(|()| ExitCode::SUCCESS),
+        Cmd::Bench(b) => bench_cmd(&b).map(|()| ExitCode::SUCCESS),
         Cmd::Check { config, cfg } => check_cmd(&config, &cfg.set),
         Cmd::Sweep {
             config,

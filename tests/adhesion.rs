@@ -219,3 +219,23 @@ fn the_stability_limit_counts_every_slot() {
     assert!((adhesive.omega_max - w2.sqrt()).abs() < 1e-9);
     let _ = CpuStepper::<f32>::new(&System::new(adhesive).unwrap(), &[[0.0, 1.0, 0.0, 0.0]; 64]);
 }
+
+#[test]
+fn runs_beyond_the_junction_clock_are_refused_naming_the_key() {
+    // The junctions count ages in u32 steps: 2^32 steps or more are refused
+    // with adhesion, and allowed without it.
+    let long = common::SMALL.replace("distance = 6.0", "distance = 1e7");
+    let e = common::error_of(&format!("{long}\n{ADHESIVE}"), &[]);
+    assert!(
+        e.contains("run.distance") && e.contains("2^32") && e.contains("shorten the run"),
+        "{e}"
+    );
+    let p = common::params(&long);
+    assert!(
+        p.steps >= 1 << 32,
+        "{} steps: the test would not reach the limit",
+        p.steps
+    );
+    let q = params(ADHESIVE);
+    assert!(q.adhesion.is_some() && q.steps < 1 << 32);
+}

@@ -106,6 +106,7 @@ const CASES: &[Case] = &[
     case("sample interval below dt", &["check", DEFAULT, "--set", "run.sample_interval=1e-9"], &["run.sample_interval", "at least one step"]),
     case("sample interval beyond 2^32 steps", &["check", DEFAULT, "--set", "run.sample_interval=1e12"], &["run.sample_interval", "2^32"]),
     case("collection after the run", &["check", DEFAULT, "--set", "run.settle_distance=100"], &["run.distance", "data collection starts"]),
+    case("adhesion run beyond the junction clock", &["check", DEFAULT, "--set", "adhesion.break_length=0.01", "--set", "run.distance=1e8"], &["run.distance", "2^32", "shorten the run"]),
     case("duration and distance", &["check", DEFAULT, "--set", "run.duration=10"], &["run.duration / run.distance", "exactly one"]),
     case("unknown key", &["run", DEFAULT, "--backend", "cpu", "--set", "slider.wheels=4"], &["--set slider.wheels=4", "unknown field `wheels`"]),
     case("unknown table in the file", &["check", "{dir}/pistons.toml"], &["pistons.toml", "unknown field `pistons`"]),

@@ -75,7 +75,7 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
                 sample,
                 observe,
                 base_start,
-                pad1,
+                step0,
                 k1,
                 k2,
                 d2,
@@ -88,6 +88,14 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
                 dt,
                 half_dt,
                 shift,
+                break_length,
+                beta,
+                inv_tau_c,
+                slot_start,
+                stats_start,
+                pad2,
+                pad3,
+                pad4,
             }),
         );
         same(

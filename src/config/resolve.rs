@@ -986,6 +986,19 @@ fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) ->
             format!("{steps_f:.3e} steps of dt = {dt:.3e}: far too many; shorten the run"),
         ));
     }
+    // The junctions' clock is a u32 step count on every backend (MODEL §7).
+    if p.adhesion.is_some() && steps_f >= 4_294_967_296.0 {
+        let (key, value) = match dur {
+            Some(t) => ("run.duration", t),
+            None => ("run.distance", dist.unwrap_or(total_time)),
+        };
+        return Err(Error::config(
+            key,
+            value,
+            format!("< 2^32 steps with [adhesion], at most {:.4e}", u32::MAX as f64 * dt),
+            format!("{steps_f:.3e} steps of dt = {dt:.3e}: junction ages count steps in 32 bits; shorten the run or split it"),
+        ));
+    }
     p.steps = steps_f as u64;
     p.total_time = p.steps as f64 * dt;
     let schedule = super::PistonSchedule::from_params(p);

@@ -11,6 +11,7 @@
 //! Mirrors src/cpu/step.rs, src/cpu/reduce.rs and src/cpu/rebase.rs.
 
 use super::context::GpuContext;
+use super::junctions::{self, JunctionBuffers};
 use super::layout::StepParams;
 use super::stepper::{observation, Mode};
 use super::{bind_group, bind_layout, check, compute_pipeline, init_buffer, shaders};
@@ -44,7 +45,7 @@ fn sphere_workgroup(n: u32) -> u32 {
 
 /// What the step kernel of `mode` and reduce_ensemble need for `count`
 /// systems of `nx` × `ny`, with `base_len` base spheres in all.
-fn needs(mode: Mode, (nx, ny): (u32, u32), count: u64, base_len: u64) -> Needs {
+fn needs(mode: Mode, (nx, ny): (u32, u32), count: u64, base_len: u64, slots: u64) -> Needs {
     let n = (nx * ny) as u64;
     let (invocations, wg_bytes) = match mode {
         // The state twice, the accumulators, a trail entry per row.
@@ -57,7 +58,7 @@ fn needs(mode: Mode, (nx, ny): (u32, u32), count: u64, base_len: u64) -> Needs {
         // reduce_ensemble: workgroups of 256 with 256 + 4 vec4 partials.
         invocations: invocations.max(256),
         workgroup_bytes: wg_bytes.max(16 * 260),
-        storage_buffers: 10,
+        storage_buffers: 12,
         storage: vec![
             ("state (16 B per sphere)", per_system),
             ("accumulators and sample terms", per_system),
@@ -68,6 +69,7 @@ fn needs(mode: Mode, (nx, ny): (u32, u32), count: u64, base_len: u64) -> Needs {
             ("bases (8 B per base sphere)", base_len * 8),
             ("walls", BATCH_CAP as u64 * 4 * count),
             ("observables", (4 + nx + ny) as u64 * 16 * count),
+            ("junction slots (8 B per slot)", slots * 8),
         ],
         workgroups: count,
         ..Default::default()
@@ -98,14 +100,19 @@ pub(crate) fn small_mode(
     };
     if !per_sphere
         && ctx.info.device_type == wgpu::DeviceType::Cpu
-        && check(&ctx.limits, &subject, &needs(columns, (nx, ny), count, 0)).is_ok()
+        && check(
+            &ctx.limits,
+            &subject,
+            &needs(columns, (nx, ny), count, 0, 0),
+        )
+        .is_ok()
     {
         return Ok(columns);
     }
     let loops = Mode::Loop {
         workgroup: sphere_workgroup(n as u32),
     };
-    check(&ctx.limits, &subject, &needs(loops, (nx, ny), count, 0))?;
+    check(&ctx.limits, &subject, &needs(loops, (nx, ny), count, 0, 0))?;
     Ok(loops)
 }
 
@@ -121,6 +128,7 @@ struct Buffers {
     out: wgpu::Buffer,
     staging: wgpu::Buffer,
     state_staging: wgpu::Buffer,
+    junctions: JunctionBuffers,
 }
 
 impl Buffers {
@@ -131,6 +139,7 @@ impl Buffers {
         state: &[[f32; 4]],
         ny: u32,
         out_size: u64,
+        junctions: JunctionBuffers,
     ) -> Self {
         let usage = wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_DST
@@ -164,6 +173,7 @@ impl Buffers {
             }),
             staging: staging_buffer(dev, "ensemble staging", out_size),
             state_staging: staging_buffer(dev, "ensemble state staging", bytes),
+            junctions,
         }
     }
 
@@ -179,6 +189,8 @@ impl Buffers {
             &self.trail,
             &self.walls,
             &self.out,
+            &self.junctions.slots,
+            &self.junctions.stats,
         ];
         let entries: Vec<_> = bufs
             .iter()
@@ -199,6 +211,8 @@ pub struct Ensemble {
     /// Whether a system's pending observation holds a sample: a batch may
     /// sample in one round and be observed in a later one.
     sampled: Vec<bool>,
+    /// Each system's steps taken (the junctions' clock, MODEL §7).
+    steps: Vec<u32>,
     nx: u32,
     ny: u32,
     bufs: Buffers,
@@ -236,11 +250,6 @@ impl Ensemble {
                 "an ensemble's systems must all have the same X × Y".into(),
             ));
         }
-        if systems.iter().any(|s| s.params.adhesion.is_some()) {
-            return Err(Error::Gpu(
-                "[adhesion] runs on the CPU reference only so far (--backend cpu)".into(),
-            ));
-        }
         let mode = small_mode(&ctx, size, systems.len() as u64, per_sphere_loop)?;
         Self::with_mode(ctx, systems, states, mode)
     }
@@ -253,7 +262,8 @@ impl Ensemble {
         mode: Mode,
     ) -> Result<Self> {
         let (nx, ny) = (systems[0].params.nx, systems[0].params.ny);
-        let (params, base) = Self::parameters(systems);
+        let jb = JunctionBuffers::new(&ctx, systems)?;
+        let (params, base) = Self::parameters(systems, &jb);
         let state: Vec<[f32; 4]> = states.iter().flat_map(|s| super::to_f32(s)).collect();
         let count = systems.len();
         if state.len() != (nx * ny) as usize * count {
@@ -266,13 +276,19 @@ impl Ensemble {
         check(
             &ctx.limits,
             &subject,
-            &needs(mode, (nx, ny), count as u64, base.len() as u64),
+            &needs(
+                mode,
+                (nx, ny),
+                count as u64,
+                base.len() as u64,
+                systems.iter().map(|s| junctions::slots_of(s)).sum(),
+            ),
         )?;
         let dev = &ctx.device;
         let out_size = (4 + nx + ny) as u64 * 16 * count as u64;
-        let bufs = Buffers::new(dev, &params, &base, &state, ny, out_size);
+        let bufs = Buffers::new(dev, &params, &base, &state, ny, out_size, jb);
         let entries: Vec<_> = [
-            true, true, false, false, false, false, false, false, true, false,
+            true, true, false, false, false, false, false, false, true, false, false, false,
         ]
         .iter()
         .enumerate()
@@ -280,11 +296,14 @@ impl Ensemble {
         .collect();
         let layout = bind_layout(dev, "ensemble layout", &entries);
         let bind_group = bufs.bind_group(dev, &layout);
-        let (step_pipe, reduce_pipe) = Self::pipelines(dev, &layout, mode, (nx, ny), &params);
+        let adhesion = bufs.junctions.pipeline_constants();
+        let (step_pipe, reduce_pipe) =
+            Self::pipelines(dev, &layout, mode, (nx, ny), &params, adhesion);
         Ok(Ensemble {
             frames: vec![0; count],
             shifts: vec![0; count],
             sampled: vec![false; count],
+            steps: vec![0; count],
             mode,
             params,
             nx,
@@ -298,16 +317,17 @@ impl Ensemble {
     }
 
     /// Each system's StepParams (its base at its offset in the one base
-    /// buffer) and that buffer's contents.
-    fn parameters(systems: &[&System]) -> (Vec<StepParams>, Vec<[f32; 2]>) {
+    /// buffer, its junctions at theirs in `jb`) and that buffer's contents.
+    fn parameters(systems: &[&System], jb: &JunctionBuffers) -> (Vec<StepParams>, Vec<[f32; 2]>) {
         let mut params = Vec::with_capacity(systems.len());
         let mut base: Vec<[f32; 2]> = Vec::new();
-        for s in systems {
+        for (s, &(slot_start, stats_start)) in systems.iter().zip(&jb.starts) {
             let start = base.len() as u32;
             base.extend(s.base.table(|x| x as f32));
             let origin = (start as i64 - s.base.j_min) as i32;
             let mut p = StepParams::from_params(&s.params, s.base.len() as u32, origin);
             p.base_start = start;
+            (p.slot_start, p.stats_start) = (slot_start, stats_start);
             params.push(p);
         }
         (params, base)
@@ -320,6 +340,7 @@ impl Ensemble {
         mode: Mode,
         (nx, ny): (u32, u32),
         params: &[StepParams],
+        adhesion: [(&'static str, f64); 2],
     ) -> (wgpu::ComputePipeline, wgpu::ComputePipeline) {
         let n = (nx * ny) as f64;
         let walls = ("WALLS_CAP", BATCH_CAP as f64);
@@ -335,6 +356,8 @@ impl Ensemble {
                     ("NX", nx as f64),
                     ("REST_CONTACTS", rest_contacts as u8 as f64),
                     walls,
+                    adhesion[0],
+                    adhesion[1],
                 ];
                 let src = shaders::step_ensemble_columns();
                 compute_pipeline(
@@ -347,7 +370,13 @@ impl Ensemble {
                 )
             }
             _ => {
-                let constants = [("WG", sphere_workgroup(n as u32) as f64), ("CAP", n), walls];
+                let constants = [
+                    ("WG", sphere_workgroup(n as u32) as f64),
+                    ("CAP", n),
+                    walls,
+                    adhesion[0],
+                    adhesion[1],
+                ];
                 compute_pipeline(
                     dev,
                     "step_ensemble",
@@ -410,6 +439,8 @@ impl Ensemble {
                 None => (0, false, false),
             };
             (p.n_steps, p.sample, p.observe) = (n_steps, sample as u32, observe as u32);
+            p.step0 = self.steps[s];
+            self.steps[s] = self.steps[s].wrapping_add(n_steps);
             any_observe |= observe;
         }
         q.write_buffer(&self.bufs.params, 0, bytemuck::cast_slice(&self.params));
@@ -434,6 +465,8 @@ impl Ensemble {
             )));
         }
         let any_observe = self.upload(reqs);
+        let observed: Vec<bool> = reqs.iter().map(|r| r.is_some_and(|r| r.observe)).collect();
+        let adhesion = self.bufs.junctions.on();
         let stride = (4 + self.nx + self.ny) as usize;
         let size = (stride * count * 16) as u64;
         self.ctx.submit("ensemble round", |enc| {
@@ -449,12 +482,19 @@ impl Ensemble {
             }
             if any_observe {
                 enc.copy_buffer_to_buffer(&self.bufs.out, 0, &self.bufs.staging, 0, size);
+                if adhesion {
+                    self.bufs.junctions.encode_take(enc, &observed);
+                }
             }
         });
         if !any_observe {
             return Ok(vec![None; count]);
         }
         let bytes = self.ctx.read_buffer(&self.bufs.staging, size)?;
+        let counts = match adhesion {
+            true => self.bufs.junctions.read(&self.ctx, &observed)?,
+            false => vec![Default::default(); count],
+        };
         let (nx, ny) = (self.nx as usize, self.ny as usize);
         Ok(reqs
             .iter()
@@ -465,12 +505,9 @@ impl Ensemble {
                 let trail: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&o[(4 + nx) * 16..]);
                 let trail: Vec<[f32; 2]> = trail.iter().take(ny).map(|t| [t[0], t[1]]).collect();
                 let sampled = std::mem::take(&mut self.sampled[s]);
-                Some(observation(
-                    &o[..64],
-                    &o[64..(4 + nx) * 16],
-                    &trail,
-                    sampled,
-                ))
+                let mut obs = observation(&o[..64], &o[64..(4 + nx) * 16], &trail, sampled);
+                obs.flush.junctions = counts[s];
+                Some(obs)
             })
             .collect())
     }
@@ -514,6 +551,8 @@ impl Ensemble {
             &b.out,
             &b.staging,
             &b.state_staging,
+            &b.junctions.slots,
+            &b.junctions.stats,
         ]
         .iter()
         .map(|x| x.size())

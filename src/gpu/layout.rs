@@ -27,7 +27,8 @@ pub struct StepParams {
     pub observe: u32,
     /// First element of this system's base in the base buffer.
     pub base_start: u32,
-    pub pad1: u32,
+    /// Global step of the batch's first step (junction ages, MODEL §7).
+    pub step0: u32,
     pub k1: f32,
     pub k2: f32,
     pub d2: f32,
@@ -41,8 +42,18 @@ pub struct StepParams {
     pub half_dt: f32,
     /// Ensemble kernel: frame shift applied before the steps (ux −= shift).
     pub shift: f32,
+    /// Adhesion (MODEL §7): δ_b0, β, 1/τ_c (0 without adhesion).
+    pub break_length: f32,
+    pub beta: f32,
+    pub inv_tau_c: f32,
+    /// This system's first junction slot and statistics entry.
+    pub slot_start: u32,
+    pub stats_start: u32,
+    pub pad2: u32,
+    pub pad3: u32,
+    pub pad4: u32,
 }
-const _: () = assert!(std::mem::size_of::<StepParams>() == 96);
+const _: () = assert!(std::mem::size_of::<StepParams>() == 128);
 
 impl StepParams {
     /// The coefficients of the f32 CPU twin (`cpu::Coeffs::<f32>`), so both
@@ -61,7 +72,7 @@ impl StepParams {
             sample: 0,
             observe: 0,
             base_start: 0,
-            pad1: 0,
+            step0: 0,
             k1: c.k1,
             k2: c.k2,
             d2: c.d2,
@@ -74,6 +85,14 @@ impl StepParams {
             dt: c.dt,
             half_dt: c.half_dt,
             shift: 0.0,
+            break_length: c.adhesion.map_or(0.0, |a| a.break_length),
+            beta: c.adhesion.map_or(0.0, |a| a.beta),
+            inv_tau_c: c.adhesion.map_or(0.0, |a| a.inv_tau_c),
+            slot_start: 0,
+            stats_start: 0,
+            pad2: 0,
+            pad3: 0,
+            pad4: 0,
         }
     }
 }

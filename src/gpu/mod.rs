@@ -9,6 +9,7 @@
 
 mod context;
 mod ensemble;
+mod junctions;
 pub mod layout;
 mod rebase;
 mod reduce;
@@ -304,20 +305,21 @@ pub mod shaders {
     pub const REDUCE: &str = include_str!("../../shaders/reduce.wgsl");
     pub const REBASE: &str = include_str!("../../shaders/rebase.wgsl");
     pub const STEP_ENSEMBLE: &str = include_str!("../../shaders/step_ensemble.wgsl");
+    pub const JUNCTIONS: &str = include_str!("../../shaders/junctions.wgsl");
 
     /// The ensemble kernels, an invocation per sphere, and their reduction.
     pub fn step_ensemble() -> String {
-        format!("{COMMON}\n{GATHER_WG}\n{TREE}\n{ENSEMBLE_BINDINGS}\n{STEP_ENSEMBLE}")
+        format!("{COMMON}\n{GATHER_WG}\n{TREE}\n{ENSEMBLE_BINDINGS}\n{JUNCTIONS}\n{STEP_ENSEMBLE}")
     }
 
     /// The ensemble's column-walking step loop.
     pub fn step_ensemble_columns() -> String {
-        format!("{COMMON}\n{ENSEMBLE_BINDINGS}\n{WALK_WG}\n{STEP_ENSEMBLE_COLUMNS}")
+        format!("{COMMON}\n{ENSEMBLE_BINDINGS}\n{JUNCTIONS}\n{WALK_WG}\n{STEP_ENSEMBLE_COLUMNS}")
     }
 
     /// The per-step kernel.
     pub fn step() -> String {
-        format!("{COMMON}\n{STEP_BINDINGS}\n{STEP}")
+        format!("{COMMON}\n{STEP_BINDINGS}\n{JUNCTIONS}\n{STEP}")
     }
 
     /// The reduction kernel.

@@ -49,13 +49,13 @@ pub(crate) fn grid(nx: u64, ny: u64, strip: u32, rows: u32) -> (u64, u64) {
 }
 
 /// What the per-step kernel needs beyond its buffers (which the stepper
-/// lists): 8 storage and 3 uniform buffers, one dynamic offset, workgroups
+/// lists): 10 storage and 3 uniform buffers, one dynamic offset, workgroups
 /// of 64.
 pub(crate) fn needs(nx: u64, ny: u64, strip: u32, rows: u32) -> Needs {
     let (gx, gy) = grid(nx, ny, strip, rows);
     Needs {
         invocations: WORKGROUP as u32,
-        storage_buffers: 8,
+        storage_buffers: 10,
         uniform_buffers: 3,
         dynamic_uniforms: 1,
         uniform: vec![
@@ -83,6 +83,7 @@ pub(crate) struct StepBindings<'a> {
     pub trail: &'a wgpu::Buffer,
     pub walls: &'a wgpu::Buffer,
     pub index: &'a wgpu::Buffer,
+    pub junctions: &'a super::junctions::JunctionBuffers,
 }
 
 /// One dispatch of a step: the pipeline for steps that sample and the one
@@ -122,6 +123,7 @@ impl StepStage {
         ];
         entries.extend((3..=8).map(|b| storage_entry(b, false)));
         entries.extend([uniform_entry(9, None), uniform_entry(10, Some(16))]);
+        entries.extend([storage_entry(11, false), storage_entry(12, false)]);
         let layout = bind_layout(dev, "step layout", &entries);
         let bind_groups = [0usize, 1].map(|c| {
             bind_group(
@@ -140,6 +142,8 @@ impl StepStage {
                     whole(8, b.trail),
                     whole(9, b.walls),
                     sized(10, b.index, 16),
+                    whole(11, &b.junctions.slots),
+                    whole(12, &b.junctions.stats),
                 ],
             )
         });
@@ -159,6 +163,8 @@ impl StepStage {
                         ("CONTACTS", contacts as u8 as f64),
                         ("FIRST_ROW", first as f64),
                         ("SAMPLE", sample as u8 as f64),
+                        b.junctions.pipeline_constants()[0],
+                        b.junctions.pipeline_constants()[1],
                     ],
                 )
             };

@@ -7,6 +7,7 @@
 
 use super::context::GpuContext;
 use super::ensemble::{small_mode, EnsReq, Ensemble};
+use super::junctions::JunctionBuffers;
 use super::layout::{StepIndex, StepParams, Walls};
 use super::rebase::RebaseStage;
 use super::reduce::ReduceStage;
@@ -96,11 +97,6 @@ impl GpuStepper {
         opts: GpuOptions,
     ) -> Result<Self> {
         let size = (system.params.nx, system.params.ny);
-        if system.params.adhesion.is_some() {
-            return Err(Error::Gpu(
-                "[adhesion] runs on the CPU reference only so far (--backend cpu)".into(),
-            ));
-        }
         if !opts.force_per_step {
             if let Ok(mode) = small_mode(&ctx, size, 1, opts.per_sphere_loop) {
                 let ens = Ensemble::with_mode(ctx.clone(), &[system], &[state.to_vec()], mode)?;
@@ -273,6 +269,7 @@ struct Buffers {
     trail_init: wgpu::Buffer,
     staging: wgpu::Buffer,
     state_staging: wgpu::Buffer,
+    junctions: JunctionBuffers,
 }
 
 impl Buffers {
@@ -283,7 +280,7 @@ impl Buffers {
         p: &StepParams,
         n_acc: u64,
         index_stride: u64,
-    ) -> Self {
+    ) -> Result<Self> {
         let dev = &ctx.device;
         let (nx, ny, n) = (p.nx as u64, p.ny as u64, p.n as usize);
         let rw = wgpu::BufferUsages::STORAGE
@@ -306,7 +303,7 @@ impl Buffers {
             index[o..o + 16].copy_from_slice(bytemuck::bytes_of(&e));
         }
         let mk = |label: &str, bytes: &[u8], usage| init_buffer(dev, label, bytes, usage);
-        Buffers {
+        Ok(Buffers {
             params: mk("step params", bytemuck::bytes_of(p), uniform),
             walls: mk(
                 "piston walls",
@@ -342,7 +339,8 @@ impl Buffers {
             ),
             staging: staging_buffer(dev, "observables staging", 64 + nx * 16 + ny * 8),
             state_staging: staging_buffer(dev, "state staging", n as u64 * 16),
-        }
+            junctions: JunctionBuffers::new(ctx, &[system])?,
+        })
     }
 
     fn bytes(&self) -> u64 {
@@ -356,6 +354,7 @@ impl Buffers {
         ];
         all.extend(self.state.iter().chain(&self.obs));
         all.extend([&self.trail_init, &self.staging, &self.state_staging]);
+        all.extend([&self.junctions.slots, &self.junctions.stats]);
         all.iter().map(|b| b.size()).sum()
     }
 }
@@ -367,7 +366,9 @@ struct PerStep {
     /// Which state buffer holds the current state.
     cur: usize,
     bufs: Buffers,
-    step: StepStage,
+    /// Steps taken (the junctions' clock, MODEL §7).
+    step: u32,
+    step_stage: StepStage,
     reduce: ReduceStage,
     rebase: RebaseStage,
     device_bytes: u64,
@@ -404,10 +405,14 @@ impl PerStep {
         ] {
             needs = max_needs(needs, part);
         }
+        needs.storage.push((
+            "junction slots (8 B per slot)",
+            super::junctions::slots_of(system) * 8,
+        ));
         check(lim, &subject, &needs)?;
         let p = StepParams::from_params(&system.params, base_len as u32, -system.base.j_min as i32);
         let stride = lim.min_uniform_buffer_offset_alignment.max(16) as u64;
-        let bufs = Buffers::new(ctx, system, state, &p, n_acc, stride);
+        let bufs = Buffers::new(ctx, system, state, &p, n_acc, stride)?;
         let bindings = StepBindings {
             params: &bufs.params,
             base: &bufs.base,
@@ -417,8 +422,9 @@ impl PerStep {
             trail: &bufs.trail,
             walls: &bufs.walls,
             index: &bufs.index,
+            junctions: &bufs.junctions,
         };
-        let step = StepStage::new(
+        let step_stage = StepStage::new(
             ctx,
             &bindings,
             (nx, ny),
@@ -434,7 +440,8 @@ impl PerStep {
             frame: 0,
             cur: 0,
             bufs,
-            step,
+            step: 0,
+            step_stage,
             reduce,
             rebase,
             device_bytes,
@@ -447,12 +454,19 @@ impl PerStep {
             let w: Vec<f32> = chunk.iter().map(|&x| x as f32).collect();
             ctx.queue
                 .write_buffer(&self.bufs.walls, 0, bytemuck::cast_slice(&w));
+            if self.bufs.junctions.on() {
+                self.p.step0 = self.step;
+                ctx.queue
+                    .write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.p));
+            }
+            self.step = self.step.wrapping_add(chunk.len() as u32);
             let first_sample = sample && c == 0;
             let mut cur = self.cur;
             ctx.submit("steps", |enc| {
                 let mut pass = super::compute_pass(enc, "steps");
                 for k in 0..chunk.len() {
-                    self.step.encode(&mut pass, k, cur, first_sample && k == 0);
+                    self.step_stage
+                        .encode(&mut pass, k, cur, first_sample && k == 0);
                     cur ^= 1;
                 }
             });
@@ -470,6 +484,9 @@ impl PerStep {
             enc.copy_buffer_to_buffer(&b.trail, 0, &b.staging, 64 + nx * 16, ny * 8);
             enc.clear_buffer(&b.acc, 0, None);
             enc.copy_buffer_to_buffer(&b.trail_init, 0, &b.trail, 0, ny * 8);
+            if b.junctions.on() {
+                b.junctions.encode_take(enc, &[true]);
+            }
         });
         let bytes = ctx.read_buffer(&b.staging, 64 + nx * 16 + ny * 8)?;
         let (sums, rest) = bytes.split_at(64);
@@ -482,7 +499,11 @@ impl PerStep {
         } else {
             all[48..].copy_from_slice(&sums[..16]);
         }
-        Ok(observation(&all, row0, &trail, with_sample))
+        let mut o = observation(&all, row0, &trail, with_sample);
+        if b.junctions.on() {
+            o.flush.junctions = b.junctions.read(ctx, &[true])?.swap_remove(0);
+        }
+        Ok(o)
     }
 
     fn state_f32(&self, ctx: &GpuContext) -> Result<Vec<[f32; 4]>> {

@@ -8,10 +8,12 @@ use crate::stepper::Stepper;
 use crate::System;
 use std::time::{Duration, Instant};
 
-/// The default config (configs/default.toml, embedded) at another size.
-pub fn bench_system(nx: u32, ny: u32) -> Result<System> {
+/// The default config (configs/default.toml, embedded) at another size,
+/// with the overrides `sets` (KEY=VALUE).
+pub fn bench_system(nx: u32, ny: u32, sets: &[String]) -> Result<System> {
     let text = include_str!("../../configs/default.toml");
-    let sets = vec![format!("slider.x={nx}"), format!("slider.y={ny}")];
+    let mut sets = sets.to_vec();
+    sets.extend([format!("slider.x={nx}"), format!("slider.y={ny}")]);
     let cfg = Config::from_text_with_overrides(text, "configs/default.toml", &sets)?;
     System::new(resolve(&cfg, None)?)
 }

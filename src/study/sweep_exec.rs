@@ -226,10 +226,12 @@ fn run_on_cpu(todo: &[&RunSpec], threads: usize, opts: &SweepOptions, tally: &Ta
     });
 }
 
-/// Runs `todo` on a GPU: small sliders of the same size advance together in
-/// the same dispatches (one workgroup each); the rest one after another.
+/// Runs `todo` on a GPU: small sliders of the same size (and junction
+/// slots, a kernel constant) advance together in the same dispatches (one
+/// workgroup each); the rest one after another.
 fn run_on_gpu(c: &Arc<GpuContext>, todo: &[&RunSpec], opts: &SweepOptions, tally: &Tally) {
-    let mut groups: std::collections::BTreeMap<(u32, u32), Vec<&RunSpec>> = Default::default();
+    type Key = (u32, u32, Option<usize>);
+    let mut groups: std::collections::BTreeMap<Key, Vec<&RunSpec>> = Default::default();
     let mut single = Vec::new();
     for r in todo {
         match &r.config {
@@ -238,7 +240,8 @@ fn run_on_gpu(c: &Arc<GpuContext>, todo: &[&RunSpec], opts: &SweepOptions, tally
                     && p.n_particles() <= WORKGROUP_CAP as u64
                     && p.trajectory_every == 0 =>
             {
-                groups.entry((p.nx, p.ny)).or_default().push(r)
+                let slots = p.adhesion.map(|a| a.slots as usize);
+                groups.entry((p.nx, p.ny, slots)).or_default().push(r)
             }
             _ => single.push(*r),
         }

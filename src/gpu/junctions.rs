@@ -1,0 +1,130 @@
+//! The junctions' host side (shaders/junctions.wgsl, MODEL §7): each
+//! system's slots and statistics on the device, their pipeline constants,
+//! and the statistics read back at every observation (formed, broken,
+//! lifetimes, and the first sphere that ran out of slots, an error).
+//! Without adhesion the buffers are a token size and the kernels leave
+//! them alone (ADHESION = false).
+
+use super::{init_buffer, staging_buffer, GpuContext};
+use crate::error::{Error, Result};
+use crate::model::System;
+use crate::stepper::{JunctionCounts, LIFETIME_BINS};
+
+/// Statistics entries per system: formed, broken, overflow flag, its
+/// sphere and step, three spare, then the lifetime bins.
+pub(crate) const STATS_LEN: usize = 8 + LIFETIME_BINS;
+
+/// Slots per system: SLOTS per sphere of the contact rows.
+pub(crate) fn slots_of(s: &System) -> u64 {
+    let p = &s.params;
+    let spheres = match p.contact_rows {
+        crate::config::ContactRows::Bottom => p.nx as u64,
+        crate::config::ContactRows::All => p.n_particles(),
+    };
+    spheres * p.adhesion.map_or(0, |a| a.slots as u64)
+}
+
+/// The junctions of one or more systems on the device.
+pub(crate) struct JunctionBuffers {
+    pub slots: wgpu::Buffer,
+    pub stats: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    /// (ADHESION, SLOTS) of the kernels.
+    pub constants: (bool, u32),
+    /// Each system's first slot and first statistics entry.
+    pub starts: Vec<(u32, u32)>,
+    /// (nx, slots) for the overflow message.
+    nx: u32,
+}
+
+impl JunctionBuffers {
+    /// Empty slots for `systems`, which must agree on adhesion and its slot
+    /// count (the kernels' constants); refuses them otherwise.
+    pub fn new(ctx: &GpuContext, systems: &[&System]) -> Result<Self> {
+        let first = systems[0].params.adhesion.map(|a| a.slots);
+        if systems
+            .iter()
+            .any(|s| s.params.adhesion.map(|a| a.slots) != first)
+        {
+            return Err(Error::Gpu(
+                "systems of one ensemble must agree on adhesion and adhesion.slots".into(),
+            ));
+        }
+        let mut starts = Vec::with_capacity(systems.len());
+        let mut total = 0u64;
+        for (k, s) in systems.iter().enumerate() {
+            starts.push((total as u32, (k * STATS_LEN) as u32));
+            total += slots_of(s);
+        }
+        let empty = vec![[-1i32, 0]; total.max(1) as usize];
+        let dev = &ctx.device;
+        let rw = wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_SRC
+            | wgpu::BufferUsages::COPY_DST;
+        let stats_bytes = (STATS_LEN * systems.len() * 4) as u64;
+        Ok(JunctionBuffers {
+            slots: init_buffer(dev, "junction slots", bytemuck::cast_slice(&empty), rw),
+            stats: init_buffer(dev, "junction stats", &vec![0u8; stats_bytes as usize], rw),
+            staging: staging_buffer(dev, "junction stats staging", stats_bytes),
+            constants: (first.is_some(), first.unwrap_or(1)),
+            starts,
+            nx: systems[0].params.nx,
+        })
+    }
+
+    pub fn on(&self) -> bool {
+        self.constants.0
+    }
+
+    /// The pipeline constants of junctions.wgsl.
+    pub fn pipeline_constants(&self) -> [(&'static str, f64); 2] {
+        [
+            ("ADHESION", self.constants.0 as u8 as f64),
+            ("SLOTS", self.constants.1 as f64),
+        ]
+    }
+
+    /// Encodes the copy of every system's statistics for reading and the
+    /// reset of the `observed` systems' (those read next).
+    pub fn encode_take(&self, enc: &mut wgpu::CommandEncoder, observed: &[bool]) {
+        enc.copy_buffer_to_buffer(&self.stats, 0, &self.staging, 0, self.stats.size());
+        let per = (STATS_LEN * 4) as u64;
+        for (k, _) in observed.iter().enumerate().filter(|(_, &o)| o) {
+            enc.clear_buffer(&self.stats, k as u64 * per, Some(per));
+        }
+    }
+
+    /// The statistics copied by [`Self::encode_take`] (submitted) of the
+    /// `observed` systems (the others' read as zero); the first of them
+    /// that ran out of slots is an error.
+    pub fn read(&self, ctx: &GpuContext, observed: &[bool]) -> Result<Vec<JunctionCounts>> {
+        let bytes = ctx.read_buffer(&self.staging, self.staging.size())?;
+        let all: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+        all.chunks(STATS_LEN)
+            .zip(observed)
+            .map(|(s, &o)| {
+                if !o {
+                    return Ok(JunctionCounts::default());
+                }
+                if s[2] != 0 {
+                    return Err(Error::JunctionSlots {
+                        sphere: s[3] as u64,
+                        col: (s[3] % self.nx) as u64,
+                        row: (s[3] / self.nx) as u64,
+                        step: s[4] as u64,
+                        slots: self.constants.1,
+                    });
+                }
+                let mut c = JunctionCounts {
+                    formed: s[0] as u64,
+                    broken: s[1] as u64,
+                    ..Default::default()
+                };
+                for (b, &n) in c.lifetimes.iter_mut().zip(&s[8..]) {
+                    *b = n as u64;
+                }
+                Ok(c)
+            })
+            .collect()
+    }
+}
