@@ -3,7 +3,9 @@
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand, ValueEnum};
-use slidefric_gpu::config::{human_duration, resolve, Config, Params, REFERENCE_RATE};
+use slidefric_gpu::config::{
+    human_duration, resolve, Config, Params, PistonSchedule, REFERENCE_RATE,
+};
 use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::gpu::{list_adapters, Api, GpuContext, GpuOptions, GpuStepper, NO_ADAPTER_HINT};
 use slidefric_gpu::model::ParticleState;
@@ -321,6 +323,10 @@ fn print_check(p: &Params) {
         "piston v, t_a     {:.6e} l0/t0, {:.6e} t0 (a_p = {:.6e})",
         p.v, p.t_a, p.a_p
     );
+    for (k, line) in PistonSchedule::from_params(p).describe().iter().enumerate() {
+        let head = if k == 0 { "piston schedule" } else { "" };
+        println!("{head:<18}{line}");
+    }
     println!("scheme            {:?}", p.scheme);
     println!(
         "dt, dt_max        {:.6e}, {:.6e} t0 (dt/dt_max = {:.3}; ω_max = {:.4}, γ_max = {:.4})",
@@ -441,7 +447,7 @@ fn run_cmd(
     let plotted = plot_run(&out);
     print_results(&o, p, &out, plotted.is_ok());
     if let Err(e) = plotted {
-        eprintln!("warning: no µ(t) plot: {e}");
+        eprintln!("warning: plots incomplete: {e}");
     }
     for w in &o.warnings {
         eprintln!("warning: {w}");
@@ -504,11 +510,75 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         o.wall_time,
         p.n_particles() as f64 * o.steps_done as f64 / o.wall_time.max(1e-9)
     );
+    print_protocol(r);
+    let plots: Vec<&str> = ["mu_t", "lifetimes", "mu_slip", "mu_s_hold"]
+        .into_iter()
+        .filter(|s| plotted && out.join(format!("{s}.png")).exists())
+        .collect();
     println!(
         "written           {}/summary.json, timeseries.csv{}",
         out.display(),
-        if plotted { ", mu_t.png, mu_t.svg" } else { "" }
+        plots
+            .iter()
+            .map(|s| format!(", {s}.png, {s}.svg"))
+            .collect::<String>()
     );
+}
+
+/// The junction statistics and the protocol's measurements, where a run
+/// has them.
+fn print_protocol(r: &slidefric_gpu::observe::Results) {
+    use slidefric_gpu::observe::protocol::ProtocolResults;
+    let opt = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "n/a".into());
+    let se = |x: Option<f64>| x.map(|v| format!(" ± {v:.2e}")).unwrap_or_default();
+    if let Some(j) = &r.junction_stats {
+        println!("junctions         {} formed, {} broken", j.formed, j.broken);
+    }
+    match &r.protocol {
+        Some(ProtocolResults::VelocitySteps {
+            steps,
+            rate_state,
+            rate_state_note,
+        }) => {
+            for s in steps {
+                println!(
+                    "velocity step     {:.4} → {:.4} at t = {:.3}: Δµ direct {}, steady {}, evolution distance {} l0",
+                    s.v_before, s.v_after, s.t, opt(s.direct_effect), opt(s.steady_change), opt(s.evolution_distance)
+                );
+            }
+            match (rate_state, rate_state_note) {
+                (Some(f), _) => println!(
+                    "rate and state    a = {:.4}{}, b = {:.4}{}, D_c = {:.4}{} l0, a − b = {:.4}{} (rms {:.2e})",
+                    f.a, se(f.a_se), f.b, se(f.b_se), f.d_c, se(f.d_c_se), f.a_minus_b, se(f.a_minus_b_se), f.rms_residual
+                ),
+                (None, Some(n)) => println!("rate and state    no fit: {n}"),
+                (None, None) => {}
+            }
+        }
+        Some(ProtocolResults::SlideHoldSlide {
+            holds,
+            healing,
+            healing_note,
+        }) => {
+            for h in holds {
+                println!(
+                    "hold              t_h = {:.4}: µ_s {} (Δµ {})",
+                    h.hold,
+                    opt(h.mu_peak),
+                    opt(h.delta_mu)
+                );
+            }
+            match (healing, healing_note) {
+                (Some(h), _) => println!(
+                    "healing           dµ_s/d log10 t_h = {:.4} ± {:.2e} (se, {} holds)",
+                    h.rate_per_decade, h.rate_se, h.n
+                ),
+                (None, Some(n)) => println!("healing           {n}"),
+                (None, None) => {}
+            }
+        }
+        None => {}
+    }
 }
 
 fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {

@@ -26,6 +26,8 @@ pub const REPLICAS: u32 = 1;
 pub const BETA: f64 = 0.0;
 pub const TAU_C: f64 = 1.0;
 pub const SLOTS: u32 = 4;
+/// Piston travel of each slide of a slide–hold–slide [l0].
+pub const SHS_SLIDE: f64 = 4.0;
 
 /// Every numeric default by its key (docs/config.md's default column).
 pub const NUMBERS: &[(&str, f64)] = &[
@@ -48,6 +50,7 @@ pub const NUMBERS: &[(&str, f64)] = &[
     ("adhesion.beta", BETA),
     ("adhesion.tau_c", TAU_C),
     ("adhesion.slots", SLOTS as f64),
+    ("piston.slide_hold_slide.slide", SHS_SLIDE),
 ];
 
 /// Every default that is a word (the `Default` of its enum; the test checks

@@ -15,7 +15,7 @@ mod resolve;
 pub mod sweep;
 
 pub use heights::read_heights;
-pub use piston::PistonSchedule;
+pub use piston::{Hold, PistonSchedule, Protocol, VelocityStep};
 pub use resolve::{
     human_duration, resolve, AdhesionParams, BaseParams, Params, Scales, TopographyParams,
     REFERENCE_RATE,
@@ -160,6 +160,40 @@ pub struct PistonCfg {
     pub t_a: Option<f64>,
     /// Piston acceleration a_p [l0/t0² | m/s²]; then t_a = v / a_p.
     pub a_p: Option<f64>,
+    /// Velocity steps after the ramp (MODEL §4 [ext]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity_steps: Option<VelocityStepsCfg>,
+    /// Slide–hold–slide after the ramp (MODEL §4 [ext]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slide_hold_slide: Option<SlideHoldSlideCfg>,
+}
+
+/// `[piston.velocity_steps]`: after the ramp to `piston.v` the piston
+/// changes to `v[0]`, `v[1]`, … at the piston travels `at_distance` (or the
+/// times `at_time`), instantly, keeping its position continuous.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VelocityStepsCfg {
+    /// The velocities after each step [l0/t0 | m/s].
+    pub v: Vec<f64>,
+    /// Piston travel at each step [l0 | m], increasing. Give this or
+    /// `at_time`.
+    pub at_distance: Option<Vec<f64>>,
+    /// Time of each step [t0 | s], increasing.
+    pub at_time: Option<Vec<f64>>,
+}
+
+/// `[piston.slide_hold_slide]`: after the ramp the piston slides `slide` at
+/// `piston.v`, stops for `holds[0]`, reloads at v for another `slide`, stops
+/// for `holds[1]`, …, and slides `slide` after the last hold.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlideHoldSlideCfg {
+    /// Hold times t_h [t0 | s].
+    pub holds: Vec<f64>,
+    /// Piston travel of each slide [l0 | m]. Default
+    /// [`defaults::SHS_SLIDE`] in reduced units.
+    pub slide: Option<f64>,
 }
 
 /// The normal load (MODEL §2): gravity g (the thesis varies g), or the total

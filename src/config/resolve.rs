@@ -3,9 +3,10 @@
 //! stability limit of the time step (MODEL §5), the run length and the base
 //! length it needs (MODEL §1), and validation of every value.
 
+use super::piston::{Hold, Protocol, VelocityStep};
 use super::{
-    defaults, fnv1a64, Config, ContactRows, Distribution, MaterialCfg, Scheme, TopographyCfg,
-    UnitSystem,
+    defaults, fnv1a64, Config, ContactRows, Distribution, MaterialCfg, PistonSchedule, Scheme,
+    SlideHoldSlideCfg, TopographyCfg, UnitSystem, VelocityStepsCfg,
 };
 use crate::error::{Error, Result};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -165,6 +166,10 @@ pub struct Params {
     /// Junction adhesion and ageing (MODEL §7); absent without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adhesion: Option<AdhesionParams>,
+    /// The piston protocol after the ramp (MODEL §4 [ext]); absent for the
+    /// ramp and constant velocity alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<Protocol>,
     /// Present when the config was in SI units.
     pub scales: Option<Scales>,
     /// Things that are allowed but probably not what the user wants.
@@ -433,6 +438,7 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
     let mut p = lattice(cfg, (nx, ny), k1, scales)?;
     springs(cfg, &conv, &mut p, &mut w)?;
     piston(cfg, &conv, &mut p, &mut w)?;
+    p.protocol = protocol(cfg, &conv, &p, &mut w)?;
     load(cfg, &conv, &mut p)?;
     let j = p.base.jitter;
     if !(j.is_finite() && (0.0..0.5).contains(&j)) {
@@ -541,6 +547,7 @@ fn lattice(cfg: &Config, (nx, ny): (u32, u32), k1: f64, scales: Option<Scales>) 
         trajectory_every: 0,
         base,
         adhesion: None,
+        protocol: None,
         scales,
         warnings: Vec::new(),
     })
@@ -936,21 +943,268 @@ fn time_step(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> 
     Ok(())
 }
 
-/// `[run]`: the run's length in time or piston travel (MODEL §4), the
-/// settling distance and the µ_d window (MODEL §8).
-fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Result<()> {
+/// The values of a list key, converted and checked one by one
+/// (`key[k]`): finite, and positive (`why` says why).
+fn positive_list(
+    key: &str,
+    values: &[f64],
+    conv: &Conv,
+    scale: fn(&Scales) -> f64,
+    why: &str,
+) -> Result<Vec<f64>> {
+    if values.is_empty() {
+        return Err(Error::config(key, "[]", "a list of one value or more", why));
+    }
+    if values.len() > MAX_PROTOCOL_EVENTS {
+        return Err(Error::config(
+            key,
+            format!("{} values", values.len()),
+            format!("at most {MAX_PROTOCOL_EVENTS}"),
+            "a protocol of that many events is not a laboratory protocol; use a sweep",
+        ));
+    }
+    values
+        .iter()
+        .enumerate()
+        .map(|(k, &x)| {
+            let key = format!("{key}[{k}]");
+            let v = conv.get(&key, Some(x), None, scale)?.unwrap_or(x);
+            positive(&key, v, why)?;
+            Ok(v)
+        })
+        .collect()
+}
+
+/// Steps or holds one protocol may have.
+const MAX_PROTOCOL_EVENTS: usize = 1000;
+
+/// `[piston.velocity_steps]` / `[piston.slide_hold_slide]` (MODEL §4
+/// [ext]): the protocol after the ramp, as times and travels.
+fn protocol(
+    cfg: &Config,
+    conv: &Conv,
+    p: &Params,
+    w: &mut Vec<String>,
+) -> Result<Option<Protocol>> {
+    let pc = &cfg.piston;
+    match (&pc.velocity_steps, &pc.slide_hold_slide) {
+        (None, None) => Ok(None),
+        (Some(_), Some(_)) => Err(Error::config(
+            "piston.velocity_steps / piston.slide_hold_slide",
+            "both tables",
+            "at most one protocol",
+            "a run follows one piston schedule; make two runs",
+        )),
+        (Some(vs), None) => velocity_steps(vs, conv, p, w).map(Some),
+        (None, Some(shs)) => slide_hold_slide(shs, conv, p).map(Some),
+    }
+}
+
+fn velocity_steps(
+    vs: &VelocityStepsCfg,
+    conv: &Conv,
+    p: &Params,
+    w: &mut Vec<String>,
+) -> Result<Protocol> {
+    let v = positive_list(
+        "piston.velocity_steps.v",
+        &vs.v,
+        conv,
+        Scales::velocity,
+        "the piston moves forward after each step (a stop is a hold: [piston.slide_hold_slide])",
+    )?;
+    let (key, raw, scale): (&str, &Vec<f64>, fn(&Scales) -> f64) =
+        match (&vs.at_distance, &vs.at_time) {
+            (Some(d), None) => ("piston.velocity_steps.at_distance", d, Scales::length),
+            (None, Some(t)) => ("piston.velocity_steps.at_time", t, Scales::time),
+            (Some(_), Some(_)) => {
+                return Err(Error::config(
+                    "piston.velocity_steps.at_distance / piston.velocity_steps.at_time",
+                    "both",
+                    "exactly one of the two",
+                    "both are given; remove one",
+                ))
+            }
+            (None, None) => {
+                return Err(Error::config(
+                    "piston.velocity_steps.at_distance",
+                    "(missing)",
+                    "a piston travel per velocity, or piston.velocity_steps.at_time",
+                    "the steps need their places",
+                ))
+            }
+        };
+    let at = positive_list(key, raw, conv, scale, "steps happen after the start")?;
+    if at.len() != v.len() {
+        return Err(Error::config(
+            key,
+            format!("{} values", at.len()),
+            format!(
+                "{} values, one per velocity in piston.velocity_steps.v",
+                v.len()
+            ),
+            "each step needs its place",
+        ));
+    }
+    let by_time = key.ends_with("at_time");
+    // From the end of the ramp: (time, travel, velocity).
+    let ramp = PistonSchedule::new(0.0, p.v, p.t_a, None);
+    let (mut t, mut d, mut v_now) = (p.t_a, ramp.travel(p.t_a), p.v);
+    let mut steps = Vec::with_capacity(v.len());
+    for (k, (&a, &v_new)) in at.iter().zip(&v).enumerate() {
+        let (t_k, d_k) = if by_time {
+            (a, d + v_now * (a - t))
+        } else {
+            (t + (a - d) / v_now, a)
+        };
+        let start = if by_time { t } else { d };
+        if a <= start {
+            return Err(Error::config(
+                format!("{key}[{k}]"),
+                a,
+                format!("> {start:.6}"),
+                if k == 0 {
+                    "the first step comes after the ramp to piston.v (t_a, or its travel v t_a / 2)"
+                } else {
+                    "steps are in increasing order"
+                },
+            ));
+        }
+        steps.push(VelocityStep {
+            t: t_k,
+            travel: d_k,
+            v_before: v_now,
+            v: v_new,
+        });
+        (t, d, v_now) = (t_k, d_k, v_new);
+        let c_sound = p.sound_speed();
+        if v_new >= c_sound {
+            w.push(format!(
+                "piston.velocity_steps.v[{k}] = {v_new:.4} l0/t0 outruns the lattice's sound speed {c_sound:.4} l0/t0: the slider is crushed against the piston"
+            ));
+        }
+    }
+    Ok(Protocol::VelocitySteps { steps })
+}
+
+fn slide_hold_slide(shs: &SlideHoldSlideCfg, conv: &Conv, p: &Params) -> Result<Protocol> {
+    let holds = positive_list(
+        "piston.slide_hold_slide.holds",
+        &shs.holds,
+        conv,
+        Scales::time,
+        "a hold lasts a positive time",
+    )?;
+    let slide = require(
+        "piston.slide_hold_slide.slide",
+        conv.get(
+            "piston.slide_hold_slide.slide",
+            shs.slide,
+            Some(defaults::SHS_SLIDE),
+            Scales::length,
+        )?,
+        conv,
+    )?;
+    positive(
+        "piston.slide_hold_slide.slide",
+        slide,
+        "the piston slides a positive distance between holds",
+    )?;
+    let ramp_end = 0.5 * p.v * p.t_a;
+    let mut t = p.t_a;
+    let holds = holds
+        .iter()
+        .enumerate()
+        .map(|(k, &duration)| {
+            t += slide / p.v;
+            let h = Hold {
+                t,
+                travel: ramp_end + (k + 1) as f64 * slide,
+                duration,
+            };
+            t += duration;
+            h
+        })
+        .collect();
+    Ok(Protocol::SlideHoldSlide { slide, holds })
+}
+
+/// The piston travel at which a protocol's run ends by default: one more
+/// segment after the last velocity step (as long as the one before it), or
+/// one more slide after the last hold.
+fn protocol_distance(pr: &Protocol, p: &Params) -> f64 {
+    match pr {
+        Protocol::VelocitySteps { steps } => {
+            let last = steps[steps.len() - 1].travel;
+            let prev = steps
+                .len()
+                .checked_sub(2)
+                .map_or(0.5 * p.v * p.t_a, |k| steps[k].travel);
+            last + (last - prev)
+        }
+        Protocol::SlideHoldSlide { slide, holds } => holds[holds.len() - 1].travel + slide,
+    }
+}
+
+/// A run too short for its protocol's last event is an error naming the
+/// run's length; a reload after the last hold shorter than a slide is a
+/// warning.
+fn check_protocol_length(
+    pr: &Protocol,
+    p: &Params,
+    key: &str,
+    value: f64,
+    w: &mut Vec<String>,
+) -> Result<()> {
+    let (what, t_last) = match pr {
+        Protocol::VelocitySteps { steps } => ("velocity step", steps[steps.len() - 1].t),
+        Protocol::SlideHoldSlide { holds, .. } => {
+            let h = holds[holds.len() - 1];
+            ("hold's end", h.t + h.duration)
+        }
+    };
+    if t_last >= p.total_time {
+        return Err(Error::config(
+            key,
+            value,
+            format!("a run beyond t = {t_last:.6} (its last {what})"),
+            format!(
+                "the run ends at t = {:.6}; lengthen it, or leave run.distance and run.duration out to run the whole protocol",
+                p.total_time
+            ),
+        ));
+    }
+    if let Protocol::SlideHoldSlide { slide, holds } = pr {
+        let reload = p.travel - holds[holds.len() - 1].travel;
+        if reload < *slide {
+            w.push(format!(
+                "the reload after the last hold is {reload:.3} l0 of piston travel, less than a slide ({slide} l0): its peak µ may be missed"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `run.duration` or `run.distance` (a protocol's end, or the default, when
+/// neither is given): the run's simulated time, and the key and value it
+/// came from (for errors).
+fn run_time(cfg: &Config, conv: &Conv, p: &Params) -> Result<(f64, &'static str, f64)> {
     let r = &cfg.run;
-    let (v, t_a, dt) = (p.v, p.t_a, p.dt);
+    let (v, t_a) = (p.v, p.t_a);
     let (dur, dist) = one_of("run.duration", r.duration, "run.distance", r.distance)?;
     let dur = conv.get("run.duration", dur, None, Scales::time)?;
     let dist = match (dur, conv.get("run.distance", dist, None, Scales::length)?) {
-        (None, None) if !conv.si() => Some(defaults::DISTANCE),
+        (None, None) => match &p.protocol {
+            Some(pr) => Some(protocol_distance(pr, p)),
+            None if !conv.si() => Some(defaults::DISTANCE),
+            None => None,
+        },
         (_, d) => d,
     };
-    let total_time = match (dur, dist) {
+    match (dur, dist) {
         (Some(t), _) => {
             positive("run.duration", t, "a run lasts a positive time")?;
-            t
+            Ok((t, "run.duration", t))
         }
         (None, Some(d)) => {
             positive(
@@ -958,27 +1212,33 @@ fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) ->
                 d,
                 "the piston must travel a positive distance",
             )?;
-            if d <= 0.5 * v * t_a {
+            let t = if p.protocol.is_some() {
+                PistonSchedule::from_params(p).time_at_travel(d)
+            } else if d <= 0.5 * v * t_a {
                 (2.0 * d * t_a / v).sqrt()
             } else {
                 t_a + (d - 0.5 * v * t_a) / v
-            }
+            };
+            Ok((t, "run.distance", d))
         }
-        (None, None) => {
-            return Err(Error::config(
-                "run.distance",
-                "(missing)",
-                "(0, ∞) m",
-                "units = \"si\" needs run.distance or run.duration",
-            ))
-        }
-    };
+        (None, None) => Err(Error::config(
+            "run.distance",
+            "(missing)",
+            "(0, ∞) m",
+            "units = \"si\" needs run.distance or run.duration",
+        )),
+    }
+}
+
+/// `[run]`: the run's length in time or piston travel (MODEL §4), the
+/// settling distance and the µ_d window (MODEL §8).
+fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Result<()> {
+    let r = &cfg.run;
+    let (v, t_a, dt) = (p.v, p.t_a, p.dt);
+    let (total_time, key, value) = run_time(cfg, conv, p)?;
+    let schedule = PistonSchedule::from_params(p);
     let steps_f = (total_time / dt).ceil();
     if steps_f > 1e15 {
-        let (key, value) = match dur {
-            Some(t) => ("run.duration", t),
-            None => ("run.distance", dist.unwrap_or(total_time)),
-        };
         return Err(Error::config(
             key,
             value,
@@ -988,10 +1248,6 @@ fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) ->
     }
     // The junctions' clock is a u32 step count on every backend (MODEL §7).
     if p.adhesion.is_some() && steps_f >= 4_294_967_296.0 {
-        let (key, value) = match dur {
-            Some(t) => ("run.duration", t),
-            None => ("run.distance", dist.unwrap_or(total_time)),
-        };
         return Err(Error::config(
             key,
             value,
@@ -1001,8 +1257,10 @@ fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) ->
     }
     p.steps = steps_f as u64;
     p.total_time = p.steps as f64 * dt;
-    let schedule = super::PistonSchedule::from_params(p);
     p.travel = schedule.travel(p.total_time);
+    if let Some(pr) = &p.protocol {
+        check_protocol_length(pr, p, key, value, w)?;
+    }
     let settle = conv
         .get(
             "run.settle_distance",
@@ -1013,7 +1271,10 @@ fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) ->
         .unwrap_or(defaults::SETTLE_DISTANCE);
     non_negative("run.settle_distance", settle, "a distance ≥ 0")?;
     p.settle_distance = settle;
-    p.collect_from = t_a + settle / v;
+    p.collect_from = match p.protocol {
+        Some(_) => schedule.time_at_travel(schedule.travel(t_a) + settle),
+        None => t_a + settle / v,
+    };
     let window = require(
         "run.window",
         conv.get(
@@ -1041,7 +1302,10 @@ fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) ->
             ),
         ));
     }
-    let collected = v * (p.total_time - p.collect_from);
+    let collected = match p.protocol {
+        Some(_) => p.travel - schedule.travel(p.collect_from),
+        None => v * (p.total_time - p.collect_from),
+    };
     if collected < 2.0 * window {
         w.push(format!(
             "only {:.2} µ_d windows of d = {window} l0 fit in the data-collection phase ({collected:.3} l0): the standard error needs ≥ 2",
@@ -1095,7 +1359,8 @@ fn sampling(cfg: &Config, conv: &Conv, p: &mut Params) -> Result<()> {
         }
         // defaults::SAMPLES_PER_WINDOW samples per window, ≥ 1 step apart.
         (None, None) => {
-            let n = (p.window / (defaults::SAMPLES_PER_WINDOW * p.v) / dt).round();
+            let v = p.protocol.as_ref().map_or(p.v, |pr| pr.v_max(p.v));
+            let n = (p.window / (defaults::SAMPLES_PER_WINDOW * v) / dt).round();
             if n > u32::MAX as f64 {
                 return Err(Error::config(
                     "run.window",
@@ -1116,12 +1381,29 @@ fn sampling(cfg: &Config, conv: &Conv, p: &mut Params) -> Result<()> {
     Ok(())
 }
 
+/// How far the slider may run ahead of a protocol's piston, which pushes
+/// but never pulls: after a step down (or the stop of a hold) it coasts
+/// from v_before to v over (v_before² − v²) / (2 µ a_N), a_N = N / m the
+/// normal load per mass, taking µ ≥ 0.05 while it coasts.
+fn coasting(p: &Params) -> f64 {
+    let a_n = p.normal_load / p.n_particles() as f64;
+    let drop = match &p.protocol {
+        None => return 0.0,
+        Some(Protocol::VelocitySteps { steps }) => steps
+            .iter()
+            .map(|s| (s.v_before * s.v_before - s.v * s.v).max(0.0))
+            .fold(0.0, f64::max),
+        Some(Protocol::SlideHoldSlide { .. }) => p.v * p.v,
+    };
+    drop / (2.0 * 0.05 * a_n)
+}
+
 /// `base.length`: long enough for the whole slide (MODEL §1), from 8 l0
 /// behind the trailing edge to 8 l0 beyond where the leading edge can get;
 /// and a height file long enough for it.
 fn base_length(cfg: &Config, p: &mut Params) -> Result<()> {
     let nx = p.nx as f64;
-    let needed_end = (nx + p.travel + 8.0).ceil() as i64;
+    let needed_end = (nx + p.travel + 8.0 + coasting(p)).ceil() as i64;
     let needed = (needed_end - p.base.j_min) as u64;
     p.base.length = match cfg.base.length {
         Some(l) if (l as u64) < needed => {

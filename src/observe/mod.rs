@@ -3,12 +3,14 @@
 //! ε, v_cm, A_r and the energy balance.
 
 pub mod fit;
+pub mod protocol;
 mod stats;
 
 pub use stats::{MeanStd, Stats};
 
-use crate::config::Params;
+use crate::config::{Params, Protocol};
 use crate::stepper::{Flush, Sample};
+use protocol::{ProtocolResults, Trace};
 use serde::{Deserialize, Serialize};
 
 /// One row of `timeseries.csv` (reduced units); read back for the plots.
@@ -76,6 +78,8 @@ pub struct Measurements {
     /// With adhesion: junctions formed and broken over the whole run, and
     /// the time step (for the lifetimes).
     junction_events: Option<(crate::stepper::JunctionCounts, f64)>,
+    /// With a piston protocol: the protocol and the series it is measured on.
+    trace: Option<(Protocol, Trace)>,
 }
 
 /// The run's summary numbers (MODEL §8), reduced units.
@@ -99,6 +103,9 @@ pub struct Results {
     /// and the lifetimes of those that broke.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub junction_stats: Option<JunctionStats>,
+    /// With a piston protocol (MODEL §4 [ext]): its measurements.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<ProtocolResults>,
 }
 
 /// Junction statistics of a run with adhesion.
@@ -163,6 +170,7 @@ impl Measurements {
             contact_fraction: Stats::default(),
             last: None,
             junction_events: p.adhesion.map(|_| (Default::default(), p.dt)),
+            trace: p.protocol.clone().map(|pr| (pr, Trace::default())),
         }
     }
 
@@ -222,6 +230,13 @@ impl Measurements {
             self.v_cm.push(row.v_cm);
             self.junctions.push(row.junctions);
             self.contact_fraction.push(row.contact_fraction);
+        }
+        if let Some((pr, tr)) = self.trace.as_mut() {
+            let mu = match pr {
+                Protocol::VelocitySteps { .. } => row.mu_load,
+                Protocol::SlideHoldSlide { .. } => row.mu_piston,
+            };
+            tr.push(t, x_cm, mu);
         }
         self.last = Some(row);
         row
@@ -289,6 +304,15 @@ impl Measurements {
                 dissipation: self.d_cum,
                 balance_error,
             },
+            protocol: self.trace.as_ref().and_then(|(pr, tr)| {
+                let end = *tr.t.last()?;
+                Some(protocol::analyse(
+                    pr,
+                    tr,
+                    self.collect_from,
+                    end + f64::EPSILON * end.abs(),
+                ))
+            }),
             junction_stats: self.junction_events.map(|(j, dt)| {
                 let last = j
                     .lifetimes

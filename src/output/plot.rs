@@ -98,6 +98,24 @@ impl Labels<'static> {
     /// µ against resolution.
     pub const MU_L0: Labels<'static> =
         Labels::new("Friction against resolution", "l0 [m]", "µ_d [-]");
+    /// µ across velocity steps against the slider's slip.
+    pub const MU_SLIP: Labels<'static> = Labels::new(
+        "Velocity steps: friction against slip",
+        "slip of the centre of mass [l0]",
+        "µ = −F_x/N [-]",
+    );
+    /// Peak static µ against hold time.
+    pub const HEALING: Labels<'static> = Labels::new(
+        "Slide–hold–slide: healing",
+        "hold time t_h [t0]",
+        "µ_s = peak F_piston/N [-]",
+    );
+    /// Junction lifetimes.
+    pub const LIFETIMES: Labels<'static> = Labels::new(
+        "Lifetimes of the junctions that broke",
+        "lifetime [t0]",
+        "junctions [count]",
+    );
 }
 
 /// The y title of the contact-area panel of [`plot_load`], non-dimensional.
@@ -311,6 +329,123 @@ pub fn plot_mu_l0(stem: &Path, labels: &Labels, points: &[ErrPoint]) -> Result<(
     save(stem, SIZE, &fig)
 }
 
+/// The peak static µ after each hold of a slide–hold–slide against the hold
+/// time on a logarithmic axis, with the fit µ_s = intercept + rate · log10
+/// t_h (`fit` = (intercept, rate, rate's standard error)).
+///
+/// Errors for no points, a non-finite value, `lo > hi`, `t_h ≤ 0`, or a
+/// file that cannot be written.
+pub fn plot_healing(
+    stem: &Path,
+    labels: &Labels,
+    points: &[ErrPoint],
+    fit: Option<(f64, f64, f64)>,
+) -> Result<()> {
+    check_points(stem, "µ_s(t_h)", points, true)?;
+    let x_range = log_range(points.iter().map(|p| p.x));
+    let line = fit.map(|(c, rate, se)| {
+        let curve: Vec<(f64, f64)> = log_samples(x_range)
+            .map(|t| (t, c + rate * t.log10()))
+            .collect();
+        let legend = format!(
+            "fit: µ_s = µ_1 + r log10 t_h, r = {} ± {} (se) per decade",
+            fmt_num(rate),
+            fmt_num(se)
+        );
+        (curve, legend)
+    });
+    let y_range =
+        lin_range(err_extent(points).chain(line.iter().flat_map(|(c, _)| c.iter().map(|p| p.1))));
+    let fig = ErrFigure {
+        labels,
+        panels: vec![Panel {
+            caption: None,
+            y_label: labels.y,
+            points,
+            points_label: "peak µ of the reload after the hold",
+            line,
+            x_range,
+            y_range,
+        }],
+        log_x: true,
+    };
+    save(stem, SIZE, &fig)
+}
+
+/// A histogram of the junctions' lifetimes: `bins` of (from, to, count),
+/// widths doubling, on a logarithmic lifetime axis (a first bin from 0 is
+/// drawn from half its end).
+///
+/// Errors for no bins, a bin that is not finite or has `to ≤ from` or `to ≤
+/// 0`, or a file that cannot be written.
+pub fn plot_lifetimes(stem: &Path, labels: &Labels, bins: &[(f64, f64, u64)]) -> Result<()> {
+    if bins.is_empty() {
+        return Err(input_error(stem, "lifetimes: no bins"));
+    }
+    if let Some(b) = bins
+        .iter()
+        .find(|b| !(b.0.is_finite() && b.1.is_finite() && b.1 > b.0 && b.1 > 0.0))
+    {
+        return Err(input_error(
+            stem,
+            format!("lifetimes: bin [{}, {}) is not a bin", b.0, b.1),
+        ));
+    }
+    let bars: Vec<(f64, f64, f64)> = bins
+        .iter()
+        .map(|&(a, b, n)| (if a > 0.0 { a } else { 0.5 * b }, b, n as f64))
+        .collect();
+    let x_range = log_range(bars.iter().flat_map(|b| [b.0, b.1]));
+    let top = bars.iter().fold(0.0f64, |m, b| m.max(b.2)).max(1.0);
+    let fig = Histogram {
+        labels,
+        bars,
+        x_range,
+        y_max: 1.15 * top,
+    };
+    save(stem, SIZE, &fig)
+}
+
+struct Histogram<'a> {
+    labels: &'a Labels<'a>,
+    bars: Vec<(f64, f64, f64)>,
+    x_range: (f64, f64),
+    y_max: f64,
+}
+
+impl Figure for Histogram<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(msg)?;
+        let (x0, x1) = self.x_range;
+        let mut chart = ChartBuilder::on(root)
+            .caption(self.labels.title, caption_font())
+            .margin(20)
+            .margin_right(40)
+            .x_label_area_size(60)
+            .y_label_area_size(90)
+            .build_cartesian_2d((x0..x1).log_scale(), 0.0..self.y_max)
+            .map_err(msg)?;
+        draw_mesh(&mut chart, self.labels.x, self.labels.y, true)?;
+        draw_log_ticks(root, &mut chart, &LogTicks::new(self.x_range))?;
+        let color = PALETTE[0];
+        chart
+            .draw_series(
+                self.bars
+                    .iter()
+                    .map(|&(a, b, n)| Rectangle::new([(a, 0.0), (b, n)], color.mix(0.6).filled())),
+            )
+            .map_err(msg)?;
+        chart
+            .draw_series(
+                self.bars
+                    .iter()
+                    .map(|&(a, b, n)| Rectangle::new([(a, 0.0), (b, n)], color.stroke_width(1))),
+            )
+            .map_err(msg)?;
+        Ok(())
+    }
+}
+
 /// Something that draws itself on any plotters backend, so that the PNG and
 /// the SVG come from the same code.
 trait Figure {
@@ -509,7 +644,9 @@ fn log_samples((lo, hi): (f64, f64)) -> impl Iterator<Item = f64> {
 
 /// A short label for a number: at most 4 significant digits, exponent form
 /// outside [1e-3, 1e5).
-fn fmt_num(v: f64) -> String {
+/// A number to four significant digits (scientific beyond 1e-3 … 1e5),
+/// as the ticks and legends write it.
+pub fn fmt_num(v: f64) -> String {
     // Tick positions like 0.1 − 0.1 come out as ±1e-17: that is zero.
     if v.abs() < 1e-12 {
         return "0".into();

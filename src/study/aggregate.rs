@@ -10,6 +10,7 @@ use super::Status;
 use crate::config::sweep::RESOLUTION_KEY;
 use crate::error::{Error, Result};
 use crate::observe::fit::{self, MeanCi};
+use crate::observe::protocol::{self, ProtocolResults, RateStateFit, Trace};
 use crate::output::folder::RUNS_DIR;
 use crate::output::plot::{self, ErrPoint, Labels};
 use crate::output::{csv_error, write_atomic, write_json};
@@ -17,27 +18,135 @@ use serde::Serialize;
 use serde_json::{json, Value};
 use std::path::Path;
 
-/// The µ(t) plot of one finished run, from its timeseries.csv.
+/// The plots of one finished run, from its timeseries.csv and
+/// summary.json: µ(t); with adhesion the junction lifetimes; with a
+/// protocol µ against slip across the velocity steps with the
+/// rate-and-state fit, or µ_s against the hold time with the healing fit.
 pub fn plot_run(dir: &Path) -> Result<()> {
     let path = dir.join("timeseries.csv");
     let mut rdr = csv::Reader::from_path(&path).map_err(|e| csv_error(&path, e))?;
-    let (mut t, mut a, mut b, mut c) = (vec![], vec![], vec![], vec![]);
-    for rec in rdr.deserialize::<crate::observe::Row>() {
-        let r = rec.map_err(|e| Error::output(&path, e.to_string()))?;
-        t.push(r.t);
-        a.push(r.mu_load);
-        b.push(r.mu_normal);
-        c.push(r.mu_piston);
-    }
-    let collect = Summary::read(&dir.join("summary.json"))
-        .and_then(|s| s.params)
+    let rows = rdr
+        .deserialize::<crate::observe::Row>()
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(|e| Error::output(&path, e.to_string()))?;
+    let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
+    let col = |f: fn(&crate::observe::Row) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+    let (a, b, c) = (
+        col(|r| r.mu_load),
+        col(|r| r.mu_normal),
+        col(|r| r.mu_piston),
+    );
+    let summary = Summary::read(&dir.join("summary.json"));
+    let collect = summary
+        .as_ref()
+        .and_then(|s| s.params.as_ref())
         .map(|p| p.collect_from);
     let series = [
         ("µ = −F_x/N", &a[..]),
         ("µ = −F_x/F_y", &b[..]),
         ("µ = F_piston/N", &c[..]),
     ];
-    plot::plot_mu_t(&dir.join("mu_t"), &Labels::MU_T, &t, &series, collect)
+    plot::plot_mu_t(&dir.join("mu_t"), &Labels::MU_T, &t, &series, collect)?;
+    let Some(results) = summary.and_then(|s| s.results) else {
+        return Ok(());
+    };
+    if let Some(j) = results.junction_stats.as_ref().filter(|j| j.broken > 0) {
+        // From the first bin with a count.
+        let first = j.lifetimes.iter().position(|b| b.count > 0).unwrap_or(0);
+        let bins: Vec<(f64, f64, u64)> = j.lifetimes[first..]
+            .iter()
+            .map(|b| (b.from, b.to, b.count))
+            .collect();
+        plot::plot_lifetimes(&dir.join("lifetimes"), &Labels::LIFETIMES, &bins)?;
+    }
+    match &results.protocol {
+        Some(ProtocolResults::VelocitySteps { rate_state, .. }) => {
+            plot_velocity_steps(dir, &rows, rate_state.as_ref(), collect.unwrap_or(0.0))
+        }
+        Some(ProtocolResults::SlideHoldSlide { holds, healing, .. }) => {
+            let points: Vec<ErrPoint> = holds
+                .iter()
+                .filter_map(|h| {
+                    let y = h.mu_peak?;
+                    Some(ErrPoint {
+                        x: h.hold,
+                        y,
+                        lo: y,
+                        hi: y,
+                    })
+                })
+                .collect();
+            if points.is_empty() {
+                return Ok(());
+            }
+            let fit = healing
+                .as_ref()
+                .map(|h| (h.intercept, h.rate_per_decade, h.rate_se));
+            plot::plot_healing(&dir.join("mu_s_hold"), &Labels::HEALING, &points, fit)
+        }
+        None => Ok(()),
+    }
+}
+
+/// µ = −F_x/N against slip across the velocity steps, averaged over the
+/// fit's blocks, with the fitted law; without a fit the samples from the
+/// start of data collection.
+fn plot_velocity_steps(
+    dir: &Path,
+    rows: &[crate::observe::Row],
+    fit: Option<&RateStateFit>,
+    collect_from: f64,
+) -> Result<()> {
+    let trace = Trace {
+        t: rows.iter().map(|r| r.t).collect(),
+        slip: rows.iter().map(|r| r.x_cm).collect(),
+        mu: rows.iter().map(|r| r.mu_load).collect(),
+    };
+    let (x, measured, curve) = match fit {
+        Some(f) => {
+            let curve = protocol::rate_state_curve(f, &trace);
+            let from = trace.t.partition_point(|&t| t < f.from_t);
+            let to = trace.t.partition_point(|&t| t <= f.to_t);
+            let sub = Trace {
+                t: trace.t[from..to].to_vec(),
+                slip: trace.slip[from..to].to_vec(),
+                mu: trace.mu[from..to].to_vec(),
+            };
+            let b = sub.blocks(f.block_samples);
+            let x0 = b.slip.first().copied().unwrap_or(0.0);
+            let x: Vec<f64> = b.slip.iter().map(|s| s - x0).collect();
+            (
+                x,
+                b.mu,
+                Some(curve.iter().map(|c| c.1).collect::<Vec<f64>>()),
+            )
+        }
+        None => {
+            let from = trace.t.partition_point(|&t| t < collect_from);
+            let x0 = trace.slip.get(from).copied().unwrap_or(0.0);
+            let x = trace.slip[from..].iter().map(|s| s - x0).collect();
+            (x, trace.mu[from..].to_vec(), None)
+        }
+    };
+    if x.is_empty() {
+        return Ok(());
+    }
+    let legend = fit.map(|f| {
+        format!(
+            "rate-and-state fit: a = {}, b = {}, D_c = {} l0",
+            plot::fmt_num(f.a),
+            plot::fmt_num(f.b),
+            plot::fmt_num(f.d_c)
+        )
+    });
+    let blocks = fit.map_or("µ (samples)".to_string(), |f| {
+        format!("µ (means of {} samples)", f.block_samples)
+    });
+    let mut series: Vec<(&str, &[f64])> = vec![(blocks.as_str(), &measured[..])];
+    if let (Some(c), Some(l)) = (curve.as_ref(), legend.as_ref()) {
+        series.push((l.as_str(), &c[..]));
+    }
+    plot::plot_mu_t(&dir.join("mu_slip"), &Labels::MU_SLIP, &x, &series, None)
 }
 
 /// A run's status as summary.json spells it.
