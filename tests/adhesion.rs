@@ -239,3 +239,23 @@ fn runs_beyond_the_junction_clock_are_refused_naming_the_key() {
     let q = params(ADHESIVE);
     assert!(q.adhesion.is_some() && q.steps < 1 << 32);
 }
+
+#[test]
+fn ageing_that_outgrows_a_contact_is_warned_of() {
+    // δ_b(T) = 0.05 (1 + 5 ln(1 + T/0.001)) ≫ 0.25 l0 over the run.
+    let p = params("[adhesion]\nbreak_length = 0.05\nbeta = 5.0\ntau_c = 0.001\n");
+    assert!(
+        p.warnings
+            .iter()
+            .any(|w| w.contains("δ_b") && w.contains("adhesion.beta")),
+        "{:?}",
+        p.warnings
+    );
+    // The default test config's ageing stays far below it.
+    let q = params("[adhesion]\nbreak_length = 0.05\nbeta = 0.3\n");
+    assert!(
+        !q.warnings.iter().any(|w| w.contains("δ_b")),
+        "{:?}",
+        q.warnings
+    );
+}

@@ -69,6 +69,9 @@ const SHIPPED: &[&str] = &[
     include_str!("../configs/sweep-load.toml"),
     include_str!("../configs/sweep-resolution.toml"),
     include_str!("../configs/bench-batch.toml"),
+    include_str!("../configs/sweep-adhesion-velocity.toml"),
+    include_str!("../configs/velocity-step.toml"),
+    include_str!("../configs/slide-hold-slide.toml"),
 ];
 
 /// Every key of the schema, and some that are not.

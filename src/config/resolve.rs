@@ -453,6 +453,17 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
     p.adhesion = adhesion(cfg, &conv, p.k_sb)?;
     time_step(cfg, &conv, &mut p, &mut w)?;
     run_length(cfg, &conv, &mut p, &mut w)?;
+    if let Some(a) = p.adhesion {
+        // The oldest a junction can get is the run (MODEL §7).
+        let d = a.break_length * (1.0 + a.beta * (p.total_time / a.tau_c).ln_1p());
+        if d > 0.25 {
+            w.push(format!(
+                "a junction as old as the run would hold until stretched by δ_b = {d:.3} l0 (adhesion.break_length {} × ageing): junctions that long are bonds, not contacts, and their breaks release k_sb δ_b²/2 = {:.3e} each; lower adhesion.beta or raise adhesion.tau_c",
+                a.break_length,
+                0.5 * p.k_sb * d * d
+            ));
+        }
+    }
     sampling(cfg, &conv, &mut p)?;
     base_length(cfg, &mut p)?;
     let secs = p.reference_seconds();
