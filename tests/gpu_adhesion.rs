@@ -491,3 +491,96 @@ fn one_junction_thrown_off_breaks_at_the_predicted_extension_and_age_on_every_ba
         }
     }
 }
+
+/// A restart across backends (issue 13 item 2): the CPU twin's state and
+/// junction slots and clock, taken mid-slide with junctions held, continue
+/// on the GPU (every kernel) exactly as the twin continues, and the GPU's
+/// continue on the twin. A lost slot, clock or formation step would break
+/// a junction at another step and split the trajectories.
+#[test]
+fn junction_state_carries_a_restart_from_either_backend_to_the_other() {
+    let Some(ctx) = gpu() else { return };
+    let sys = System::new(params((16, 4), "")).unwrap();
+    let st = study::start_state(&sys);
+    let (half, batch) = (600, 100);
+    let to64 = |s: &[[f32; 4]]| -> Vec<[f64; 4]> {
+        s.iter()
+            .map(|v| [v[0] as f64, v[1] as f64, v[2] as f64, v[3] as f64])
+            .collect()
+    };
+    for (force_per_step, per_sphere_loop) in KERNELS {
+        let opts = GpuOptions {
+            force_per_step,
+            per_sphere_loop,
+            ..Default::default()
+        };
+        // The first half on the twin.
+        let mut cpu = CpuStepper::<f32>::new(&sys, &st);
+        for k0 in (0..half).step_by(batch) {
+            cpu.advance(&walls(&sys, k0, batch), false).unwrap();
+        }
+        cpu.observe(false).unwrap(); // the first half's statistics
+        let held = cpu.junctions().slots.iter().filter(|s| s.b >= 0).count();
+        assert!(
+            held > 0,
+            "no junction held at the restart: the test is void"
+        );
+        let snap = to64(cpu.state_raw());
+        let mut gpu = GpuStepper::new(ctx.clone(), &sys, &snap, opts).unwrap();
+        let what = format!("{:?}", gpu.mode());
+        gpu.set_junctions(&cpu.junctions().slots, cpu.junctions().step)
+            .unwrap();
+        let (slots, step) = gpu.junctions().unwrap();
+        assert_eq!(slots, cpu.junctions().slots, "{what}: slots as written");
+        assert_eq!(step, half as u32, "{what}: the clock as written");
+        // The second half on both, then GPU → twin for a third stretch.
+        let (mut formed, mut broken) = (0, 0);
+        for k0 in (half..2 * half).step_by(batch) {
+            let w = walls(&sys, k0, batch);
+            cpu.advance(&w, false).unwrap();
+            gpu.advance(&w, false).unwrap();
+            let (oc, og) = (cpu.observe(false).unwrap(), gpu.observe(false).unwrap());
+            same_counts(&what, &ctx, &oc.flush.junctions, &og.flush.junctions);
+            formed += oc.flush.junctions.formed;
+            broken += oc.flush.junctions.broken;
+        }
+        assert!(
+            formed > 0 && broken > 0,
+            "{what}: no junction formed ({formed}) or broke ({broken}) after the restart"
+        );
+        same_state(
+            &format!("{what}, CPU → GPU"),
+            &ctx,
+            cpu.state_raw(),
+            &gpu.state_f32().unwrap(),
+        );
+        let (slots, step) = gpu.junctions().unwrap();
+        if exact(&ctx) {
+            assert_eq!(
+                slots,
+                cpu.junctions().slots,
+                "{what}: slots after the restart"
+            );
+        }
+        assert_eq!(
+            step,
+            cpu.junctions().step,
+            "{what}: clocks after the restart"
+        );
+        let mut back = CpuStepper::<f32>::new(&sys, &to64(&gpu.state_f32().unwrap()));
+        let mut j = back.junctions().clone();
+        (j.slots, j.step) = (slots, step);
+        back.set_junctions(j);
+        for k0 in (2 * half..3 * half).step_by(batch) {
+            let w = walls(&sys, k0, batch);
+            back.advance(&w, false).unwrap();
+            gpu.advance(&w, false).unwrap();
+        }
+        same_state(
+            &format!("{what}, GPU → CPU"),
+            &ctx,
+            back.state_raw(),
+            &gpu.state_f32().unwrap(),
+        );
+    }
+}

@@ -16,6 +16,7 @@ use super::layout::StepParams;
 use super::stepper::{observation, Mode};
 use super::{bind_group, bind_layout, check, compute_pipeline, init_buffer, shaders};
 use super::{staging_buffer, storage_entry, whole, Needs, BATCH_CAP, WORKGROUP_CAP};
+use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;
@@ -533,6 +534,20 @@ impl Ensemble {
                 }
             })
             .collect())
+    }
+
+    /// System `s`'s junction slots and clock (the steps it has taken, MODEL
+    /// §7): the state a restart needs besides [`Self::state_f32`].
+    pub fn junctions(&self, s: usize) -> Result<(Vec<Slot>, u32)> {
+        Ok((self.bufs.junctions.read_slots(&self.ctx, s)?, self.steps[s]))
+    }
+
+    /// Continues system `s` from junction slots and clock saved by
+    /// [`Self::junctions`] (or the CPU twin's, which has the same layout).
+    pub fn set_junctions(&mut self, s: usize, slots: &[Slot], step: u32) -> Result<()> {
+        self.bufs.junctions.write_slots(&self.ctx, s, slots)?;
+        self.steps[s] = step;
+        Ok(())
     }
 
     /// Bytes of every buffer the ensemble holds on the device.

@@ -6,6 +6,7 @@
 //! them alone (ADHESION = false).
 
 use super::{init_buffer, staging_buffer, GpuContext};
+use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::System;
 use crate::stepper::{JunctionCounts, LIFETIME_BINS};
@@ -33,6 +34,8 @@ pub(crate) struct JunctionBuffers {
     pub constants: (bool, u32),
     /// Each system's first slot and first statistics entry.
     pub starts: Vec<(u32, u32)>,
+    /// Each system's slot count.
+    counts: Vec<u64>,
     /// (nx, slots) for the overflow message.
     nx: u32,
 }
@@ -51,9 +54,11 @@ impl JunctionBuffers {
             ));
         }
         let mut starts = Vec::with_capacity(systems.len());
+        let mut counts = Vec::with_capacity(systems.len());
         let mut total = 0u64;
         for (k, s) in systems.iter().enumerate() {
             starts.push((total as u32, (k * STATS_LEN) as u32));
+            counts.push(slots_of(s));
             total += slots_of(s);
         }
         let empty = vec![[-1i32, 0]; total.max(1) as usize];
@@ -68,6 +73,7 @@ impl JunctionBuffers {
             staging: staging_buffer(dev, "junction stats staging", stats_bytes),
             constants: (first.is_some(), first.unwrap_or(1)),
             starts,
+            counts,
             nx: systems[0].params.nx,
         })
     }
@@ -82,6 +88,51 @@ impl JunctionBuffers {
             ("ADHESION", self.constants.0 as u8 as f64),
             ("SLOTS", self.constants.1 as f64),
         ]
+    }
+
+    /// System `k`'s slots as the device holds them (after every submitted
+    /// step): for a restart, and for tests.
+    pub fn read_slots(&self, ctx: &GpuContext, k: usize) -> Result<Vec<Slot>> {
+        let n = self.counts[k];
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let staging = staging_buffer(&ctx.device, "junction slots staging", n * 8);
+        let offset = self.starts[k].0 as u64 * 8;
+        ctx.submit("read junction slots", |enc| {
+            enc.copy_buffer_to_buffer(&self.slots, offset, &staging, 0, n * 8);
+        });
+        let bytes = ctx.read_buffer(&staging, n * 8)?;
+        let raw: Vec<[i32; 2]> = bytemuck::pod_collect_to_vec(&bytes);
+        Ok(raw
+            .iter()
+            .map(|s| Slot {
+                b: s[0],
+                formed: s[1] as u32,
+            })
+            .collect())
+    }
+
+    /// Replaces system `k`'s slots (a restart); refuses a slot list of
+    /// the wrong length, naming both.
+    pub fn write_slots(&self, ctx: &GpuContext, k: usize, slots: &[Slot]) -> Result<()> {
+        let n = self.counts[k];
+        if slots.len() as u64 != n {
+            return Err(Error::Gpu(format!(
+                "{} junction slots given for a system of {n} (adhesion.slots × spheres of the contact rows)",
+                slots.len()
+            )));
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        let raw: Vec<[i32; 2]> = slots.iter().map(|s| [s.b, s.formed as i32]).collect();
+        ctx.queue.write_buffer(
+            &self.slots,
+            self.starts[k].0 as u64 * 8,
+            bytemuck::cast_slice(&raw),
+        );
+        Ok(())
     }
 
     /// Encodes the copy of every system's statistics for reading and the

@@ -13,6 +13,7 @@ use super::rebase::RebaseStage;
 use super::reduce::ReduceStage;
 use super::step::{self, StepBindings, StepStage, DEFAULT_STRIP_ROWS, MAX_STRIP_ROWS};
 use super::{check, init_buffer, staging_buffer, Needs, BATCH_CAP};
+use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::{AccTerms, Observation, SampleTerms, Stepper};
@@ -147,6 +148,31 @@ impl GpuStepper {
         match &mut self.inner {
             Inner::Small { ens, .. } => ens.state_f32(0),
             Inner::PerStep(ps) => ps.state_f32(&self.ctx),
+        }
+    }
+
+    /// The junction slots and clock (MODEL §7), laid out as the CPU twin's
+    /// `Junctions::slots` and `Junctions::step`: with the state, what a
+    /// restart needs.
+    pub fn junctions(&mut self) -> Result<(Vec<Slot>, u32)> {
+        self.flush()?;
+        match &mut self.inner {
+            Inner::Small { ens, .. } => ens.junctions(0),
+            Inner::PerStep(ps) => Ok((ps.bufs.junctions.read_slots(&self.ctx, 0)?, ps.step)),
+        }
+    }
+
+    /// Continues from junction slots and a clock saved by
+    /// [`Self::junctions`] or by the CPU twin (a restart).
+    pub fn set_junctions(&mut self, slots: &[Slot], step: u32) -> Result<()> {
+        self.flush()?;
+        match &mut self.inner {
+            Inner::Small { ens, .. } => ens.set_junctions(0, slots, step),
+            Inner::PerStep(ps) => {
+                ps.bufs.junctions.write_slots(&self.ctx, 0, slots)?;
+                ps.step = step;
+                Ok(())
+            }
         }
     }
 
