@@ -250,4 +250,10 @@ pub trait Stepper {
 
     /// The current frame offset.
     fn frame(&self) -> i64;
+
+    /// Whether the state is kept in f64 (else f32): the trajectory writes
+    /// the digits that round-trip it.
+    fn f64_state(&self) -> bool {
+        false
+    }
 }

@@ -167,16 +167,17 @@ fn trajectory_frames_are_extended_xyz() {
     let text = std::fs::read_to_string(dir.path().join("trajectory.xyz")).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let n = p.n_particles() as usize;
-    assert_eq!(lines[0], n.to_string());
+    let base = System::new(p.clone()).unwrap().base.len();
+    assert_eq!(lines[0], (n + base).to_string());
     assert!(lines[1].contains("Properties=species:S:1:pos:R:3:velo:R:3"));
     let frames = p.steps / 2000 + 1;
-    assert_eq!(lines.len() as u64, frames * (n as u64 + 2));
+    assert_eq!(lines.len() as u64, frames * ((n + base) as u64 + 2));
     let first: Vec<f64> = lines[2]
         .split_whitespace()
         .skip(1)
         .map(|v| v.parse().unwrap())
         .collect();
-    assert_eq!(first.len(), 6);
+    assert_eq!(first.len(), 8);
 }
 
 #[test]

@@ -302,6 +302,10 @@ impl<T: Real> Stepper for CpuStepper<T> {
         format!("cpu ({} reference)", T::NAME)
     }
 
+    fn f64_state(&self) -> bool {
+        std::mem::size_of::<T>() == 8
+    }
+
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         for (k, &w) in walls.iter().enumerate() {
             self.step_once(w, sample && k == 0);

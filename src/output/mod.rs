@@ -46,37 +46,89 @@ impl TimeseriesWriter {
     }
 }
 
-/// Writes a trajectory in extended XYZ: one frame per call, species S for
-/// slider spheres, positions in l0 (x from the base's origin), the stored
-/// velocities, and the time in the comment line.
+/// Writes a trajectory in extended XYZ: one frame per call, the slider's
+/// spheres (species `slider`, `kind` 0) then the fixed base's (species
+/// `base`, `kind` 1), positions in l0 (x from the base's origin, z = 0.0),
+/// velocities at the frame's time (the caller's), and the time in the
+/// comment line. `Z` is 0 for every sphere, so ASE reads them as dummy
+/// atoms (its species must be elements) and keeps `kind`; OVITO takes the
+/// species as the particle types. Numbers have the digits that round-trip
+/// the run's precision ([`real`]).
 pub struct XyzWriter {
     path: PathBuf,
     w: BufWriter<File>,
     nx: usize,
+    /// The base spheres' (x, z), written into every frame.
+    base: Vec<(f64, f64)>,
+}
+
+/// `v` with the fewest digits that read back as the same number of the
+/// run's precision (f32: ≤ 9 significant digits, f64: ≤ 17), in plain
+/// notation unless it is very small or very large.
+pub fn real(v: f64, f64_state: bool) -> String {
+    let a = v.abs();
+    let plain = v == 0.0 || (1e-4..1e15).contains(&a);
+    match (f64_state, plain) {
+        (true, true) => format!("{v}"),
+        (true, false) => format!("{v:e}"),
+        (false, true) => format!("{}", v as f32),
+        (false, false) => format!("{:e}", v as f32),
+    }
 }
 
 impl XyzWriter {
-    pub fn create(path: &Path, nx: usize) -> Result<Self> {
+    /// A trajectory of a slider `nx` wide over `base` (the spheres j_min …).
+    pub fn create(path: &Path, nx: usize, base: &crate::model::Base) -> Result<Self> {
         let f = File::create(path).map_err(|e| Error::write(path, e))?;
+        let base = (0..base.len())
+            .map(|b| ((base.j_min + b as i64) as f64 + base.dx[b], base.z[b]))
+            .collect();
         Ok(XyzWriter {
             path: path.to_path_buf(),
             w: BufWriter::new(f),
             nx,
+            base,
         })
     }
 
-    pub fn frame(&mut self, t: f64, frame: i64, state: &[ParticleState]) -> Result<()> {
-        let n = state.len();
+    /// Frame at time `t`: `state` in frame `frame`, its velocities at t,
+    /// kept in f64 (`f64_state`) or f32. Slider x is frame + col + ux, exact
+    /// in f64, so it is written with f64's digits in either precision.
+    pub fn frame(
+        &mut self,
+        t: f64,
+        frame: i64,
+        state: &[ParticleState],
+        f64_state: bool,
+    ) -> Result<()> {
+        let n = state.len() + self.base.len();
         let mut s = String::with_capacity(64 * (n + 2));
         use std::fmt::Write as _;
         let _ = writeln!(s, "{n}");
         let _ = writeln!(
             s,
-            "Properties=species:S:1:pos:R:3:velo:R:3 Time={t:.9} pbc=\"F F F\""
+            "Properties=species:S:1:pos:R:3:velo:R:3:Z:I:1:kind:I:1 Time={} pbc=\"F F F\"",
+            real(t, true)
         );
+        let r = |v: f64| real(v, f64_state);
         for (i, p) in state.iter().enumerate() {
             let x = frame as f64 + (i % self.nx) as f64 + p[0];
-            let _ = writeln!(s, "S {x:.7} {:.7} 0 {:.7} {:.7} 0", p[1], p[2], p[3]);
+            let _ = writeln!(
+                s,
+                "slider {} {} 0.0 {} {} 0.0 0 0",
+                real(x, true),
+                r(p[1]),
+                r(p[2]),
+                r(p[3])
+            );
+        }
+        for &(x, z) in &self.base {
+            let _ = writeln!(
+                s,
+                "base {} {} 0.0 0.0 0.0 0.0 0 1",
+                real(x, true),
+                real(z, true)
+            );
         }
         self.w
             .write_all(s.as_bytes())

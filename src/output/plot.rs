@@ -11,8 +11,8 @@
 //! carry the non-dimensional units of MODEL §3 (l0, the unit of length
 //! itself, in metres).
 //!
-//! Error bars are drawn from [`ErrPoint::lo`] to [`ErrPoint::hi`], meant to be
-//! the 95% interval (e.g. [`crate::observe::fit::MeanCi::ci95`]).
+//! Error bars are drawn from [`ErrPoint::lo`] to [`ErrPoint::hi`]: the sweeps
+//! give mean ± one standard error, and the legends say so.
 //!
 //! Degenerate input: no data is an [`Error::Output`] naming the stem; a single
 //! point, or values that are all equal, still draw, with the axis range padded
@@ -61,8 +61,8 @@ const BOLD_GRID: RGBColor = RGBColor(205, 205, 205);
 /// Consecutive (x, y) points joined by a line.
 type Polyline = Vec<(f64, f64)>;
 
-/// A measured point with the ends of its error bar (absolute values of y,
-/// normally the 95% confidence interval).
+/// A measured point with the ends of its error bar (absolute values of y;
+/// the sweeps give mean ± one standard error).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ErrPoint {
     pub x: f64,
@@ -215,7 +215,7 @@ pub fn plot_mu_v(
             caption: None,
             y_label: labels.y,
             points,
-            points_label: "mean ± 95% CI",
+            points_label: "mean ± standard error",
             line,
             x_range,
             y_range,
@@ -286,7 +286,7 @@ pub fn plot_load(
             caption: Some(caption),
             y_label,
             points,
-            points_label: "mean ± 95% CI",
+            points_label: "mean ± standard error",
             line,
             x_range,
             y_range,
@@ -319,7 +319,7 @@ pub fn plot_mu_l0(stem: &Path, labels: &Labels, points: &[ErrPoint]) -> Result<(
             caption: None,
             y_label: labels.y,
             points,
-            points_label: "mean ± 95% CI",
+            points_label: "mean ± standard error",
             line: None,
             x_range: log_range(points.iter().map(|p| p.x)),
             y_range: lin_range(err_extent(points)),

@@ -258,18 +258,18 @@ impl PointStats {
             .unwrap_or(0.0)
     }
 
-    /// A plotted point of a statistic at x: the 95 % interval where there
-    /// is one, else ± 2 standard errors.
+    /// A plotted point of a statistic at x: mean ± one standard error
+    /// (issue 12: a 95 % interval of two replicas, t = 12.7, dwarfs the
+    /// trend; sweep.json keeps the intervals).
     fn point(&self, x: f64, m: Option<&MeanCi>, is_mu_d: bool) -> Option<ErrPoint> {
         let y = m?.mean;
-        let (lo, hi) = match m?.ci95 {
-            Some([l, h]) => (l, h),
-            None => (
-                y - 2.0 * self.err(m, is_mu_d),
-                y + 2.0 * self.err(m, is_mu_d),
-            ),
-        };
-        Some(ErrPoint { x, y, lo, hi })
+        let e = self.err(m, is_mu_d);
+        Some(ErrPoint {
+            x,
+            y,
+            lo: y - e,
+            hi: y + e,
+        })
     }
 }
 

@@ -292,9 +292,11 @@ impl<'a> RunMachine<'a> {
             None => None,
         };
         let xyz = match (&opts.out_dir, p.trajectory_every) {
-            (Some(d), te) if te > 0 => {
-                Some(XyzWriter::create(&d.join("trajectory.xyz"), p.nx as usize)?)
-            }
+            (Some(d), te) if te > 0 => Some(XyzWriter::create(
+                &d.join("trajectory.xyz"),
+                p.nx as usize,
+                &system.base,
+            )?),
             _ => None,
         };
         let m = RunMachine {
@@ -357,10 +359,21 @@ impl<'a> RunMachine<'a> {
         })
     }
 
-    /// Writes the trajectory frame due before the pending batch.
-    pub fn write_frame(&mut self, frame: i64, state: &[crate::model::ParticleState]) -> Result<()> {
+    /// Writes the trajectory frame due before the pending batch: `state`
+    /// in frame `frame`, its velocities at the frame's time (see [`run`]).
+    pub fn write_frame(
+        &mut self,
+        frame: i64,
+        state: &[crate::model::ParticleState],
+        f64_state: bool,
+    ) -> Result<()> {
         if let Some(w) = self.xyz.as_mut() {
-            w.frame(self.k as f64 * self.system.params.dt, frame, state)?;
+            w.frame(
+                self.k as f64 * self.system.params.dt,
+                frame,
+                state,
+                f64_state,
+            )?;
         }
         Ok(())
     }
@@ -469,13 +482,32 @@ impl<'a> RunMachine<'a> {
 /// [`start_state`] in frame 0.
 pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Result<RunOutcome> {
     let mut m = RunMachine::new(system, opts, stepper.describe())?;
+    let verlet = system.params.scheme == Scheme::VelocityVerlet;
     let result: Result<()> = (|| {
         while let Some(b) = m.next(stepper.frame()) {
-            if b.trajectory {
-                let st = stepper.read_state()?;
-                m.write_frame(stepper.frame(), &st)?;
+            if b.trajectory && verlet && !b.walls.is_empty() {
+                // Velocity Verlet keeps v(t − dt/2) (MODEL §5); the frame's
+                // v(t) is the mean of it and the v(t + dt/2) the batch's
+                // first step computes from the forces at t, as the kinetic
+                // energy of timeseries.csv is.
+                let mut st = stepper.read_state()?;
+                stepper.advance(&b.walls[..1], b.sample)?;
+                let next = stepper.read_state()?;
+                for (s, n) in st.iter_mut().zip(&next) {
+                    s[2] = 0.5 * (s[2] + n[2]);
+                    s[3] = 0.5 * (s[3] + n[3]);
+                }
+                m.write_frame(stepper.frame(), &st, stepper.f64_state())?;
+                if b.walls.len() > 1 {
+                    stepper.advance(&b.walls[1..], false)?;
+                }
+            } else {
+                if b.trajectory {
+                    let st = stepper.read_state()?;
+                    m.write_frame(stepper.frame(), &st, stepper.f64_state())?;
+                }
+                stepper.advance(&b.walls, b.sample)?;
             }
-            stepper.advance(&b.walls, b.sample)?;
             let obs = stepper.observe(b.sample)?;
             if let Some(shift) = m.complete(&obs, stepper.frame())? {
                 stepper.rebase(shift)?;
