@@ -49,6 +49,9 @@ pub enum Error {
     /// Writing a CSV/JSON output failed, or an output folder cannot be used.
     #[error("output {path}: {message}")]
     Output { path: PathBuf, message: String },
+    /// A validation check could not be evaluated (not: it failed).
+    #[error("validate: {0}")]
+    Validation(String),
 }
 
 /// What to do about the common I/O failures, appended to their message.

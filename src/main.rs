@@ -231,6 +231,16 @@ enum Cmd {
     },
     /// Redraw the plots of a run folder or a sweep folder from its files.
     Plot { dir: PathBuf },
+    /// Run the validation checks (docs/VALIDATION.md) on the CPU reference
+    /// and write their report and figures; exit status 3 when one fails.
+    Validate {
+        /// The CI set (a few minutes here) instead of the full report.
+        #[arg(long)]
+        quick: bool,
+        /// Where `report.md` and `figures/` go.
+        #[arg(long, default_value = "docs/validation")]
+        out: PathBuf,
+    },
     /// List every GPU adapter wgpu can see, with the limits that matter.
     Adapters,
     /// Measure particle-steps per second of the CPU reference and a GPU.
@@ -304,6 +314,16 @@ fn print_check(p: &Params) {
         p.ny,
         p.n_particles()
     );
+    if let Ok(sys) = System::new(p.clone()) {
+        let gap = sys.initial_gap();
+        println!(
+            "bottom row        starts at x = col + {}, y = {:.6} l0: {} {:.3e} l0 from the nearest base sphere",
+            p.offset.unwrap_or(0.0),
+            sys.initial_height(),
+            if gap >= -1e-12 { "gap" } else { "overlap" },
+            gap.abs()
+        );
+    }
     println!("k1, k2            {:.6e}, {:.6e}   [m0/t0²]", p.k1, p.k2);
     println!(
         "q, η1, η2         {}, {:.6e}, {:.6e}   [m0/t0]",
@@ -515,8 +535,13 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         .into_iter()
         .filter(|s| plotted && out.join(format!("{s}.png")).exists())
         .collect();
+    let xyz = if out.join("trajectory.xyz").exists() {
+        ", trajectory.xyz"
+    } else {
+        ""
+    };
     println!(
-        "written           {}/summary.json, timeseries.csv{}",
+        "written           {}/summary.json, timeseries.csv{xyz}{}",
         out.display(),
         plots
             .iter()
@@ -751,6 +776,30 @@ fn check_cmd(config: &Path, set: &[String]) -> anyhow::Result<ExitCode> {
     memory_check(&p)
 }
 
+/// `validate`: the checks of docs/VALIDATION.md, their report; status 3
+/// when one fails.
+fn validate_cmd(quick: bool, out: &Path) -> anyhow::Result<ExitCode> {
+    let started = std::time::Instant::now();
+    let checks = study::validate::validate(&study::validate::ValidateOptions {
+        quick,
+        out: out.to_path_buf(),
+        verbose: true,
+    })?;
+    let failed = checks.iter().filter(|c| !c.pass).count();
+    println!(
+        "validate: {} of {} checks hold in {:.1} s; report {}/report.md",
+        checks.len() - failed,
+        checks.len(),
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    if failed > 0 {
+        eprintln!("{failed} check(s) FAIL: see the report");
+        return Ok(ExitCode::from(3));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Prints the memory and wall-time estimates of one run; fails (as `run`
 /// would) when the memory is not there.
 fn memory_check(p: &Params) -> anyhow::Result<ExitCode> {
@@ -982,6 +1031,7 @@ fn dispatch(cmd: Cmd) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        Cmd::Validate { quick, out } => validate_cmd(quick, &out),
         Cmd::Plot { dir } => {
             if dir.join("sweep_plan.json").exists() {
                 aggregate(&dir)?;

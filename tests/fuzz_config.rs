@@ -72,6 +72,8 @@ const SHIPPED: &[&str] = &[
     include_str!("../configs/sweep-adhesion-velocity.toml"),
     include_str!("../configs/velocity-step.toml"),
     include_str!("../configs/slide-hold-slide.toml"),
+    include_str!("../configs/validation/geometric-flat.toml"),
+    include_str!("../configs/validation/contact-area-sine.toml"),
 ];
 
 /// Every key of the schema, and some that are not.
@@ -79,6 +81,7 @@ const KEYS: &[&str] = &[
     "units",
     "slider.x",
     "slider.y",
+    "slider.offset",
     "material.k1",
     "material.e",
     "material.rho",

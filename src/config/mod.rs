@@ -74,6 +74,12 @@ pub struct SliderCfg {
     pub x: u32,
     /// Number of rows Y. Required, ≥ 1.
     pub y: u32,
+    /// [ext] Shift of the slider (and of the piston's start) along x
+    /// against the base lattice [l0 | m], 0 ≤ offset < 1 l0; with it the
+    /// slider starts at the lowest height at which its bottom row touches
+    /// the base.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<f64>,
 }
 
 /// The slider's material (MODEL §2, §3): either `k1` (reduced units) or the

@@ -166,6 +166,11 @@ pub struct Params {
     /// Junction adhesion and ageing (MODEL §7); absent without it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub adhesion: Option<AdhesionParams>,
+    /// The slider's shift along x against the base [l0] (`slider.offset`
+    /// [ext]), the piston's start shifted with it; absent: 0, starting one
+    /// diameter above the highest base sphere (MODEL §1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<f64>,
     /// The piston protocol after the ramp (MODEL §4 [ext]); absent for the
     /// ramp and constant velocity alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -451,6 +456,19 @@ pub fn resolve(cfg: &Config, config_dir: Option<&Path>) -> Result<Params> {
     }
     p.base.topography = topography(&cfg.base.topography, &conv, config_dir, &mut w)?;
     p.adhesion = adhesion(cfg, &conv, p.k_sb)?;
+    p.offset = conv.get("slider.offset", cfg.slider.offset, None, Scales::length)?;
+    if let Some(o) = p.offset {
+        if !(0.0..1.0).contains(&o) {
+            return Err(Error::config(
+                "slider.offset",
+                o,
+                "[0, 1) l0",
+                "a shift by whole diameters is another stretch of the same base: give the fraction of l0 (0.5: the bottom row starts in the gaps of an aligned base)",
+            ));
+        }
+        // The piston keeps its place against the trailing edge (MODEL §1).
+        p.x_p_init += o;
+    }
     time_step(cfg, &conv, &mut p, &mut w)?;
     run_length(cfg, &conv, &mut p, &mut w)?;
     if let Some(a) = p.adhesion {
@@ -558,6 +576,7 @@ fn lattice(cfg: &Config, (nx, ny): (u32, u32), k1: f64, scales: Option<Scales>) 
         trajectory_every: 0,
         base,
         adhesion: None,
+        offset: None,
         protocol: None,
         scales,
         warnings: Vec::new(),

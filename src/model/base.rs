@@ -155,6 +155,18 @@ impl Base {
         self.j_min + self.len() as i64
     }
 
+    /// The base spheres (x, z) that can lie within l0 of x: j = ⌊x⌋ − 1 …
+    /// ⌊x⌋ + 2, as the steppers' contact search (|δx_j| < 0.5).
+    pub fn near(&self, x: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let j0 = x.floor() as i64 - 1;
+        (j0..j0 + 4)
+            .filter(|&j| j >= self.j_min && j < self.j_end())
+            .map(|j| {
+                let b = (j - self.j_min) as usize;
+                (j as f64 + self.dx[b], self.z[b])
+            })
+    }
+
     /// Highest base sphere centre.
     pub fn max_height(&self) -> f64 {
         self.z.iter().copied().fold(f64::NEG_INFINITY, f64::max)

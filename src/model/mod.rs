@@ -39,9 +39,44 @@ impl System {
     }
 
     /// Height of the bottom row's centres at t = 0: one diameter above the
-    /// highest base sphere, so nothing overlaps (MODEL §1).
+    /// highest base sphere, so nothing overlaps (MODEL §1); with
+    /// `slider.offset` [ext] the lowest height at which the bottom row
+    /// touches the base without overlap (√(1 − ¼) = 0.866 in the gaps of an
+    /// aligned flat base).
     pub fn initial_height(&self) -> f64 {
-        self.base.max_height() + 1.0
+        let Some(offset) = self.params.offset else {
+            return self.base.max_height() + 1.0;
+        };
+        let mut y = f64::NEG_INFINITY;
+        for col in 0..self.params.nx {
+            let x = col as f64 + offset;
+            for (bx, bz) in self.base.near(x) {
+                let d = bx - x;
+                if d.abs() < 1.0 {
+                    y = y.max(bz + (1.0 - d * d).sqrt());
+                }
+            }
+        }
+        if y.is_finite() {
+            y
+        } else {
+            self.base.max_height() + 1.0
+        }
+    }
+
+    /// The bottom row's smallest distance to a base sphere minus l0 at
+    /// t = 0: > 0 a gap, 0 touching, < 0 an overlap (`check` prints it).
+    pub fn initial_gap(&self) -> f64 {
+        let y = self.initial_height();
+        let offset = self.params.offset.unwrap_or(0.0);
+        let mut gap = f64::INFINITY;
+        for col in 0..self.params.nx {
+            let x = col as f64 + offset;
+            for (bx, bz) in self.base.near(x) {
+                gap = gap.min(((bx - x).powi(2) + (bz - y).powi(2)).sqrt() - 1.0);
+            }
+        }
+        gap
     }
 
     /// Index of sphere (col, row): rows are stored bottom first.
@@ -50,14 +85,15 @@ impl System {
     }
 
     /// The slider at rest and undeformed, trailing edge at x = 0 (the piston
-    /// wall x_p + x_p0 = 0 just touching it), frame 0 (MODEL §1).
+    /// wall x_p + x_p0 = 0 just touching it), or at x = `slider.offset`
+    /// (the piston's start shifted with it), frame 0 (MODEL §1).
     pub fn initial_state(&self) -> Vec<ParticleState> {
         let y0 = self.initial_height();
         let (nx, ny) = (self.params.nx, self.params.ny);
         let mut s = Vec::with_capacity(nx as usize * ny as usize);
         for row in 0..ny {
             for _col in 0..nx {
-                s.push([0.0, y0 + row as f64, 0.0, 0.0]);
+                s.push([self.params.offset.unwrap_or(0.0), y0 + row as f64, 0.0, 0.0]);
             }
         }
         s

@@ -8,6 +8,7 @@ mod run;
 pub mod summary;
 pub mod sweep;
 pub mod sweep_exec;
+pub mod validate;
 
 pub use run::{
     balance_threshold, run, run_warnings, start_state, Batch, Progress, RunMachine, RunOptions,

@@ -1,0 +1,664 @@
+//! `slidefric-gpu validate` (issue 12): the checks a physicist would do by
+//! hand, run from the shipped configs in `configs/validation/` on the CPU
+//! reference, each against a derivation (docs/VALIDATION.md) or a
+//! conservation law, with its tolerance and the figure obtained. Writes a
+//! Markdown report and its figures; a failed check is a failed command.
+//!
+//! The checks: geometric friction of an aligned flat base against the
+//! quasi-static µ(u) = u/√(1 − u²) (MODEL §6 "flat"), its static peak and
+//! period, and how jitter lowers it; the junction count A_r(N) on a sine
+//! base against the rigid-slider derivation; the energy balance and the
+//! dissipation of steady sliding on both schemes (MODEL §5, §8); the
+//! non-symplectic drift of the thesis's stepper on an undamped slider;
+//! µ_d against dt.
+
+use super::run::{self as driver, RunOptions, RunOutcome};
+use crate::config::{resolve, Config, Params, Scheme};
+use crate::cpu::CpuStepper;
+use crate::error::{Error, Result};
+use crate::model::System;
+use crate::output::plot::{self, Labels};
+use crate::output::write_atomic;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// The shipped configs the checks start from.
+pub const GEOMETRIC_FLAT: &str = include_str!("../../configs/validation/geometric-flat.toml");
+pub const CONTACT_AREA_SINE: &str = include_str!("../../configs/validation/contact-area-sine.toml");
+pub const DEFAULT: &str = include_str!("../../configs/default.toml");
+
+/// One check: what it compares, the figure obtained, the tolerance, and
+/// whether it held.
+#[derive(Debug, Clone)]
+pub struct Check {
+    pub id: &'static str,
+    pub what: String,
+    pub obtained: String,
+    pub tolerance: String,
+    pub pass: bool,
+}
+
+/// What `validate` does.
+#[derive(Debug, Clone)]
+pub struct ValidateOptions {
+    /// The CI set (a few minutes here) instead of the full report.
+    pub quick: bool,
+    /// Where the report (`report.md`) and its figures (`figures/`) go.
+    pub out: PathBuf,
+    /// Print each check as it finishes.
+    pub verbose: bool,
+}
+
+/// A report in the making: checks, Markdown sections, figures.
+struct Report {
+    checks: Vec<Check>,
+    md: String,
+    figures: PathBuf,
+    verbose: bool,
+}
+
+impl Report {
+    fn check(
+        &mut self,
+        id: &'static str,
+        what: &str,
+        obtained: String,
+        tolerance: &str,
+        pass: bool,
+    ) {
+        if self.verbose {
+            println!(
+                "{:<5} {id:<28} {obtained}  (tolerance {tolerance})",
+                if pass { "ok" } else { "FAIL" }
+            );
+        }
+        self.checks.push(Check {
+            id,
+            what: what.to_string(),
+            obtained,
+            tolerance: tolerance.to_string(),
+            pass,
+        });
+    }
+
+    fn figure(&self, name: &str) -> PathBuf {
+        self.figures.join(name)
+    }
+}
+
+/// Runs every check; writes `out/report.md` and `out/figures/*`. Returns
+/// the checks (the caller fails when one failed).
+pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
+    let figures = o.out.join("figures");
+    std::fs::create_dir_all(&figures).map_err(|e| Error::write(&figures, e))?;
+    let mut r = Report {
+        checks: Vec::new(),
+        md: String::new(),
+        figures,
+        verbose: o.verbose,
+    };
+    geometric(&mut r, o.quick)?;
+    contact_area(&mut r, o.quick)?;
+    energy(&mut r, o.quick)?;
+    drift(&mut r, o.quick)?;
+    dt_convergence(&mut r, o.quick)?;
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "# Validation report\n\nWritten by `slidefric-gpu validate{}` (slidefric-gpu {}); the derivations are in [VALIDATION.md](../VALIDATION.md). CPU reference, f64.\n",
+        if o.quick { " --quick" } else { "" },
+        env!("CARGO_PKG_VERSION")
+    );
+    let failed = r.checks.iter().filter(|c| !c.pass).count();
+    let _ = writeln!(
+        text,
+        "**{} of {} checks hold{}.**\n\n| check | what | obtained | tolerance | |\n|---|---|---|---|---|",
+        r.checks.len() - failed,
+        r.checks.len(),
+        if failed > 0 { "; the others FAIL" } else { "" }
+    );
+    for c in &r.checks {
+        let _ = writeln!(
+            text,
+            "| `{}` | {} | {} | {} | {} |",
+            c.id,
+            c.what,
+            c.obtained,
+            c.tolerance,
+            if c.pass { "ok" } else { "**FAIL**" }
+        );
+    }
+    text.push('\n');
+    text.push_str(&r.md);
+    write_atomic(&o.out.join("report.md"), text.as_bytes())?;
+    Ok(r.checks)
+}
+
+/// A shipped config with overrides, resolved.
+fn params(text: &str, name: &str, sets: &[String]) -> Result<Params> {
+    let cfg = Config::from_text_with_overrides(text, name, sets)?;
+    resolve(&cfg, None)
+}
+
+fn sets(s: &[&str]) -> Vec<String> {
+    s.iter().map(|s| s.to_string()).collect()
+}
+
+/// A whole run on the CPU reference, no files.
+fn run(p: Params) -> Result<RunOutcome> {
+    let sys = System::new(p)?;
+    let st = driver::start_state(&sys);
+    let mut s = CpuStepper::<f64>::new(&sys, &st);
+    driver::run(&sys, &mut s, &RunOptions::default())
+}
+
+/// The quasi-static force ratio of a sphere climbing a base sphere whose
+/// centre is `u` l0 ahead of its own: u / √(1 − u²) (docs/VALIDATION.md §1).
+pub fn climb_mu(u: f64) -> f64 {
+    u / (1.0 - u * u).sqrt()
+}
+
+/// §1: geometric friction of an aligned flat base.
+fn geometric(r: &mut Report, quick: bool) -> Result<()> {
+    let p = params(GEOMETRIC_FLAT, "geometric-flat", &[])?;
+    let (nx, v) = (p.nx as f64, p.v);
+    let o = run(p)?;
+    // The bottom row's phase: x_cm − (X − 1)/2 = the mean ux (a stiff
+    // slider), the base spheres at integers; u to the sphere ahead.
+    let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
+    let u: Vec<f64> = ux.iter().map(|x| x.ceil() - x).collect();
+    let climbing = |k: usize| {
+        let w = &o.rows[k];
+        (0.02..0.48).contains(&u[k]) && (w.v_cm - v).abs() < 0.1 * v
+    };
+    let mut worst: f64 = 0.0;
+    let mut n = 0;
+    for (k, (w, &uk)) in o.rows.iter().zip(&u).enumerate() {
+        if climbing(k) {
+            worst = worst.max((w.mu_load - climb_mu(uk)).abs());
+            n += 1;
+        }
+    }
+    r.check(
+        "geometric.curve",
+        "flat aligned base: µ(u) while climbing vs u/√(1 − u²)",
+        format!("max |Δµ| = {worst:.2e} over {n} samples"),
+        "5e-3",
+        n > 100 && worst < 5e-3,
+    );
+    let peak = static_mu(&o.rows);
+    let mu_s = 1.0 / 3f64.sqrt();
+    let rel = peak / mu_s - 1.0;
+    r.check(
+        "geometric.peak",
+        "static µ of the aligned flat base vs 1/√3 = 0.5774",
+        format!("{peak:.4} ({:+.2} %)", 100.0 * rel),
+        "2 %",
+        rel.abs() < 0.02,
+    );
+    // Period: the climbs start (u falls through 0.45) one l0 apart.
+    let starts: Vec<f64> = (1..o.rows.len())
+        .filter(|&k| climbing(k) && u[k] < 0.45 && u[k - 1] >= 0.45)
+        .map(|k| ux[k])
+        .collect();
+    let gaps: Vec<f64> = starts.windows(2).map(|w| w[1] - w[0]).collect();
+    let worst_gap = gaps.iter().map(|g| (g - 1.0).abs()).fold(0.0, f64::max);
+    r.check(
+        "geometric.period",
+        "period of µ(x) on the aligned flat base vs l0",
+        format!("{} climbs, spacing 1 ± {worst_gap:.1e} l0", starts.len()),
+        "1e-2 l0",
+        !gaps.is_empty() && worst_gap < 1e-2,
+    );
+    let derived: Vec<f64> = (0..o.rows.len())
+        .map(|k| {
+            if climbing(k) {
+                climb_mu(u[k])
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    let sim: Vec<f64> = o.rows.iter().map(|w| w.mu_load).collect();
+    // The drop into each gap is an impact (µ up to ~10); clip the plot.
+    let clipped: Vec<f64> = sim.iter().map(|m| m.clamp(-1.0, 1.0)).collect();
+    plot::plot_mu_t(
+        &r.figure("geometric_flat"),
+        &Labels::new(
+            "Geometric friction, aligned flat base",
+            "bottom row position ux [l0] (base spheres at integers)",
+            "µ = −F_x^base / N [-]",
+        ),
+        &ux,
+        &[
+            ("simulated (clipped to ±1)", &clipped),
+            ("derived u/√(1 − u²) while climbing", &derived),
+        ],
+        None,
+    )?;
+    // Jitter: an incommensurate base, the static µ (peak over the run).
+    let jitters: &[f64] = if quick {
+        &[0.2]
+    } else {
+        &[0.05, 0.1, 0.2, 0.3, 0.45]
+    };
+    let mut rows = String::new();
+    let mut lowered = true;
+    for &j in jitters {
+        let p = params(
+            GEOMETRIC_FLAT,
+            "geometric-flat",
+            &[format!("base.jitter={j}")],
+        )?;
+        let o = run(p)?;
+        let peak_j = static_mu(&o.rows);
+        let mean = o.results.mu_load.mean.unwrap_or(f64::NAN);
+        let _ = writeln!(rows, "| {j} | {peak_j:.4} | {mean:.4} |");
+        lowered &= peak_j < peak;
+    }
+    r.check(
+        "geometric.jitter",
+        "jitter (an incommensurate base) lowers the static µ",
+        format!("aligned {peak:.4}; jitter {jitters:?}: see table"),
+        "every jittered µ_s < aligned",
+        lowered,
+    );
+    let _ = write!(
+        r.md,
+        "## 1. Geometric friction of a flat base\n\n`configs/validation/geometric-flat.toml`: a 16 × 4 slider, k1 = 10⁴, pushed at v = 0.005 by a piston as stiff as the lattice, its bottom row starting in the gaps (`slider.offset = 0.5`), load g = −0.1.\n\n![µ against position](figures/geometric_flat.png)\n\nStatic µ (the peak of −F_x/N before the slider has moved 0.3 l0) and the mean µ over the collection phase, against the base's jitter (same config, `base.jitter` set):\n\n| jitter | static µ | mean µ |\n|---|---|---|\n| 0 | {peak:.4} | {:.4} |\n{rows}\n",
+        o.results.mu_load.mean.unwrap_or(f64::NAN)
+    );
+    Ok(())
+}
+
+/// The static µ of a run: the peak of −F_x/N before the slider has moved
+/// 0.3 l0 from its start (what the piston must overcome to set it sliding).
+fn static_mu(rows: &[crate::observe::Row]) -> f64 {
+    let x0 = rows[0].x_cm;
+    rows.iter()
+        .take_while(|w| w.x_cm - x0 < 0.3)
+        .map(|w| w.mu_load)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The bottom row's neighbourhoods: per sphere, the (dx, z) of the base
+/// spheres within reach.
+fn bottom_row(sys: &System) -> Vec<Vec<(f64, f64)>> {
+    let offset = sys.params.offset.unwrap_or(0.0);
+    (0..sys.params.nx)
+        .map(|c| {
+            let x = c as f64 + offset;
+            sys.base.near(x).map(|(bx, bz)| (bx - x, bz)).collect()
+        })
+        .collect()
+}
+
+/// The upward force of the base's contacts on a rigid slider whose bottom
+/// row is at height `y` (x = col + offset), contacts of stiffness k_sb
+/// (MODEL §2).
+pub fn rigid_load(sys: &System, y: f64) -> f64 {
+    let mut f = 0.0;
+    for s in bottom_row(sys) {
+        for (dx, bz) in s {
+            let dy = y - bz;
+            let d = (dx * dx + dy * dy).sqrt();
+            if d < 1.0 {
+                f += sys.params.k_sb * (1.0 - d) * dy / d;
+            }
+        }
+    }
+    f
+}
+
+/// The junction count and contact fraction of a rigid slider pressed down
+/// by `load` (docs/VALIDATION.md §2): the height where [`rigid_load`]
+/// carries the load, by bisection, and the contacts there.
+pub fn rigid_contacts(sys: &System, load: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (sys.base.max_height(), sys.base.max_height() + 1.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if rigid_load(sys, mid) > load {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let y = 0.5 * (lo + hi);
+    let (mut junctions, mut touching) = (0.0, 0.0);
+    for s in bottom_row(sys) {
+        let n = s
+            .iter()
+            .filter(|&&(dx, bz)| (dx * dx + (y - bz).powi(2)).sqrt() < 1.0)
+            .count();
+        junctions += n as f64;
+        touching += f64::from(n > 0);
+    }
+    (junctions, touching / sys.params.nx as f64)
+}
+
+/// §2: A_r(N) on a sine base against the rigid slider.
+fn contact_area(r: &mut Report, quick: bool) -> Result<()> {
+    let base = params(CONTACT_AREA_SINE, "contact-area-sine", &[])?;
+    let sys = System::new(base.clone())?;
+    // The steps: the rigid row sunk by A and by 2A below touching the
+    // spheres at A (docs/VALIDATION.md §2).
+    let a = 0.05;
+    let touch = a + 0.75f64.sqrt();
+    let (n1, n2) = (
+        rigid_load(&sys, touch - a),
+        rigid_load(&sys, touch - 2.0 * a),
+    );
+    let loads: Vec<f64> = if quick {
+        vec![0.5 * n1, 2.0 * n1, 2.0 * n2]
+    } else {
+        vec![
+            0.3 * n1,
+            0.6 * n1,
+            1.4 * n1,
+            2.0 * n1,
+            0.7 * n2,
+            1.4 * n2,
+            2.0 * n2,
+            3.0 * n2,
+        ]
+    };
+    let mut table = String::new();
+    let (mut worst_j, mut worst_f) = (0.0f64, 0.0f64);
+    let mut sim_points = Vec::new();
+    for &n in &loads {
+        // N = −m X Y g (MODEL §2).
+        let g = -n / (base.nx as f64 * base.ny as f64);
+        let p = params(
+            CONTACT_AREA_SINE,
+            "contact-area-sine",
+            &[format!("load.g={g}")],
+        )?;
+        let o = run(p)?;
+        let j = o.results.junctions.mean.unwrap_or(f64::NAN);
+        let f = o.results.contact_fraction.mean.unwrap_or(f64::NAN);
+        let (dj, df) = rigid_contacts(&sys, n);
+        // Compared where the load is a factor 1.5 or more from both steps
+        // (the elastic slider rounds the rigid one's staircase).
+        let far = [n1, n2].iter().all(|s| (n / s).ln().abs() >= 1.5f64.ln());
+        if far {
+            worst_j = worst_j.max((j - dj).abs() / dj);
+            worst_f = worst_f.max((f - df).abs());
+        }
+        sim_points.push((n, j));
+        let _ = writeln!(
+            table,
+            "| {n:.1} | {g:.4} | {j:.2} | {dj} | {f:.4} | {df:.4} | {} |",
+            if far { "yes" } else { "near a step" }
+        );
+    }
+    r.check(
+        "contact_area.junctions",
+        "sine base: junction count vs the rigid slider's, loads ≥ 1.5× from the steps",
+        format!("max relative deviation {:.1} %", 100.0 * worst_j),
+        "10 %",
+        worst_j < 0.1,
+    );
+    r.check(
+        "contact_area.fraction",
+        "sine base: contact fraction vs the rigid slider's, loads ≥ 1.5× from the steps",
+        format!("max |Δ| = {worst_f:.3}"),
+        "0.05",
+        worst_f < 0.05,
+    );
+    // The derived curve on a fine grid, the simulation as a step-free line.
+    let grid: Vec<f64> = (0..400)
+        .map(|k| 0.1 * n1 * (40.0 * n2 / n1).powf(k as f64 / 399.0))
+        .collect();
+    let derived: Vec<f64> = grid.iter().map(|&n| rigid_contacts(&sys, n).0).collect();
+    let sim: Vec<f64> = grid
+        .iter()
+        .map(|&n| {
+            sim_points
+                .iter()
+                .find(|(m, _)| (m / n - 1.0).abs() < 0.02)
+                .map_or(f64::NAN, |p| p.1)
+        })
+        .collect();
+    plot::plot_mu_t(
+        &r.figure("contact_area"),
+        &Labels::new(
+            "Junctions against load, sine base (period 4 l0, A = 0.05 l0)",
+            "normal load N [m0 l0/t0²]",
+            "junctions",
+        ),
+        &grid,
+        &[("derived (rigid slider)", &derived), ("simulated", &sim)],
+        None,
+    )?;
+    let _ = write!(
+        r.md,
+        "## 2. Real area of contact against load\n\n`configs/validation/contact-area-sine.toml`: an 18 × 2 slider, k_sb = 0.01 k1, on Z = A sin(π j/2), A = 0.05 l0, its bottom row in the gaps, both its ends over spheres at A. The rigid slider's steps: N1 = {n1:.2} (sunk by A), N2 = {n2:.2} (by 2A). Means over the last 150 t0 of a 450 t0 settle; compared (the checks) where N is a factor 1.5 or more from both steps:\n\n| N | g | junctions | derived | contact fraction | derived | compared |\n|---|---|---|---|---|---|---|\n{table}\n![junctions against load](figures/contact_area.png)\n\n"
+    );
+    Ok(())
+}
+
+/// §3: energy balance and the dissipation of steady sliding, both schemes.
+fn energy(r: &mut Report, quick: bool) -> Result<()> {
+    let distance = if quick {
+        "run.distance=12"
+    } else {
+        "run.distance=40"
+    };
+    let mut table = String::new();
+    for (scheme, name, tol) in [
+        (Scheme::VelocityVerlet, "velocity-verlet", 1e-3),
+        (Scheme::EulerTrapezoid, "euler-trapezoid", 0.1),
+    ] {
+        let p = params(
+            DEFAULT,
+            "default",
+            &sets(&[distance, &format!("integrator.scheme=\"{name}\"")]),
+        )?;
+        debug_assert_eq!(p.scheme, scheme);
+        let n_load = p.normal_load;
+        let o = run(p)?;
+        let e = o.results.energy.balance_error.unwrap_or(f64::NAN);
+        r.check(
+            if scheme == Scheme::VelocityVerlet {
+                "energy.balance.verlet"
+            } else {
+                "energy.balance.thesis"
+            },
+            &format!("|ΔE − W_piston + D| / W_piston over a sliding run, {name}"),
+            format!("{e:.2e}"),
+            &format!("{tol:e}"),
+            e < tol,
+        );
+        // Steady sliding: over the collection phase the friction force the
+        // pusher measures times the piston's travel is the energy
+        // dissipated (ΔE ≈ 0 on average). The base force's samples are
+        // far noisier (its 1 l0 period), shown for comparison.
+        let c: Vec<_> = o.rows.iter().filter(|w| w.collecting).collect();
+        if c.len() < 2 {
+            return Err(Error::Validation(format!(
+                "the {name} run collected no samples"
+            )));
+        }
+        let (first, last) = (c[0], c[c.len() - 1]);
+        let dissipated = last.dissipation - first.dissipation;
+        let mean = |f: fn(&crate::observe::Row) -> f64| {
+            c.iter().map(|w| f(w)).sum::<f64>() / c.len() as f64
+        };
+        let friction_work = mean(|w| w.mu_piston) * n_load * (last.x_p - first.x_p);
+        let base_work = mean(|w| w.mu_load) * n_load * (last.x_cm - first.x_cm);
+        let de = last.e_total - first.e_total;
+        let rel = friction_work / dissipated - 1.0;
+        // The dissipation is booked to the scheme's order: allow its error.
+        let steady_tol = 0.05 + e;
+        r.check(
+            if scheme == Scheme::VelocityVerlet {
+                "energy.steady.verlet"
+            } else {
+                "energy.steady.thesis"
+            },
+            &format!("steady sliding: ⟨F_piston⟩ × piston travel vs dissipated energy, {name}"),
+            format!(
+                "{friction_work:.4} vs {dissipated:.4} ({:+.1} %)",
+                100.0 * rel
+            ),
+            &format!("5 % + the balance error = {:.1} %", 100.0 * steady_tol),
+            rel.abs() < steady_tol,
+        );
+        let _ = writeln!(
+            table,
+            "| {name} | {e:.2e} | {friction_work:.3} | {base_work:.3} | {dissipated:.3} | {de:.3} | {:+.2} % |",
+            100.0 * rel
+        );
+    }
+    let _ = write!(
+        r.md,
+        "## 3. Energy balance and dissipation\n\n`configs/default.toml` ({}), both schemes. Over the collection phase: the mean piston force times the piston's travel, the mean base force −F_x^base times the centre of mass's travel (from the samples, whose noise is that of the base's 1 l0 period), the damping dissipation and the change in energy; the difference is the first against the dissipation:\n\n| scheme | balance error | ⟨F_p⟩ Δx_p | ⟨−F_x^base⟩ Δx_cm | dissipated | ΔE | difference |\n|---|---|---|---|---|---|---|\n{table}\n",
+        distance
+    );
+    Ok(())
+}
+
+/// §3: the thesis's stepper drifts on an undamped slider; Verlet does not.
+fn drift(r: &mut Report, quick: bool) -> Result<()> {
+    let steps = if quick { 20_000 } else { 60_000 };
+    let mut errs = Vec::new();
+    let mut curves = Vec::new();
+    let mut t_axis = Vec::new();
+    for name in ["velocity-verlet", "euler-trapezoid"] {
+        // An undamped slider dropped onto the base, the piston far behind
+        // (runs warn of the thesis's stepper with q = 0: this shows why).
+        let mut p = params(
+            DEFAULT,
+            "default",
+            &sets(&[
+                &format!("integrator.scheme=\"{name}\""),
+                "material.q=0.1",
+                "integrator.dt_safety=0.01",
+            ]),
+        )?;
+        p.q = 0.0;
+        p.eta1 = 0.0;
+        p.eta2 = 0.0;
+        p.x_p_init = -100.0;
+        p.steps = steps;
+        p.total_time = steps as f64 * p.dt;
+        p.collect_from = p.total_time;
+        let o = match run(p) {
+            Ok(o) => o,
+            // The thesis's stepper may grow without bound: that is the result.
+            Err(Error::Unstable { .. }) if name == "euler-trapezoid" => {
+                errs.push(f64::INFINITY);
+                curves.push(Vec::new());
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let e0 = o.rows[0].e_total;
+        let scale = o
+            .rows
+            .iter()
+            .map(|w| w.e_kinetic)
+            .fold(0.0, f64::max)
+            .max(1e-300);
+        let dev: Vec<f64> = o.rows.iter().map(|w| (w.e_total - e0) / scale).collect();
+        errs.push(dev.iter().map(|d| d.abs()).fold(0.0, f64::max));
+        t_axis = o.rows.iter().map(|w| w.t).collect();
+        curves.push(dev);
+    }
+    let (vv, et) = (errs[0], errs[1]);
+    r.check(
+        "energy.drift",
+        "undamped slider: max |E(t) − E(0)| / max E_kin, Verlet vs the thesis's stepper",
+        format!("Verlet {vv:.2e}, thesis {et:.2e}"),
+        "Verlet < 1e-2 and thesis > 10 × Verlet",
+        vv < 1e-2 && et > 10.0 * vv,
+    );
+    let n = t_axis.len().min(curves[0].len());
+    let et_curve: Vec<f64> = (0..n)
+        .map(|k| curves[1].get(k).copied().unwrap_or(f64::NAN))
+        .collect();
+    plot::plot_mu_t(
+        &r.figure("drift"),
+        &Labels::new(
+            "Undamped slider: energy error",
+            "t [t0]",
+            "(E(t) − E(0)) / max E_kin [-]",
+        ),
+        &t_axis[..n],
+        &[
+            ("velocity Verlet", &curves[0][..n]),
+            ("euler-trapezoid (thesis)", &et_curve),
+        ],
+        None,
+    )?;
+    let _ = write!(
+        r.md,
+        "## 4. Non-symplectic drift\n\nThe default slider, undamped (q = 0), dropped onto the base with the piston out of reach, {steps} steps at dt_safety 0.01 (a tenth of the default dt): the energy error relative to the largest kinetic energy reached is {vv:.2e} with velocity Verlet and {et:.2e} with the thesis's euler-trapezoid stepper, which gains energy every step (MODEL §5).\n\n![energy error](figures/drift.png)\n\n"
+    );
+    Ok(())
+}
+
+/// §5: µ_d and ε against dt, halving dt_safety.
+fn dt_convergence(r: &mut Report, quick: bool) -> Result<()> {
+    let (distance, safeties): (&str, &[f64]) = if quick {
+        ("run.distance=12", &[0.2, 0.1, 0.05])
+    } else {
+        ("run.distance=40", &[0.4, 0.2, 0.1, 0.05, 0.025])
+    };
+    let mut table = String::new();
+    for name in ["velocity-verlet", "euler-trapezoid"] {
+        let mut prev: Option<(f64, f64)> = None;
+        let mut converged_at = None;
+        let mut pts = Vec::new();
+        for &s in safeties {
+            let p = params(
+                DEFAULT,
+                "default",
+                &sets(&[
+                    distance,
+                    &format!("integrator.scheme=\"{name}\""),
+                    &format!("integrator.dt_safety={s}"),
+                ]),
+            )?;
+            let dt = p.dt;
+            let o = run(p)?;
+            let m = o.results.mu_d.mean.unwrap_or(f64::NAN);
+            let se = o.results.mu_d.sem.unwrap_or(f64::NAN);
+            let eps = o.results.epsilon.unwrap_or(f64::NAN);
+            let change = prev.map(|(pm, _)| (m - pm).abs() / pm.abs());
+            if let (Some(c), Some((_, pse))) = (change, prev) {
+                let limit = (0.01 * m.abs()).max(2.0 * (se * se + pse * pse).sqrt());
+                if converged_at.is_none() && (c * m.abs()) <= limit {
+                    converged_at = Some(s);
+                }
+            }
+            let _ = writeln!(
+                table,
+                "| {name} | {s} | {dt:.3e} | {m:.4} ± {se:.4} | {} | {eps:.4} |",
+                change.map_or("–".to_string(), |c| format!("{:.2} %", 100.0 * c))
+            );
+            pts.push((s, m));
+            prev = Some((m, se));
+        }
+        let default_ok = converged_at.is_some_and(|s| s >= 0.1);
+        r.check(
+            if name == "velocity-verlet" {
+                "convergence.dt.verlet"
+            } else {
+                "convergence.dt.thesis"
+            },
+            &format!("µ_d against dt ({name}): halving dt changes µ_d by < 1 % or < 2 combined se"),
+            format!(
+                "converged at dt_safety {}",
+                converged_at.map_or("– (not in range)".to_string(), |s| s.to_string())
+            ),
+            "at or above the default dt_safety 0.1",
+            default_ok,
+        );
+    }
+    let _ = write!(
+        r.md,
+        "## 5. Convergence in dt\n\n`configs/default.toml` ({distance}), dt_safety halved (dt = dt_safety × the stability limit). The change is against the row above; a change is converged when it is below 1 % or below twice the combined standard error of the two µ_d (the runs are chaotic, so µ_d at two dt differs by its sampling error whatever the dt).\n\n| scheme | dt_safety | dt [t0] | µ_d ± se | change | ε [l0] |\n|---|---|---|---|---|---|\n{table}\n"
+    );
+    Ok(())
+}
