@@ -3,7 +3,8 @@
 
 use slidefric_gpu::observe::fit::{amontons_fit, rate_fit};
 use slidefric_gpu::output::plot::{
-    plot_load, plot_mu_l0, plot_mu_t, plot_mu_v, ErrPoint, Labels, AREA_LABEL,
+    plot_load, plot_mu_l0, plot_mu_t, plot_mu_t_panels, plot_mu_v, ErrPoint, Labels, MuDMarks,
+    AREA_LABEL,
 };
 use std::path::{Path, PathBuf};
 
@@ -90,6 +91,73 @@ fn mu_t_draws_several_series_and_the_collection_marker() {
             "data collection from t = 10",
         ],
     );
+}
+
+#[test]
+fn mu_t_panels_draw_each_definition_smoothed_and_the_mu_d_windows() {
+    // Issue 12 item 8: one panel per definition, the running mean over the
+    // samples, µ_d's windows and mean ± se marked, one legend per panel.
+    let (_tmp, dir) = out_dir("mu_t_panels");
+    let stem = dir.join("mu_t");
+    let t: Vec<f64> = (0..3000).map(|i| i as f64 * 0.1).collect();
+    let noisy = |phase: f64| -> Vec<f64> {
+        t.iter()
+            .map(|t| 0.1 + 0.3 * (7.0 * t + phase).sin())
+            .collect()
+    };
+    let (a, b, c) = (noisy(0.0), noisy(1.0), noisy(2.0));
+    let marks = MuDMarks {
+        mean: 0.0917,
+        sem: Some(0.0042),
+        windows: vec![
+            (50.0, 100.0, 0.09),
+            (100.0, 150.0, 0.1),
+            (150.0, 200.0, 0.085),
+        ],
+    };
+    plot_mu_t_panels(
+        &stem,
+        &Labels::new("Panels mu(t)", "time t [t0]", "mu [-]"),
+        &t,
+        &[("panel A", &a), ("panel B", &b), ("panel C", &c)],
+        Some(50.0),
+        Some(&marks),
+        20,
+    )
+    .unwrap();
+    check_files(
+        &stem,
+        &[
+            "Panels mu(t)",
+            "time t [t0]",
+            "panel A",
+            "panel B",
+            "panel C",
+            "running mean of 20 samples",
+            "0.0917 ± 0.0042 (mean ± se of 3 windows)",
+            "µ_d of each window",
+            "data collection from t = 50",
+        ],
+    );
+    let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+    assert_eq!(
+        svg.matches("running mean of 20 samples").count(),
+        3,
+        "one per panel"
+    );
+    // Mismatched lengths are an error naming the series.
+    let e = plot_mu_t_panels(
+        &stem,
+        &Labels::MU_T,
+        &t,
+        &[("short", &a[..10])],
+        None,
+        None,
+        1,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("short"), "{e}");
 }
 
 #[test]

@@ -176,6 +176,110 @@ pub fn plot_mu_t(
     save(stem, SIZE, &fig)
 }
 
+/// µ_d of a run for the µ(t) panels: the mean ± standard error and each
+/// window's value with the times it spans.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MuDMarks {
+    pub mean: f64,
+    pub sem: Option<f64>,
+    /// (t_start, t_end, µ_d of the window).
+    pub windows: Vec<(f64, f64, f64)>,
+}
+
+/// µ(t) of a run as one panel per definition (issue 12: three noisy
+/// series drawn over each other hide each other): each panel the raw
+/// samples, light, and their running mean over `smooth` samples, dark; the
+/// start of data collection dashed; the first panel (the base force, whose
+/// work per distance µ_d is) also µ_d's windows as black steps and its
+/// mean ± standard error as a band. Readable in greyscale: one series per
+/// panel, lines told apart by weight and dash.
+#[allow(clippy::too_many_arguments)]
+pub fn plot_mu_t_panels(
+    stem: &Path,
+    labels: &Labels,
+    t: &[f64],
+    series: &[(&str, &[f64])],
+    collect_from: Option<f64>,
+    mu_d: Option<&MuDMarks>,
+    smooth: usize,
+) -> Result<()> {
+    if t.is_empty() || series.is_empty() {
+        return Err(input_error(stem, "µ(t): no data (empty t or no series)"));
+    }
+    let mut panels = Vec::new();
+    for (name, values) in series {
+        if values.len() != t.len() {
+            return Err(input_error(
+                stem,
+                format!(
+                    "µ(t): series \"{name}\" has {} values for {} times",
+                    values.len(),
+                    t.len()
+                ),
+            ));
+        }
+        let mean = running_mean(values, smooth.max(1));
+        let raw = finite_runs(t, values);
+        let smooth_runs = finite_runs(t, &mean);
+        let pts: Vec<(f64, f64)> = raw.iter().flatten().copied().collect();
+        if pts.is_empty() {
+            return Err(input_error(
+                stem,
+                format!("µ(t): \"{name}\" has no finite point"),
+            ));
+        }
+        // The axis from the smoothed curve and the 2nd–98th percentile of
+        // the samples, so that a few impacts do not flatten the rest.
+        let mut ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
+        ys.sort_by(f64::total_cmp);
+        let q = |f: f64| ys[((ys.len() - 1) as f64 * f) as usize];
+        let y_range = with_legend_room(
+            lin_range(
+                [q(0.02), q(0.98)]
+                    .into_iter()
+                    .chain(smooth_runs.iter().flatten().map(|p| p.1)),
+            ),
+            2,
+        );
+        panels.push((*name, raw, smooth_runs, y_range));
+    }
+    let marker = collect_from.filter(|c| c.is_finite());
+    let x_range = lin_range(t.iter().copied().filter(|v| v.is_finite()).chain(marker));
+    let fig = MuTPanels {
+        labels,
+        panels,
+        marker,
+        x_range,
+        mu_d,
+        smooth: smooth.max(1),
+    };
+    let h = 60 + 300 * series.len() as u32;
+    save(stem, (SIZE.0, h), &fig)
+}
+
+/// The mean of each sample and the `n − 1` before it (NaN until there are
+/// `n` finite ones in the window).
+fn running_mean(v: &[f64], n: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(v.len());
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (k, &x) in v.iter().enumerate() {
+        if x.is_finite() {
+            sum += x;
+            count += 1;
+        }
+        if k >= n && v[k - n].is_finite() {
+            sum -= v[k - n];
+            count -= 1;
+        }
+        out.push(if count == n.min(k + 1) && k + 1 >= n {
+            sum / count as f64
+        } else {
+            f64::NAN
+        });
+    }
+    out
+}
+
 /// µ against velocity on a logarithmic v axis, with error bars, and the fit
 /// `µ0 + (a − b) ln(v / v0)` (seed eq. 2.8) with `a − b ± se` in the legend.
 ///
@@ -883,6 +987,135 @@ impl Figure for MuT<'_> {
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
         }
         draw_legend(&mut chart)
+    }
+}
+
+/// One panel of [`MuTPanels`]: name, raw runs, smoothed runs, y range.
+type SeriesPanel<'a> = (&'a str, Vec<Polyline>, Vec<Polyline>, (f64, f64));
+
+struct MuTPanels<'a> {
+    labels: &'a Labels<'a>,
+    panels: Vec<SeriesPanel<'a>>,
+    marker: Option<f64>,
+    x_range: (f64, f64),
+    mu_d: Option<&'a MuDMarks>,
+    smooth: usize,
+}
+
+impl Figure for MuTPanels<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(msg)?;
+        let root = root
+            .titled(self.labels.title, caption_font())
+            .map_err(msg)?;
+        let areas = root.split_evenly((self.panels.len(), 1));
+        let raw_color = RGBColor(150, 150, 150);
+        for (k, ((name, raw, smooth, y_range), area)) in self.panels.iter().zip(&areas).enumerate()
+        {
+            let last = k + 1 == self.panels.len();
+            let mut chart = ChartBuilder::on(area)
+                .margin(10)
+                .margin_right(40)
+                .x_label_area_size(if last { 60 } else { 30 })
+                .y_label_area_size(90)
+                .build_cartesian_2d(self.x_range.0..self.x_range.1, y_range.0..y_range.1)
+                .map_err(msg)?;
+            draw_mesh(
+                &mut chart,
+                if last { self.labels.x } else { "" },
+                name,
+                false,
+            )?;
+            if k == 0 {
+                if let Some(m) = self.mu_d {
+                    if let Some(se) = m.sem.filter(|s| s.is_finite()) {
+                        let (t0, t1) = m
+                            .windows
+                            .first()
+                            .zip(m.windows.last())
+                            .map_or(self.x_range, |(a, b)| (a.0, b.1));
+                        chart
+                            .draw_series([Rectangle::new(
+                                [(t0, m.mean - se), (t1, m.mean + se)],
+                                BLACK.mix(0.15).filled(),
+                            )])
+                            .map_err(msg)?
+                            .label(format!(
+                                "µ_d = {} ± {} (mean ± se of {} windows)",
+                                fmt_num(m.mean),
+                                fmt_num(se),
+                                m.windows.len()
+                            ))
+                            .legend(|(x, y)| {
+                                Rectangle::new(
+                                    [(x, y - 5), (x + 24, y + 5)],
+                                    BLACK.mix(0.15).filled(),
+                                )
+                            });
+                    }
+                    let steps: Vec<(f64, f64)> = m
+                        .windows
+                        .iter()
+                        .flat_map(|&(a, b, v)| [(a, v), (b, v)])
+                        .collect();
+                    if !steps.is_empty() {
+                        chart
+                            .draw_series(LineSeries::new(steps, BLACK.stroke_width(3)))
+                            .map_err(msg)?
+                            .label("µ_d of each window (work per distance)")
+                            .legend(|(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(3))
+                            });
+                    }
+                }
+            }
+            let mut labelled = false;
+            for run in raw {
+                let a = chart
+                    .draw_series(LineSeries::new(
+                        run.iter().copied(),
+                        raw_color.stroke_width(1),
+                    ))
+                    .map_err(msg)?;
+                if !labelled {
+                    a.label("samples").legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], raw_color.stroke_width(2))
+                    });
+                    labelled = true;
+                }
+            }
+            let dark = PALETTE[0];
+            let mut labelled = false;
+            for run in smooth {
+                let a = chart
+                    .draw_series(LineSeries::new(run.iter().copied(), dark.stroke_width(2)))
+                    .map_err(msg)?;
+                if !labelled {
+                    a.label(format!("running mean of {} samples", self.smooth))
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], dark.stroke_width(3))
+                        });
+                    labelled = true;
+                }
+            }
+            if let Some(tc) = self.marker {
+                let style = ShapeStyle::from(&BLACK).stroke_width(2);
+                let a = chart
+                    .draw_series(DashedLineSeries::new(
+                        [(tc, y_range.0), (tc, y_range.1)],
+                        10,
+                        6,
+                        style,
+                    ))
+                    .map_err(msg)?;
+                if k == 0 {
+                    a.label(format!("data collection from t = {}", fmt_num(tc)))
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+                }
+            }
+            draw_legend(&mut chart)?;
+        }
+        Ok(())
     }
 }
 

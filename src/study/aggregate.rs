@@ -22,6 +22,28 @@ use std::path::Path;
 /// summary.json: µ(t); with adhesion the junction lifetimes; with a
 /// protocol µ against slip across the velocity steps with the
 /// rate-and-state fit, or µ_s against the hold time with the healing fit.
+/// The times the µ_d windows span (MODEL §8: a window closes each time the
+/// centre of mass has moved `d` in the collection phase), from the samples,
+/// with each window's value.
+fn mu_d_windows(rows: &[crate::observe::Row], d: f64, values: &[f64]) -> Vec<(f64, f64, f64)> {
+    let mut c = rows.iter().filter(|r| r.collecting);
+    let Some(first) = c.next() else {
+        return Vec::new();
+    };
+    let (x0, mut start) = (first.x_cm, first.t);
+    let mut out = Vec::new();
+    for r in c {
+        if out.len() == values.len() {
+            break;
+        }
+        if r.x_cm - x0 >= (out.len() + 1) as f64 * d {
+            out.push((start, r.t, values[out.len()]));
+            start = r.t;
+        }
+    }
+    out
+}
+
 pub fn plot_run(dir: &Path) -> Result<()> {
     let path = dir.join("timeseries.csv");
     let mut rdr = csv::Reader::from_path(&path).map_err(|e| csv_error(&path, e))?;
@@ -37,16 +59,37 @@ pub fn plot_run(dir: &Path) -> Result<()> {
         col(|r| r.mu_piston),
     );
     let summary = Summary::read(&dir.join("summary.json"));
-    let collect = summary
-        .as_ref()
-        .and_then(|s| s.params.as_ref())
-        .map(|p| p.collect_from);
+    let params = summary.as_ref().and_then(|s| s.params.as_ref());
+    let collect = params.map(|p| p.collect_from);
     let series = [
         ("µ = −F_x/N", &a[..]),
         ("µ = −F_x/F_y", &b[..]),
         ("µ = F_piston/N", &c[..]),
     ];
-    plot::plot_mu_t(&dir.join("mu_t"), &Labels::MU_T, &t, &series, collect)?;
+    // Smoothed over one l0 of piston travel.
+    let smooth = match (params, t.get(1).zip(t.first())) {
+        (Some(p), Some((t1, t0))) if p.v > 0.0 && t1 > t0 => {
+            ((1.0 / (p.v * (t1 - t0))).round() as usize).clamp(1, (t.len() / 4).max(1))
+        }
+        _ => 1,
+    };
+    let marks = summary.as_ref().and_then(|s| {
+        let (p, r) = (s.params.as_ref()?, s.results.as_ref()?);
+        Some(plot::MuDMarks {
+            mean: r.mu_d.mean?,
+            sem: r.mu_d.sem,
+            windows: mu_d_windows(&rows, p.window, &r.mu_d_windows),
+        })
+    });
+    plot::plot_mu_t_panels(
+        &dir.join("mu_t"),
+        &Labels::MU_T,
+        &t,
+        &series,
+        collect,
+        marks.as_ref(),
+        smooth,
+    )?;
     let Some(results) = summary.and_then(|s| s.results) else {
         return Ok(());
     };
