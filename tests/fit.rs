@@ -300,3 +300,30 @@ fn bad_input_is_an_error() {
     assert_eq!(f.slope, 0.0);
     assert!(f.r2.is_none());
 }
+
+#[test]
+fn the_fitted_lines_standard_error_is_the_textbook_band() {
+    // Unweighted: var ŷ(x) = s² (1/n + (x − x̄)²/Sxx), s² = χ²/(n − 2), a
+    // band that is narrowest at x̄ (issue 12: the µ(v) fit's band).
+    let x = [0.0, 1.0, 2.0, 3.0, 5.0, 8.0];
+    let y = [1.1, 1.9, 3.2, 3.8, 6.1, 9.2];
+    let f = slidefric_gpu::observe::fit::linear_fit(&x, &y, None).unwrap();
+    let n = x.len() as f64;
+    let xm = x.iter().sum::<f64>() / n;
+    let sxx: f64 = x.iter().map(|v| (v - xm).powi(2)).sum();
+    let chi2: f64 = x
+        .iter()
+        .zip(&y)
+        .map(|(a, b)| (b - f.intercept - f.slope * a).powi(2))
+        .sum();
+    let s2 = chi2 / (n - 2.0);
+    for q in [-2.0, 0.0, xm, 4.0, 10.0] {
+        let want = (s2 * (1.0 / n + (q - xm).powi(2) / sxx)).sqrt();
+        assert!(
+            (f.se_at(q) - want).abs() < 1e-12 * want.max(1.0),
+            "x = {q}: {} vs {want}",
+            f.se_at(q)
+        );
+    }
+    assert!(f.se_at(xm) < f.se_at(0.0) && f.se_at(xm) < f.se_at(8.0));
+}

@@ -253,7 +253,19 @@ fn mu_l0_draws_on_a_log_axis() {
         })
         .collect();
     let labels = Labels::new("Resolution sweep", "sphere size l0 [m]", "mu_d [-]");
-    plot_mu_l0(&stem, &labels, &pts).unwrap();
+    let l0: Vec<f64> = pts.iter().map(|p| p.x).collect();
+    let mu: Vec<f64> = pts.iter().map(|p| p.y).collect();
+    let cv = slidefric_gpu::observe::fit::convergence(&l0, &mu).unwrap();
+    plot_mu_l0(&stem, &labels, &pts, Some(&cv)).unwrap();
+    // Issue 12: the plot states the change between its two finest points.
+    let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+    assert!(
+        svg.contains(&format!(
+            "µ changes by {} %",
+            slidefric_gpu::output::plot::fmt_num(100.0 * cv.relative_change)
+        )),
+        "no change stated"
+    );
     // The log axis is labelled below its first power of ten too.
     check_files(
         &stem,
@@ -281,7 +293,7 @@ fn degenerate_input_still_draws() {
     plot_mu_v(&stem, &Labels::MU_V, &one, None).unwrap();
     check_files(&stem, &[Labels::MU_V.title]);
     let stem = dir.join("single_l0");
-    plot_mu_l0(&stem, &Labels::MU_L0, &one).unwrap();
+    plot_mu_l0(&stem, &Labels::MU_L0, &one, None).unwrap();
     check_files(&stem, &[Labels::MU_L0.title]);
     let stem = dir.join("single_load");
     plot_load(&stem, &Labels::LOAD, AREA_LABEL, &one, &one, None).unwrap();
@@ -305,7 +317,7 @@ fn bad_input_is_an_error() {
     let p = |x: f64, y: f64, lo: f64, hi: f64| ErrPoint { x, y, lo, hi };
     let err = plot_mu_v(&stem, &l, &[], None).unwrap_err().to_string();
     assert!(err.contains("no points"), "{err}");
-    assert!(plot_mu_l0(&stem, &l, &[]).is_err());
+    assert!(plot_mu_l0(&stem, &l, &[], None).is_err());
     assert!(plot_load(&stem, &l, AREA_LABEL, &[], &[], None).is_err());
     assert!(plot_mu_t(&stem, &l, &[], &[], None).is_err());
     assert!(plot_mu_t(&stem, &l, &[1.0, 2.0], &[("mu", &[0.3])], None).is_err());
@@ -315,7 +327,7 @@ fn bad_input_is_an_error() {
         "v = 0"
     );
     assert!(
-        plot_mu_l0(&stem, &l, &[p(-1.0, 0.3, 0.2, 0.4)]).is_err(),
+        plot_mu_l0(&stem, &l, &[p(-1.0, 0.3, 0.2, 0.4)], None).is_err(),
         "l0 < 0"
     );
     assert!(

@@ -74,6 +74,19 @@ pub struct LinearFit {
     pub r2: Option<f64>,
     /// Degrees of freedom, `n − 2`.
     pub dof: usize,
+    /// Covariance of intercept and slope, −x̄ s²/Sxx: with the standard
+    /// errors, the fitted line's band (not written to JSON).
+    #[serde(skip)]
+    pub cov: f64,
+}
+
+impl LinearFit {
+    /// Standard error of the fitted line at x.
+    pub fn se_at(&self, x: f64) -> f64 {
+        (self.intercept_se.powi(2) + x * x * self.slope_se.powi(2) + 2.0 * x * self.cov)
+            .max(0.0)
+            .sqrt()
+    }
 }
 
 /// Mean of a sample with its spread and a 95% confidence interval.
@@ -265,6 +278,7 @@ fn linear_fit_named(fit: &str, x: &[f64], y: &[f64], sigma: Option<&[f64]>) -> R
         intercept_ci95: [intercept - t * intercept_se, intercept + t * intercept_se],
         r2,
         dof,
+        cov: -xm * s2 / sxx,
     };
     let all_finite = [slope, intercept, slope_se, intercept_se]
         .iter()

@@ -21,7 +21,7 @@
 //! plotters, which labels nothing below the first power of ten in the range.
 
 use crate::error::{Error, Result};
-use crate::observe::fit::{AmontonsFit, LinearFit, RateFit};
+use crate::observe::fit::{AmontonsFit, Convergence, LinearFit, RateFit};
 use plotters::coord::combinators::LogCoord;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
@@ -298,7 +298,7 @@ pub fn plot_mu_v(
             .map(|v| (v, f.mu0 + f.a_minus_b * (v / f.v0).ln()))
             .collect::<Vec<_>>();
         let legend = format!(
-            "fit: µ0 + (a − b) ln(v/v0), a − b = {} ± {} (se), µ0 = {}, v0 = {}",
+            "fit ± se band: µ0 + (a − b) ln(v/v0), a − b = {} ± {} (se), µ0 = {}, v0 = {}",
             fmt_num(f.a_minus_b),
             fmt_num(f.a_minus_b_se),
             fmt_num(f.mu0),
@@ -306,10 +306,20 @@ pub fn plot_mu_v(
         );
         (curve, legend)
     });
+    let band = fit.map(|f| {
+        log_samples(x_range)
+            .map(|v| {
+                let x = (v / f.v0).ln();
+                let (y, e) = (f.mu0 + f.a_minus_b * x, f.fit.se_at(x));
+                (v, y - e, y + e)
+            })
+            .collect::<Vec<_>>()
+    });
     let y_range = lin_range(
         err_extent(points).chain(
             line.iter()
                 .flat_map(|(c, _)| c.iter().map(|p| p.1))
+                .chain(band.iter().flatten().flat_map(|b| [b.1, b.2]))
                 .filter(|y| y.is_finite()),
         ),
     );
@@ -321,6 +331,7 @@ pub fn plot_mu_v(
             points,
             points_label: "mean ± standard error",
             line,
+            band,
             x_range,
             y_range,
         }],
@@ -387,6 +398,7 @@ pub fn plot_load(
             err_extent(points).chain(line.iter().flat_map(|(c, _)| c.iter().map(|p| p.1))),
         );
         Panel {
+            band: None,
             caption: Some(caption),
             y_label,
             points,
@@ -415,8 +427,25 @@ pub fn plot_load(
 ///
 /// Errors for no points, a non-finite value, `lo > hi`, `l0 ≤ 0`, or a file
 /// that cannot be written.
-pub fn plot_mu_l0(stem: &Path, labels: &Labels, points: &[ErrPoint]) -> Result<()> {
+pub fn plot_mu_l0(
+    stem: &Path,
+    labels: &Labels,
+    points: &[ErrPoint],
+    change: Option<&Convergence>,
+) -> Result<()> {
     check_points(stem, "µ(l0)", points, true)?;
+    // The two finest points joined, the change between them in the legend.
+    let line = change.map(|c| {
+        (
+            vec![(c.l0_next, c.mu_next), (c.l0_finest, c.mu_finest)],
+            format!(
+                "two finest l0 ({} → {}): µ changes by {} %",
+                fmt_num(c.l0_next),
+                fmt_num(c.l0_finest),
+                fmt_num(100.0 * c.relative_change)
+            ),
+        )
+    });
     let fig = ErrFigure {
         labels,
         panels: vec![Panel {
@@ -424,7 +453,8 @@ pub fn plot_mu_l0(stem: &Path, labels: &Labels, points: &[ErrPoint]) -> Result<(
             y_label: labels.y,
             points,
             points_label: "mean ± standard error",
-            line: None,
+            line,
+            band: None,
             x_range: log_range(points.iter().map(|p| p.x)),
             y_range: lin_range(err_extent(points)),
         }],
@@ -468,6 +498,7 @@ pub fn plot_healing(
             points,
             points_label: "peak µ of the reload after the hold",
             line,
+            band: None,
             x_range,
             y_range,
         }],
@@ -1127,6 +1158,8 @@ struct Panel<'a> {
     points_label: &'a str,
     /// The curve and its legend entry.
     line: Option<(Vec<(f64, f64)>, String)>,
+    /// A band about the curve: (x, lo, hi).
+    band: Option<Vec<(f64, f64, f64)>>,
     x_range: (f64, f64),
     y_range: (f64, f64),
 }
@@ -1197,7 +1230,18 @@ where
     DB: DrawingBackend + 'a,
     X: Ranged<ValueType = f64>,
 {
-    // The curve first, so that the points stay visible on top of it.
+    // The band and the curve first, so that the points stay on top.
+    if let Some(band) = &panel.band {
+        let poly: Vec<(f64, f64)> = band
+            .iter()
+            .map(|b| (b.0, b.1))
+            .chain(band.iter().rev().map(|b| (b.0, b.2)))
+            .filter(|p| p.1.is_finite())
+            .collect();
+        chart
+            .draw_series([Polygon::new(poly, FIT_COLOR.mix(0.15).filled())])
+            .map_err(msg)?;
+    }
     if let Some((curve, legend)) = &panel.line {
         let style = FIT_COLOR.stroke_width(2);
         chart

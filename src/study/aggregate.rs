@@ -379,7 +379,12 @@ fn fits(out: &Path, key: &str, points: &[PointStats]) -> Value {
         }
         RESOLUTION_KEY => {
             let cv = fit::convergence(&x, &mu);
-            let _ = plot::plot_mu_l0(&out.join("mu_l0"), &Labels::MU_L0, &mu_points());
+            let _ = plot::plot_mu_l0(
+                &out.join("mu_l0"),
+                &Labels::MU_L0,
+                &mu_points(),
+                cv.as_ref().ok(),
+            );
             json!({"convergence": cv.as_ref().ok(), "convergence_error": cv.as_ref().err().map(|e| e.to_string())})
         }
         _ => json!({}),
