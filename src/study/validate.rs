@@ -26,6 +26,9 @@ use std::path::PathBuf;
 pub const GEOMETRIC_FLAT: &str = include_str!("../../configs/validation/geometric-flat.toml");
 pub const CONTACT_AREA_SINE: &str = include_str!("../../configs/validation/contact-area-sine.toml");
 pub const DEFAULT: &str = include_str!("../../configs/default.toml");
+pub const SWEEP_VELOCITY: &str = include_str!("../../configs/sweep-velocity.toml");
+pub const SWEEP_LOAD: &str = include_str!("../../configs/sweep-load.toml");
+pub const SWEEP_RESOLUTION: &str = include_str!("../../configs/sweep-resolution.toml");
 
 /// One check: what it compares, the figure obtained, the tolerance, and
 /// whether it held.
@@ -102,6 +105,11 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
     energy(&mut r, o.quick)?;
     drift(&mut r, o.quick)?;
     dt_convergence(&mut r, o.quick)?;
+    if o.quick {
+        r.md.push_str("## 6. Studies\n\nNot in the quick set: `validate` without `--quick` runs µ(v), µ(N) and the l0 resolution sweep.\n\n");
+    } else {
+        studies(&mut r)?;
+    }
     let mut text = String::new();
     let _ = writeln!(
         text,
@@ -659,6 +667,135 @@ fn dt_convergence(r: &mut Report, quick: bool) -> Result<()> {
     let _ = write!(
         r.md,
         "## 5. Convergence in dt\n\n`configs/default.toml` ({distance}), dt_safety halved (dt = dt_safety × the stability limit). The change is against the row above; a change is converged when it is below 1 % or below twice the combined standard error of the two µ_d (the runs are chaotic, so µ_d at two dt differs by its sampling error whatever the dt).\n\n| scheme | dt_safety | dt [t0] | µ_d ± se | change | ε [l0] |\n|---|---|---|---|---|---|\n{table}\n"
+    );
+    Ok(())
+}
+
+/// A shipped sweep with overrides, run on the CPU reference into a
+/// temporary folder; its sweep.json, and its plot `plot` copied into the
+/// report's figures as `name`.
+fn sweep(
+    r: &Report,
+    text: &str,
+    name: &str,
+    sets: &[String],
+    plot: &str,
+) -> Result<serde_json::Value> {
+    use super::sweep::SweepPlan;
+    use super::sweep_exec::{run_sweep, Executor, SweepOptions};
+    let dir =
+        std::env::temp_dir().join(format!("slidefric-validate-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let plan = SweepPlan::from_text(text, name, sets, None)?;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let opts = SweepOptions {
+        out: dir.clone(),
+        executor: Executor::Cpu { threads },
+        resume: false,
+        overwrite: false,
+        shard: (1, 1),
+        interrupt: None,
+        progress: super::Progress::Quiet,
+        batch: true,
+    };
+    let result = run_sweep(&plan, &opts).and_then(|_| {
+        let path = dir.join("sweep.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::write(&path, e))?;
+        for ext in ["png", "svg"] {
+            let from = dir.join(format!("{plot}.{ext}"));
+            let to = r.figure(&format!("{name}.{ext}"));
+            std::fs::copy(&from, &to).map_err(|e| Error::write(&to, e))?;
+        }
+        serde_json::from_str::<serde_json::Value>(&text)
+            .map_err(|e| Error::Validation(format!("{}: {e}", path.display())))
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+/// A number of a sweep.json point, or NaN.
+fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
+    path.iter()
+        .try_fold(v, |v, k| v.get(k))
+        .and_then(|v| v.as_f64())
+        .unwrap_or(f64::NAN)
+}
+
+/// §6: the thesis's studies from the shipped sweeps: µ(v) of geometric
+/// friction over three decades with ε/v, µ against load, µ_d against l0.
+fn studies(r: &mut Report) -> Result<()> {
+    let sv = sets(&[
+        "sweep.param=[{key=\"piston.v\", log={from=0.001, to=1.0, points=7}}]",
+        "sweep.replicas=3",
+    ]);
+    let j = sweep(r, SWEEP_VELOCITY, "sweep_mu_v", &sv, "mu_v")?;
+    let mut table = String::new();
+    let pts = j["points"].as_array().cloned().unwrap_or_default();
+    for p in &pts {
+        let v = p["values"][0].as_f64().unwrap_or(f64::NAN);
+        let eps = num(p, &["epsilon", "mean"]);
+        let _ = writeln!(
+            table,
+            "| {v:.4} | {:.4} ± {:.4} | {eps:.3} | {:.1} |",
+            num(p, &["mu_d", "mean"]),
+            num(p, &["mu_d", "sem"]),
+            eps / v
+        );
+    }
+    let complete = j["complete"].as_bool().unwrap_or(false);
+    let ab = num(&j, &["fits", "rate_state", "a_minus_b"]);
+    let ab_se = num(&j, &["fits", "rate_state", "a_minus_b_se"]);
+    r.check(
+        "studies.mu_v",
+        "µ(v) of geometric friction over three decades (configs/sweep-velocity.toml, 7 points × 3 seeds)",
+        format!("complete: {complete}, a − b = {ab:.4} ± {ab_se:.4}"),
+        "every run completes and the fit is defined",
+        complete && ab.is_finite(),
+    );
+    let _ = write!(
+        r.md,
+        "## 6. Studies\n\n### µ(v), geometric friction\n\n`configs/sweep-velocity.toml` (16 × 4, default material, jitter 0.2), 7 velocities from 0.001 to 1, 3 base seeds each. ε/v is the time the piston takes to cross the gap ε it opens (MODEL §8): where it is long against the slider's own response the slider comes to rest between piston contacts and slides in slips, the thesis's §7.3 piston–slider oscillation.\n\n| v [l0/t0] | µ_d ± se | ε [l0] | ε/v [t0] |\n|---|---|---|---|\n{table}\nFit µ0 + (a − b) ln(v/v0): a − b = {ab:.4} ± {ab_se:.4}.\n\n![µ(v)](figures/sweep_mu_v.png)\n\n"
+    );
+    let j = sweep(
+        r,
+        SWEEP_LOAD,
+        "sweep_load",
+        &sets(&["sweep.replicas=3"]),
+        "load",
+    )?;
+    let complete = j["complete"].as_bool().unwrap_or(false);
+    let mu = num(&j, &["fits", "amontons", "friction", "slope"]);
+    let mu_se = num(&j, &["fits", "amontons", "friction", "slope_se"]);
+    let f0 = num(&j, &["fits", "amontons", "friction", "intercept"]);
+    let f0_se = num(&j, &["fits", "amontons", "friction", "intercept_se"]);
+    r.check(
+        "studies.load",
+        "µ against load: Amontons F = µ N + F0 (configs/sweep-load.toml, 3 seeds)",
+        format!("complete: {complete}, µ = {mu:.4} ± {mu_se:.4}, F0 = {f0:.3} ± {f0_se:.3}"),
+        "every run completes and the fit is defined",
+        complete && mu.is_finite(),
+    );
+    let _ = write!(
+        r.md,
+        "### µ against load\n\n`configs/sweep-load.toml`, 3 base seeds: F = µ N + F0 with µ = {mu:.4} ± {mu_se:.4}, F0 = {f0:.3} ± {f0_se:.3}.\n\n![friction and A_r against load](figures/sweep_load.png)\n\n"
+    );
+    let j = sweep(r, SWEEP_RESOLUTION, "sweep_mu_l0", &[], "mu_l0")?;
+    let complete = j["complete"].as_bool().unwrap_or(false);
+    let change = num(&j, &["fits", "convergence", "relative_change"]);
+    r.check(
+        "studies.resolution",
+        "µ_d against l0 for a fixed physical slider (configs/sweep-resolution.toml)",
+        format!(
+            "complete: {complete}, change between the two finest l0 {:.1} %",
+            100.0 * change
+        ),
+        "every run completes (the change is reported, not bounded)",
+        complete && change.is_finite(),
+    );
+    let _ = write!(
+        r.md,
+        "### µ_d against l0\n\n`configs/sweep-resolution.toml` (a 16 mm × 4 mm slider at l0 = 1, 0.5 and 0.25 mm, 2 seeds): µ_d changes by {:.1} % between the two finest l0. A finer l0 (and more seeds) needs a GPU or a night.\n\n![µ_d against l0](figures/sweep_mu_l0.png)\n\n",
+        100.0 * change
     );
     Ok(())
 }
