@@ -7,6 +7,7 @@
 pub mod config;
 pub mod cpu;
 pub mod error;
+pub mod fast;
 pub mod gpu;
 pub mod model;
 pub mod observe;

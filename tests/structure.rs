@@ -11,7 +11,7 @@ const LAYERS: &[&[&str]] = &[
     &["error"],
     &["config"],
     &["model"],
-    &["cpu", "gpu", "stepper", "observe"],
+    &["cpu", "fast", "gpu", "stepper", "observe"],
     &["output"],
     &["study"],
     &["lib", "main"],

@@ -1,0 +1,422 @@
+//! The fast CPU backend (src/fast/, issue 14) against the CPU reference.
+//! It sums its bonds in another order, so it cannot match the reference bit
+//! for bit; the yardstick is the f32 reference's own deviation from the f64
+//! reference: per field, cpu-fast may deviate from f64 by at most
+//! `FACTOR` times the f32 reference's largest deviation (over the slider,
+//! and in a trajectory over the steps so far), plus one f32 ulp of the
+//! field's scale. A failure names the sphere, the field and both values.
+
+mod common;
+
+use slidefric_gpu::cpu::CpuStepper;
+use slidefric_gpu::fast::{FastOptions, FastStepper, Level};
+use slidefric_gpu::model::ParticleState;
+use slidefric_gpu::stepper::Observation;
+use slidefric_gpu::study::{self, RunOptions};
+use slidefric_gpu::{Stepper, System};
+
+/// How many times the f32 reference's deviation from f64 cpu-fast may
+/// deviate (measured: below 2 for one step, below 3 over 10⁴ steps).
+const FACTOR: f64 = 4.0;
+
+const FIELDS: [&str; 4] = ["ux", "y", "vx", "vy"];
+
+/// The configs every check runs: the default (euler-trapezoid, bottom-row
+/// contacts), velocity Verlet, contacts on every row with a top load on a
+/// rough base, undamped (with velocity Verlet: euler-trapezoid is
+/// unstable without damping, MODEL §5).
+const CASES: [&str; 4] = [
+    "",
+    "[integrator]\nscheme = \"velocity-verlet\"\n",
+    "[contact]\nrows = \"all\"\n[load]\ntop_force = 5.0\n[base]\ntopography = { kind = \"random\", rms = 0.3 }\n",
+    "undamped",
+];
+
+fn system(extra: &str) -> System {
+    let text = common::SMALL.replace("x = 16\ny = 4", "x = 13\ny = 5");
+    let p = match extra {
+        "undamped" => common::params(&format!(
+            "{}\n[integrator]\nscheme = \"velocity-verlet\"\n",
+            text.replace("q = 0.1", "q = 0.0")
+        )),
+        _ => common::params(&format!("{text}\n{extra}")),
+    };
+    System::new(p).unwrap()
+}
+
+/// The initial lattice, pushed into the base, shaken and moving.
+fn perturbed(sys: &System) -> Vec<ParticleState> {
+    let mut st = sys.initial_state();
+    for (i, s) in st.iter_mut().enumerate() {
+        let a = i as f64;
+        s[0] += 0.03 * (a * 0.7).sin();
+        s[1] -= 0.05 + 0.02 * (a * 1.3).cos();
+        s[2] = 0.2 * (a * 0.3).sin();
+        s[3] = 0.2 * (a * 0.9).cos();
+    }
+    st
+}
+
+fn fast(sys: &System, st: &[ParticleState], threads: usize, level: Option<Level>) -> FastStepper {
+    let opts = FastOptions {
+        threads: Some(threads),
+        level,
+    };
+    FastStepper::new(sys, st, opts).unwrap()
+}
+
+/// Per field, the largest |a − b| over the slider.
+fn max_dev(a: &[ParticleState], b: &[ParticleState]) -> [f64; 4] {
+    let mut m = [0.0f64; 4];
+    for (p, q) in a.iter().zip(b) {
+        for f in 0..4 {
+            m[f] = m[f].max((p[f] - q[f]).abs());
+        }
+    }
+    m
+}
+
+/// Per field, one f32 ulp of its largest magnitude in `s`.
+fn ulp(s: &[ParticleState]) -> [f64; 4] {
+    let mut m = [0.0f64; 4];
+    for p in s {
+        for f in 0..4 {
+            m[f] = m[f].max(p[f].abs());
+        }
+    }
+    m.map(|v| v * f32::EPSILON as f64)
+}
+
+/// Every sphere and field of `fast` within FACTOR × `envelope` (+ one ulp)
+/// of `exact`; else the first that is not, named.
+fn within(
+    fast: &[ParticleState],
+    exact: &[ParticleState],
+    envelope: [f64; 4],
+    nx: usize,
+    what: &str,
+) {
+    let floor = ulp(exact);
+    for (i, (a, b)) in fast.iter().zip(exact).enumerate() {
+        for f in 0..4 {
+            let tol = FACTOR * envelope[f] + floor[f];
+            assert!(
+                (a[f] - b[f]).abs() <= tol,
+                "{what}: sphere {i} (column {}, row {}) field {}: cpu-fast {}, f64 reference {} (|Δ| = {:.3e} > {FACTOR} × the f32 reference's {:.3e} + ulp {:.1e})",
+                i % nx,
+                i / nx,
+                FIELDS[f],
+                a[f],
+                b[f],
+                (a[f] - b[f]).abs(),
+                envelope[f],
+                floor[f]
+            );
+        }
+    }
+}
+
+/// The scalars of an observation, named.
+fn scalars(o: &Observation) -> Vec<(&'static str, f64)> {
+    let f = &o.flush;
+    let mut v = vec![
+        ("piston_work", f.piston_work),
+        ("dissipation", f.dissipation),
+        ("trail_max", f.trail_max),
+        ("trail_min", f.trail_min),
+        ("bottom_work", f.bottom_work.iter().sum()),
+        ("bottom_dx", f.bottom_dx.iter().sum()),
+    ];
+    if let Some(s) = &o.sample {
+        v.extend([
+            ("base_fx", s.base_fx),
+            ("base_fy", s.base_fy),
+            ("piston_f", s.piston_f),
+            ("junctions", s.junctions),
+            ("bottom_in_contact", s.bottom_in_contact),
+            ("kinetic", s.kinetic),
+            ("lattice", s.lattice),
+            ("contact", s.contact),
+            ("gravity", s.gravity),
+            ("sum_ux", s.sum_ux),
+            ("sum_vx", s.sum_vx),
+        ]);
+    }
+    v
+}
+
+/// Each measurement of `fast` within FACTOR × the f32 reference's
+/// deviation from f64 (+ 1e-6 of its size, f32 round-off of a sum); in a
+/// trajectory `envelope` keeps that deviation's largest value so far.
+fn observations_within(
+    fast: &Observation,
+    r32: &Observation,
+    r64: &Observation,
+    envelope: &mut Vec<f64>,
+    what: &str,
+) {
+    assert_eq!(fast.sample.is_some(), r64.sample.is_some());
+    let (a, b, c) = (scalars(fast), scalars(r32), scalars(r64));
+    envelope.resize(envelope.len().max(a.len()), 0.0);
+    for (k, (((name, x), (_, y)), (_, z))) in a.into_iter().zip(b).zip(c).enumerate() {
+        envelope[k] = envelope[k].max((y - z).abs());
+        let tol = FACTOR * envelope[k] + 1e-6 * z.abs().max(1e-3);
+        assert!(
+            (x - z).abs() <= tol,
+            "{what}: {name}: cpu-fast {x}, f64 reference {z}, f32 reference {y} (f32 envelope {:.3e})",
+            envelope[k]
+        );
+    }
+    let (bx, bz) = (&fast.flush.bottom_work, &r64.flush.bottom_work);
+    assert_eq!(
+        bx.len(),
+        bz.len(),
+        "{what}: bottom_work has one entry per column"
+    );
+}
+
+#[test]
+fn one_step_is_within_the_f32_references_round_off() {
+    for extra in CASES {
+        let sys = system(extra);
+        let st = perturbed(&sys);
+        let mut r64 = CpuStepper::<f64>::new(&sys, &st);
+        let mut r32 = CpuStepper::<f32>::new(&sys, &st);
+        let mut f = fast(&sys, &st, 1, None);
+        let wall = [0.3];
+        for s in [&mut r64 as &mut dyn Stepper, &mut r32, &mut f] {
+            s.advance(&wall, true).unwrap();
+        }
+        let (e, x, y) = (
+            r64.read_state().unwrap(),
+            r32.read_state().unwrap(),
+            f.read_state().unwrap(),
+        );
+        let nx = sys.params.nx as usize;
+        let env = max_dev(&x, &e);
+        within(&y, &e, env, nx, &format!("one step of {extra:?}"));
+        let (d, u) = (max_dev(&y, &e), ulp(&e));
+        let worst = (0..4).map(|k| d[k] / (env[k] + u[k])).fold(0.0, f64::max);
+        eprintln!("{extra:?}: one step, cpu-fast's deviation from f64 at most {worst:.2} × the f32 reference's");
+        let (o64, o32, of) = (
+            r64.observe(true).unwrap(),
+            r32.observe(true).unwrap(),
+            f.observe(true).unwrap(),
+        );
+        let what = format!("one step of {extra:?}");
+        observations_within(&of, &o32, &o64, &mut vec![], &what);
+    }
+}
+
+#[test]
+fn a_trajectory_of_ten_thousand_steps_stays_in_the_envelope() {
+    for extra in CASES {
+        let sys = system(extra);
+        let st = perturbed(&sys);
+        let mut r64 = CpuStepper::<f64>::new(&sys, &st);
+        let mut r32 = CpuStepper::<f32>::new(&sys, &st);
+        let mut f = fast(&sys, &st, 2, None);
+        let nx = sys.params.nx as usize;
+        let mut envelope = [0.0f64; 4];
+        let mut worst = 0.0f64;
+        let mut observed = vec![];
+        for batch in 0..100 {
+            let walls: Vec<f64> = (0..100)
+                .map(|k| 0.2 + 1e-4 * (batch * 100 + k) as f64)
+                .collect();
+            for s in [&mut r64 as &mut dyn Stepper, &mut r32, &mut f] {
+                s.advance(&walls, batch % 10 == 0).unwrap();
+            }
+            let (o64, o32, of) = (
+                r64.observe(batch % 10 == 0).unwrap(),
+                r32.observe(batch % 10 == 0).unwrap(),
+                f.observe(batch % 10 == 0).unwrap(),
+            );
+            let (e, x, y) = (
+                r64.read_state().unwrap(),
+                r32.read_state().unwrap(),
+                f.read_state().unwrap(),
+            );
+            let d32 = max_dev(&x, &e);
+            for k in 0..4 {
+                envelope[k] = envelope[k].max(d32[k]);
+            }
+            let what = format!("{extra:?} after {} steps", (batch + 1) * 100);
+            within(&y, &e, envelope, nx, &what);
+            let dfast = max_dev(&y, &e);
+            for k in 0..4 {
+                worst = worst.max(dfast[k] / (envelope[k] + ulp(&e)[k]));
+            }
+            observed.push((what, of, o32, o64));
+        }
+        eprintln!("{extra:?}: cpu-fast's deviation from f64 at most {worst:.2} × the f32 reference's envelope");
+        // The measurements against the f32 reference's largest deviation
+        // over the whole trajectory (one sample may by chance be exact).
+        let mut envelope = vec![];
+        for (_, of, o32, o64) in &observed {
+            let (b, c) = (scalars(o32), scalars(o64));
+            envelope.resize(envelope.len().max(b.len()), 0.0f64);
+            for (k, ((_, y), (_, z))) in b.into_iter().zip(c).enumerate() {
+                envelope[k] = envelope[k].max((y - z).abs());
+            }
+            assert_eq!(of.sample.is_some(), o64.sample.is_some());
+        }
+        for (what, of, o32, o64) in &observed {
+            observations_within(of, o32, o64, &mut envelope.clone(), what);
+        }
+    }
+}
+
+#[test]
+fn every_instruction_set_gives_the_same_bits() {
+    let mut skipped = vec![];
+    for extra in CASES {
+        let sys = system(extra);
+        let st = perturbed(&sys);
+        let run = |level: Level| {
+            let mut f = fast(&sys, &st, 1, Some(level));
+            let mut obs = vec![];
+            for b in 0..4 {
+                let walls: Vec<f64> = (0..50).map(|k| 0.2 + 1e-3 * (b * 50 + k) as f64).collect();
+                f.advance(&walls, true).unwrap();
+                obs.push(f.observe(true).unwrap());
+            }
+            (f.read_state().unwrap(), obs)
+        };
+        let base = run(Level::Baseline);
+        for level in Level::ALL {
+            if !level.supported() {
+                if !skipped.contains(&level.name()) {
+                    skipped.push(level.name());
+                }
+                continue;
+            }
+            assert_eq!(
+                run(level),
+                base,
+                "{extra:?}: {} differs from the baseline",
+                level.name()
+            );
+        }
+    }
+    if !skipped.is_empty() {
+        eprintln!(
+            "\n*** cpu_fast: this CPU lacks {:?}: those instruction sets were NOT tested here ***\n",
+            skipped
+        );
+    }
+}
+
+#[test]
+fn any_thread_count_gives_the_same_state() {
+    for extra in CASES {
+        let sys = system(extra);
+        let st = perturbed(&sys);
+        let run = |threads: usize| {
+            let mut f = fast(&sys, &st, threads, None);
+            let mut obs = vec![];
+            for b in 0..6 {
+                let walls: Vec<f64> = (0..40).map(|k| 0.2 + 1e-3 * (b * 40 + k) as f64).collect();
+                f.advance(&walls, b % 2 == 0).unwrap();
+                if b == 3 {
+                    f.rebase(1).unwrap();
+                }
+                obs.push(f.observe(b % 2 == 0).unwrap());
+            }
+            (f.read_state().unwrap(), obs)
+        };
+        let (s1, o1) = run(1);
+        for threads in [2, 3, 5] {
+            let (s, o) = run(threads);
+            for (i, (a, b)) in s.iter().zip(&s1).enumerate() {
+                for f in 0..4 {
+                    assert!(
+                        a[f] == b[f],
+                        "{extra:?}, {threads} threads: sphere {i} field {}: {} vs {} on one thread",
+                        FIELDS[f],
+                        a[f],
+                        b[f]
+                    );
+                }
+            }
+            for (a, b) in o.iter().zip(&o1) {
+                // Only the order of the f64 sums over bands differs.
+                for ((name, x), (_, y)) in scalars(a).into_iter().zip(scalars(b)) {
+                    assert!(
+                        (x - y).abs() <= 1e-12 * y.abs().max(1.0),
+                        "{extra:?}, {threads} threads: {name} {x} vs {y} on one thread"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Long runs: µ_d, ε and A_r of cpu-fast and of the f64 reference, each a
+/// chaotic trajectory of its own, agree within their combined errors.
+#[test]
+fn long_run_statistics_agree_with_the_reference() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml"))
+            .unwrap();
+    let sets: Vec<String> = ["run.distance=12", "run.window=0.5", "piston.t_a=4"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let cfg = slidefric_gpu::Config::from_text_with_overrides(&text, "default", &sets).unwrap();
+    let sys = System::new(slidefric_gpu::config::resolve(&cfg, None).unwrap()).unwrap();
+    let st = study::start_state(&sys);
+    let opts = RunOptions::default();
+    let mut r = CpuStepper::<f64>::new(&sys, &st);
+    let a = study::run(&sys, &mut r, &opts).unwrap().results;
+    let mut f = fast(&sys, &st, 2, None);
+    let b = study::run(&sys, &mut f, &opts).unwrap().results;
+    let pairs = [
+        ("µ_d", a.mu_d, b.mu_d),
+        ("A_r junctions", a.junctions, b.junctions),
+        (
+            "A_r contact fraction",
+            a.contact_fraction,
+            b.contact_fraction,
+        ),
+    ];
+    for (name, x, y) in pairs {
+        let (mx, my) = (x.mean.unwrap(), y.mean.unwrap());
+        let se = (x.sem.unwrap().powi(2) + y.sem.unwrap().powi(2)).sqrt();
+        eprintln!(
+            "{name}: reference {mx:.5} ± {:.2e}, cpu-fast {my:.5} ± {:.2e}",
+            x.sem.unwrap(),
+            y.sem.unwrap()
+        );
+        assert!((mx - my).abs() <= 3.0 * se, "{name}: reference {mx} and cpu-fast {my} differ by more than 3 combined standard errors ({se})");
+    }
+    let (ea, eb) = (a.epsilon.unwrap(), b.epsilon.unwrap());
+    eprintln!("ε: reference {ea:.5}, cpu-fast {eb:.5}");
+    assert!(
+        (ea - eb).abs() <= 0.1 * ea,
+        "ε: reference {ea}, cpu-fast {eb}"
+    );
+}
+
+#[test]
+fn adhesion_and_bad_thread_counts_are_refused_with_the_fix() {
+    let sys = system("[adhesion]\nbreak_length = 0.02\n");
+    let st = sys.initial_state();
+    let e = FastStepper::new(&sys, &st, FastOptions::default())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("adhesion") && e.contains("--backend cpu"), "{e}");
+    let sys = system("");
+    for t in [0, 6] {
+        let opts = FastOptions {
+            threads: Some(t),
+            level: None,
+        };
+        let e = FastStepper::new(&sys, &st, opts).err().unwrap().to_string();
+        assert!(
+            e.contains("--threads") && e.contains(&t.to_string()) && e.contains("1 to 5"),
+            "{e}"
+        );
+    }
+}
