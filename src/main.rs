@@ -7,6 +7,7 @@ use slidefric_gpu::config::{
     human_duration, resolve, Config, Params, PistonSchedule, REFERENCE_RATE,
 };
 use slidefric_gpu::cpu::CpuStepper;
+use slidefric_gpu::fast::{self, FastOptions, FastStepper, Level};
 use slidefric_gpu::gpu::{list_adapters, Api, GpuContext, GpuOptions, GpuStepper, NO_ADAPTER_HINT};
 use slidefric_gpu::model::ParticleState;
 use slidefric_gpu::study::estimate::{self, Engine};
@@ -44,10 +45,14 @@ struct Cli {
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum, Debug)]
 enum Backend {
-    /// The best hardware GPU, else a software one, else the CPU reference.
+    /// A hardware GPU, else the fast CPU stepper (ahead of software GPU
+    /// adapters, which it outruns); says which it took and why.
     Auto,
     /// The CPU reference stepper.
     Cpu,
+    /// The fast CPU stepper (f32, SIMD, --threads), checked against the
+    /// reference; no junction adhesion.
+    CpuFast,
     Vulkan,
     Metal,
     Dx12,
@@ -58,7 +63,7 @@ impl Backend {
     fn api(self) -> Option<Api> {
         match self {
             Backend::Auto => Some(Api::Any),
-            Backend::Cpu => None,
+            Backend::Cpu | Backend::CpuFast => None,
             Backend::Vulkan => Some(Api::Vulkan),
             Backend::Metal => Some(Api::Metal),
             Backend::Dx12 => Some(Api::Dx12),
@@ -69,7 +74,7 @@ impl Backend {
 
 #[derive(clap::Args)]
 struct DeviceArgs {
-    /// Where to run: auto, cpu, vulkan, metal, dx12, gl.
+    /// Where to run: auto, cpu, cpu-fast, vulkan, metal, dx12, gl.
     #[arg(long, value_enum, default_value = "auto")]
     backend: Backend,
     /// Pick the GPU adapter whose name contains this (see `adapters`).
@@ -84,7 +89,14 @@ struct DeviceArgs {
 impl DeviceArgs {
     /// Refuses flags that the chosen backend would ignore.
     fn check(&self) -> anyhow::Result<()> {
-        if self.backend == Backend::Cpu {
+        if self.backend == Backend::CpuFast {
+            if let Some(a) = &self.adapter {
+                bail!("--adapter {a:?}: the cpu-fast backend has no adapters; drop --adapter, or pick a GPU backend (--backend auto|vulkan|metal|dx12|gl)");
+            }
+            if self.precision == Some(Precision::F64) {
+                bail!("--precision f64 with --backend cpu-fast: the fast CPU backend is f32; use --backend cpu for the f64 reference, or drop --precision");
+            }
+        } else if self.backend == Backend::Cpu {
             if let Some(a) = &self.adapter {
                 bail!("--adapter {a:?}: the CPU backend has no adapters; drop --adapter, or pick a GPU backend (--backend auto|vulkan|metal|dx12|gl)");
             }
@@ -98,26 +110,66 @@ impl DeviceArgs {
     }
 }
 
-/// The device a run uses: a GPU context, or the CPU reference.
+/// The device a run uses: a GPU context, the CPU reference, or the fast
+/// CPU stepper (`auto`: chosen by `--backend auto`, which falls back to the
+/// reference for what cpu-fast lacks, junction adhesion).
 enum Device {
     Gpu(Arc<GpuContext>),
     Cpu(Precision),
+    Fast { auto: bool },
 }
 
 impl Device {
     fn open(d: &DeviceArgs) -> anyhow::Result<Self> {
         d.check()?;
         let precision = d.precision.unwrap_or(Precision::F64);
+        if d.backend == Backend::CpuFast {
+            return Ok(Device::Fast { auto: false });
+        }
         let Some(api) = d.backend.api() else {
             return Ok(Device::Cpu(precision));
         };
+        let auto = d.backend == Backend::Auto && d.adapter.is_none();
+        let fast = || FastStepper::describe_level(Level::best());
         match GpuContext::new(api, d.adapter.as_deref()) {
-            Ok(c) => Ok(Device::Gpu(Arc::new(c))),
-            Err(e) if d.backend == Backend::Auto && d.adapter.is_none() => {
-                eprintln!("backend auto: {e}\nbackend auto: using the CPU reference");
-                Ok(Device::Cpu(precision))
+            Ok(c) if auto && c.is_software() => {
+                eprintln!(
+                    "backend auto: {} is a software adapter, which the fast CPU backend outruns at every size (BENCHMARKS.md): using cpu-fast ({})",
+                    c.describe(),
+                    fast()
+                );
+                Ok(Device::Fast { auto: true })
+            }
+            Ok(c) => {
+                if auto {
+                    eprintln!("backend auto: using the hardware GPU {}", c.describe());
+                }
+                Ok(Device::Gpu(Arc::new(c)))
+            }
+            Err(e) if auto => {
+                eprintln!(
+                    "backend auto: {e}\nbackend auto: no GPU, using cpu-fast ({})",
+                    fast()
+                );
+                Ok(Device::Fast { auto: true })
             }
             Err(e) => Err(e.into()),
+        }
+    }
+
+    /// Refuses `--threads` where it would be ignored: it is for cpu-fast
+    /// (with auto on a GPU it is ignored, with a notice).
+    fn check_threads(&self, backend: Backend, threads: Option<usize>) -> anyhow::Result<()> {
+        match (self, threads) {
+            (_, Some(0)) => bail!("--threads 0: a run needs at least 1 thread (e.g. --threads 2)"),
+            (Device::Fast { .. }, _) | (_, None) => Ok(()),
+            (Device::Gpu(c), Some(n)) if backend == Backend::Auto => {
+                eprintln!("backend auto: --threads {n} is for cpu-fast; the GPU {} ignores it", c.describe());
+                Ok(())
+            }
+            (_, Some(n)) => bail!(
+                "--threads {n}: only the fast CPU backend runs one slider on several threads; use --backend cpu-fast, or drop --threads"
+            ),
         }
     }
 
@@ -126,7 +178,7 @@ impl Device {
         match self {
             Device::Gpu(_) => Engine::Gpu,
             Device::Cpu(Precision::F64) => Engine::CpuF64,
-            Device::Cpu(Precision::F32) => Engine::CpuF32,
+            Device::Cpu(Precision::F32) | Device::Fast { .. } => Engine::CpuF32,
         }
     }
 
@@ -135,13 +187,34 @@ impl Device {
         system: &System,
         state: &[ParticleState],
         opts: GpuOptions,
+        threads: Option<usize>,
     ) -> anyhow::Result<Box<dyn Stepper>> {
         Ok(match self {
             Device::Gpu(c) => Box::new(GpuStepper::new(c.clone(), system, state, opts)?),
             Device::Cpu(Precision::F64) => Box::new(CpuStepper::<f64>::new(system, state)),
             Device::Cpu(Precision::F32) => Box::new(CpuStepper::<f32>::new(system, state)),
+            Device::Fast { auto: true } if system.params.adhesion.is_some() => {
+                eprintln!("backend auto: cpu-fast has no junction adhesion ([adhesion]): using the CPU reference f64");
+                Box::new(CpuStepper::<f64>::new(system, state))
+            }
+            Device::Fast { .. } => {
+                let p = &system.params;
+                let threads = threads.unwrap_or_else(|| fast::default_threads(p, cores()));
+                let opts = FastOptions {
+                    threads: Some(threads),
+                    level: None,
+                };
+                Box::new(FastStepper::new(system, state, opts)?)
+            }
         })
     }
+}
+
+/// The cores this process may use.
+fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum, Debug)]
@@ -174,6 +247,10 @@ enum Cmd {
         /// a folder with other files is refused).
         #[arg(long)]
         overwrite: bool,
+        /// Threads for this slider with --backend cpu-fast (default: all
+        /// cores for sliders of 16384 spheres or more, else 1).
+        #[arg(long)]
+        threads: Option<usize>,
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
@@ -233,21 +310,24 @@ enum Cmd {
     Plot { dir: PathBuf },
     /// List every GPU adapter wgpu can see, with the limits that matter.
     Adapters,
-    /// Measure particle-steps per second of the CPU reference and a GPU.
+    /// Measure particle-steps per second of the CPU reference and a backend
+    /// (a GPU, cpu-fast) on the default config or your own.
     Bench(BenchArgs),
 }
 
 #[derive(clap::Args)]
 struct BenchArgs {
+    /// Config file (TOML) to time; default: the embedded configs/default.toml.
+    config: Option<PathBuf>,
     #[command(flatten)]
     device: DeviceArgs,
-    /// Slider sizes, e.g. 32x8,128x32,512x128,2048x512.
-    #[arg(
-        long,
-        default_value = "32x8,128x32,512x128,2048x512",
-        value_delimiter = ','
-    )]
+    /// Slider sizes, e.g. 32x8,128x32 (default: 32x8,128x32,512x128,2048x512
+    /// for the default config, a config's own size when one is given).
+    #[arg(long, value_delimiter = ',')]
     sizes: Vec<String>,
+    /// Threads of cpu-fast to time, e.g. 1,2 (default: 1 and all cores).
+    #[arg(long, value_delimiter = ',')]
+    threads: Vec<usize>,
     /// Minimum seconds per measurement.
     #[arg(long, default_value_t = 2.0)]
     seconds: f64,
@@ -265,8 +345,7 @@ struct BenchArgs {
     /// e.g. 2,4 to compare (default: 4).
     #[arg(long, value_delimiter = ',')]
     rows: Vec<u32>,
-    /// Override a field of the default config, e.g. --set
-    /// adhesion.break_length=0.01 to time junction adhesion.
+    /// Override a field of the config, e.g. --set material.q=0 (repeatable).
     #[command(flatten)]
     cfg: ConfigArgs,
 }
@@ -388,7 +467,7 @@ fn run_cmd(
     device: &DeviceArgs,
     out: Option<PathBuf>,
     set: &[String],
-    overwrite: bool,
+    (overwrite, threads): (bool, Option<usize>),
     quiet: bool,
 ) -> anyhow::Result<ExitCode> {
     let path = config.unwrap_or_else(|| PathBuf::from(DEFAULT_CONFIG));
@@ -416,10 +495,11 @@ fn run_cmd(
     }
     let out = out.unwrap_or_else(|| default_out(&path, "run"));
     let dev = Device::open(device)?;
+    dev.check_threads(device.backend, threads)?;
     estimate::check_memory(&params, dev.engine(), 1)?;
     let system = System::new(params)?;
     let state = study::start_state(&system);
-    let mut stepper = dev.stepper(&system, &state, GpuOptions::default())?;
+    let mut stepper = dev.stepper(&system, &state, GpuOptions::default(), threads)?;
     let interrupt = ctrl_c_flag()?;
     let p = &system.params;
     let progress = progress_mode(quiet);
@@ -596,43 +676,47 @@ fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
 }
 
 fn bench_cmd(b: &BenchArgs) -> anyhow::Result<()> {
-    let (device, sizes, seconds, batch) = (&b.device, &b.sizes, b.seconds, b.batch);
-    let (no_cpu, strips, rows) = (b.no_cpu, &b.strip, &b.rows);
+    let (seconds, batch) = (b.seconds, b.batch);
     if seconds.is_nan() || seconds <= 0.0 || batch == 0 {
         bail!("--seconds must be > 0 and --batch ≥ 1 (got {seconds}, {batch})");
     }
-    if let Some(s) = strips.iter().find(|&&s| s == 0) {
-        bail!("--strip {s}: a strip has at least 1 column (e.g. --strip 1,8)");
-    }
-    let max_rows = slidefric_gpu::gpu::MAX_STRIP_ROWS;
-    if let Some(r) = rows.iter().find(|&&r| r == 0 || r > max_rows) {
-        bail!("--rows {r}: a strip has 1 to {max_rows} rows (e.g. --rows 2,4)");
-    }
-    // None = the adapter's default strip and rows.
-    let some = |v: &[u32]| -> Vec<Option<u32>> {
-        if v.is_empty() {
-            vec![None]
-        } else {
-            v.iter().map(|&s| Some(s)).collect()
-        }
+    let shapes = bench_shapes(&b.strip, &b.rows)?;
+    let sizes: Vec<Option<(u32, u32)>> = match (&b.config, b.sizes.is_empty()) {
+        (Some(_), true) => vec![None],
+        (None, true) => vec![
+            Some((32, 8)),
+            Some((128, 32)),
+            Some((512, 128)),
+            Some((2048, 512)),
+        ],
+        _ => b
+            .sizes
+            .iter()
+            .map(|s| parse_size(s).map(Some))
+            .collect::<anyhow::Result<_>>()?,
     };
-    let shapes: Vec<(Option<u32>, Option<u32>)> = some(strips)
-        .into_iter()
-        .flat_map(|s| some(rows).into_iter().map(move |r| (s, r)))
-        .collect();
-    let sizes: Vec<(u32, u32)> = sizes
-        .iter()
-        .map(|s| parse_size(s))
-        .collect::<anyhow::Result<_>>()?;
-    let dev = Device::open(device)?;
+    if let Some(p) = &b.config {
+        if !p.exists() {
+            bail!(
+                "config {} not found; give a TOML config, or none for the embedded default",
+                p.display()
+            );
+        }
+    }
+    let dev = Device::open(&b.device)?;
+    let threads = bench_threads(&dev, b.device.backend, &b.threads)?;
     let min = std::time::Duration::from_secs_f64(seconds);
     let label = match &dev {
         Device::Gpu(c) => c.describe(),
         Device::Cpu(p) => format!("cpu {p:?}"),
+        Device::Fast { .. } => format!("cpu-fast ({})", FastStepper::describe_level(Level::best())),
     };
     println!(
-        "slidefric-gpu {} bench: default config{}, junctions on, {batch} steps per observation",
+        "slidefric-gpu {} bench: {}{}, junctions on, {batch} steps per observation",
         env!("CARGO_PKG_VERSION"),
+        b.config
+            .as_ref()
+            .map_or("default config".into(), |p| p.display().to_string()),
         b.cfg
             .set
             .iter()
@@ -641,39 +725,99 @@ fn bench_cmd(b: &BenchArgs) -> anyhow::Result<()> {
     );
     println!("device: {label}");
     println!();
-    println!("| slider | spheres | CPU reference f64, 1 thread | {label} | GPU mode | GPU / CPU |");
+    println!("| slider | spheres | CPU reference f64, 1 thread | {label} | mode | / CPU |");
     println!("|---|---|---|---|---|---|");
-    for &(nx, ny) in &sizes {
-        let sys = study::bench::bench_system(nx, ny, &b.cfg.set)?;
+    for size in sizes {
+        let sys = study::bench::bench_config(b.config.as_deref(), size, &b.cfg.set)?;
+        let (nx, ny) = (sys.params.nx, sys.params.ny);
         let st = study::start_state(&sys);
-        let cpu = if no_cpu {
+        let cpu = if b.no_cpu {
             None
         } else {
             let mut c = CpuStepper::<f64>::new(&sys, &st);
             Some(study::bench::throughput(&sys, &mut c, batch, min)?)
         };
-        for &(strip, rows) in &shapes {
-            let opts = GpuOptions {
-                strip,
-                rows,
-                ..Default::default()
-            };
-            let mut g = dev.stepper(&sys, &st, opts)?;
+        let runs: Vec<(GpuOptions, Option<usize>)> = match &dev {
+            Device::Gpu(_) => shapes
+                .iter()
+                .map(|&(strip, rows)| {
+                    (
+                        GpuOptions {
+                            strip,
+                            rows,
+                            ..Default::default()
+                        },
+                        None,
+                    )
+                })
+                .collect(),
+            _ => threads
+                .iter()
+                .map(|&t| (GpuOptions::default(), t))
+                .collect(),
+        };
+        for (opts, t) in runs {
+            let mut g = dev.stepper(&sys, &st, opts, t)?;
             let mode = g.describe();
-            let gpu = study::bench::throughput(&sys, g.as_mut(), batch, min)?;
+            let rate = study::bench::throughput(&sys, g.as_mut(), batch, min)?;
             let fmt = |x: Option<f64>| x.map(|v| format!("{v:.3e}")).unwrap_or_else(|| "–".into());
             println!(
                 "| {nx}×{ny} | {} | {} | {:.3e} | {} | {} |",
                 nx * ny,
                 fmt(cpu),
-                gpu,
+                rate,
                 mode.rsplit('[').next().unwrap_or("").trim_end_matches(']'),
-                cpu.map(|c| format!("{:.2}", gpu / c))
+                cpu.map(|c| format!("{:.2}", rate / c))
                     .unwrap_or_else(|| "–".into())
             );
         }
     }
     Ok(())
+}
+
+/// The per-step kernel shapes `bench` times on a GPU (None: the adapter's
+/// default).
+fn bench_shapes(strips: &[u32], rows: &[u32]) -> anyhow::Result<Vec<(Option<u32>, Option<u32>)>> {
+    if let Some(s) = strips.iter().find(|&&s| s == 0) {
+        bail!("--strip {s}: a strip has at least 1 column (e.g. --strip 1,8)");
+    }
+    let max_rows = slidefric_gpu::gpu::MAX_STRIP_ROWS;
+    if let Some(r) = rows.iter().find(|&&r| r == 0 || r > max_rows) {
+        bail!("--rows {r}: a strip has 1 to {max_rows} rows (e.g. --rows 2,4)");
+    }
+    let some = |v: &[u32]| -> Vec<Option<u32>> {
+        if v.is_empty() {
+            vec![None]
+        } else {
+            v.iter().map(|&s| Some(s)).collect()
+        }
+    };
+    Ok(some(strips)
+        .into_iter()
+        .flat_map(|s| some(rows).into_iter().map(move |r| (s, r)))
+        .collect())
+}
+
+/// The thread counts `bench` times cpu-fast with (default 1 and every
+/// core); `--threads` for another backend is refused.
+fn bench_threads(
+    dev: &Device,
+    backend: Backend,
+    threads: &[usize],
+) -> anyhow::Result<Vec<Option<usize>>> {
+    for &t in threads {
+        dev.check_threads(backend, Some(t))?;
+    }
+    if !matches!(dev, Device::Fast { .. }) {
+        return Ok(vec![None]);
+    }
+    let mut t: Vec<usize> = if threads.is_empty() {
+        vec![1, cores()]
+    } else {
+        threads.to_vec()
+    };
+    t.dedup();
+    Ok(t.into_iter().map(Some).collect())
 }
 
 /// Prints an error and its causes on one line, each cause once (an I/O
@@ -814,11 +958,14 @@ fn sweep_cmd(
             "--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)"
         ),
         Device::Cpu(Precision::F64) => Executor::Cpu {
-            threads: threads.unwrap_or_else(|| {
-                std::thread::available_parallelism()
-                    .map(|n| n.get())
-                    .unwrap_or(1)
-            }),
+            threads: threads.unwrap_or_else(cores),
+        },
+        // Runs at a time: --threads, else one per core as the runs allow;
+        // each run then takes its share of the cores.
+        Device::Fast { auto } => Executor::CpuFast {
+            runs: threads.unwrap_or_else(|| cores().min(in_shard.max(1))),
+            cores: cores(),
+            auto,
         },
     };
     match &executor {
@@ -826,7 +973,7 @@ fn sweep_cmd(
             "--threads: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so --threads does nothing there; drop it, or use --backend cpu",
             c.describe()
         ),
-        Executor::Cpu { .. } if no_batch => bail!(
+        Executor::Cpu { .. } | Executor::CpuFast { .. } if no_batch => bail!(
             "--no-batch: sweeps on the CPU run one run per thread and never batch; drop it (it is for GPU sweeps)"
         ),
         _ => {}
@@ -835,6 +982,7 @@ fn sweep_cmd(
     let (engine, concurrent) = match &executor {
         Executor::Gpu(_) => (Engine::Gpu, 1),
         Executor::Cpu { threads } => (Engine::CpuF64, (*threads).min(in_shard.max(1))),
+        Executor::CpuFast { runs, .. } => (Engine::CpuF64, (*runs).min(in_shard.max(1))),
     };
     if let Some(p) = plan
         .shard(k, n)?
@@ -906,8 +1054,9 @@ fn dispatch(cmd: Cmd) -> anyhow::Result<ExitCode> {
             out,
             cfg,
             overwrite,
+            threads,
             quiet,
-        } => run_cmd(config, &device, out, &cfg.set, overwrite, quiet),
+        } => run_cmd(config, &device, out, &cfg.set, (overwrite, threads), quiet),
         Cmd::Adapters => {
             let list = list_adapters();
             if list.is_empty() {

@@ -6,8 +6,8 @@
 //! computed by both bands, one row of bonds per shared edge.
 
 use super::kernel::{
-    contacts_row, finish_row, row_bonds, up_bonds, Acc, BondRow, ContactRow, Row, RowInputs,
-    RowMut, UpBonds,
+    contacts_row, finish_row, row_bonds, sum_bonds, up_bonds, Acc, BondRow, ContactRow, Row,
+    RowInputs, RowMut, Sums, UpBonds,
 };
 use crate::cpu::Coeffs;
 use crate::stepper::SampleTerms;
@@ -84,6 +84,7 @@ pub struct Band {
     ub: [UpBonds; 2],
     zero: UpBonds,
     ct: ContactRow,
+    bsum: Sums,
     pub acc: Acc,
     /// [max, min] of x − wall in column 0 since the last observation.
     pub trail: [f32; 2],
@@ -113,6 +114,7 @@ impl Band {
             ub: [UpBonds::new(nx), UpBonds::new(nx)],
             zero: UpBonds::new(nx),
             ct: ContactRow::new(nx),
+            bsum: Sums::new(nx),
             acc: Acc::new(nx),
             trail: [f32::NEG_INFINITY, f32::INFINITY],
             sums: SampleTerms::default(),
@@ -170,12 +172,15 @@ impl Band {
                 wall,
                 top_f: if has_up { 0.0 } else { c.top_f },
             };
+            sum_bonds::<S>(&inputs, &mut self.bsum);
             let (cur, next) = (self.cur.row(r, nx), self.next.row_mut(r, nx));
-            let (acc, sums) = (&mut self.acc, &mut self.sums);
+            let (b, acc, sums) = (&mut self.bsum, &mut self.acc, &mut self.sums);
             let t = match (contact, g == 0) {
-                (false, _) => finish_row::<S, false, false, V>(c, cur, next, &inputs, acc, sums),
-                (true, false) => finish_row::<S, true, false, V>(c, cur, next, &inputs, acc, sums),
-                (true, true) => finish_row::<S, true, true, V>(c, cur, next, &inputs, acc, sums),
+                (false, _) => finish_row::<S, false, false, V>(c, cur, next, b, &inputs, acc, sums),
+                (true, false) => {
+                    finish_row::<S, true, false, V>(c, cur, next, b, &inputs, acc, sums)
+                }
+                (true, true) => finish_row::<S, true, true, V>(c, cur, next, b, &inputs, acc, sums),
             };
             self.trail = [self.trail[0].max(t), self.trail[1].min(t)];
             k ^= 1;

@@ -289,30 +289,94 @@ pub struct RowInputs<'a> {
     pub top_f: f32,
 }
 
-/// A bond component's sum on each sphere of the row: +h[c+1] − h[c]
-/// (along the row), +v[c] + d1[c+1] + d2[c] (to the row above),
-/// −v[c] − d1[c] − d2[c+1] (from the row below).
-macro_rules! bond_sum {
-    ($i:ident, $f:ident, $c:ident, $sign:tt) => {
-        ((((((($i.h.$f[$c + 1] $sign $i.h.$f[$c]) + $i.up.v.$f[$c]) + $i.up.d1.$f[$c + 1])
-            + $i.up.d2.$f[$c])
-            $sign $i.dn.v.$f[$c])
-            $sign $i.dn.d1.$f[$c])
-            $sign $i.dn.d2.$f[$c + 1])
-    };
+/// The bond sums of a row: spring (sx, sy), damping (dx, dy) and energy;
+/// then the row's accumulator terms of this step (piston work,
+/// dissipation, base work, w_x) before they go into the f64 accumulators
+/// in a loop of their own (which keeps the main loop at full f32 width).
+#[derive(Clone, Debug)]
+pub struct Sums {
+    pub sx: Vec<f32>,
+    pub sy: Vec<f32>,
+    pub dx: Vec<f32>,
+    pub dy: Vec<f32>,
+    pub pe: Vec<f32>,
+    pw: Vec<f32>,
+    diss: Vec<f32>,
+    bw: Vec<f32>,
+    wx: Vec<f32>,
+    /// Each column's index as f32.
+    col: Vec<f32>,
 }
 
-/// Sums the forces on each sphere of a row, adds base contacts (CT),
-/// piston, gravity and top load, integrates it (V: velocity Verlet, else
+impl Sums {
+    pub fn new(nx: usize) -> Self {
+        let z = vec![0.0; nx];
+        Sums {
+            sx: z.clone(),
+            sy: z.clone(),
+            dx: z.clone(),
+            dy: z.clone(),
+            pe: z.clone(),
+            pw: z.clone(),
+            diss: z.clone(),
+            bw: z.clone(),
+            wx: z,
+            col: (0..nx).map(|c| c as f32).collect(),
+        }
+    }
+}
+
+/// One component's sum on each sphere of the row, `out[c]` =
+/// +h[c+1] − h[c] (along the row) + v[c] + d1[c+1] + d2[c] (to the row
+/// above) − v[c] − d1[c] − d2[c+1] (from the row below); with `PLUS` every
+/// term is added (the energies, half of each bond to each end).
+#[inline(always)]
+fn sum_component<const PLUS: bool>(
+    pick: impl Fn(&BondRow) -> &Vec<f32>,
+    i: &RowInputs,
+    out: &mut [f32],
+) {
+    let n = out.len();
+    let (h, uv, ud1, ud2) = (pick(i.h), pick(&i.up.v), pick(&i.up.d1), pick(&i.up.d2));
+    let (dv, dd1, dd2) = (pick(&i.dn.v), pick(&i.dn.d1), pick(&i.dn.d2));
+    let (h1, h0) = (&h[1..n + 1], &h[..n]);
+    let (uv, ud1, ud2) = (&uv[..n], &ud1[1..n + 1], &ud2[..n]);
+    let (dv, dd1, dd2) = (&dv[..n], &dd1[..n], &dd2[1..n + 1]);
+    let sign = if PLUS { 1.0f32 } else { -1.0 };
+    for c in 0..n {
+        // Negation is exact, so −b is added as b subtracted.
+        let along = h1[c] + sign * h0[c];
+        let above = ((along + uv[c]) + ud1[c]) + ud2[c];
+        out[c] = ((above + sign * dv[c]) + sign * dd1[c]) + sign * dd2[c];
+    }
+}
+
+/// The bond sums of every sphere of the row into `sums` (the energies only
+/// when sampled).
+#[inline(always)]
+pub fn sum_bonds<const S: bool>(i: &RowInputs, sums: &mut Sums) {
+    sum_component::<false>(|b| &b.sx, i, &mut sums.sx);
+    sum_component::<false>(|b| &b.sy, i, &mut sums.sy);
+    sum_component::<false>(|b| &b.dx, i, &mut sums.dx);
+    sum_component::<false>(|b| &b.dy, i, &mut sums.dy);
+    if S {
+        sum_component::<true>(|b| &b.pe, i, &mut sums.pe);
+    }
+}
+
+/// Adds base contacts (CT), piston, gravity and top load to the bond sums
+/// `b` of each sphere of a row, integrates it (V: velocity Verlet, else
 /// euler-trapezoid) and books its measurement terms (B0: the base work of
-/// row 0; S: the sample terms, summed into `sums`). Mirrors finish_particle
-/// in src/cpu/step.rs (MODEL §2, §5, §8).
+/// row 0; S: the sample terms, summed into `sums`). Mirrors
+/// finish_particle in src/cpu/step.rs (MODEL §2, §5, §8). Returns x − wall
+/// of column 0.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn finish_row<const S: bool, const CT: bool, const B0: bool, const V: bool>(
     c: &Coeffs<f32>,
     cur: Row,
     next: RowMut,
+    b: &mut Sums,
     i: &RowInputs,
     acc: &mut Acc,
     sums: &mut SampleTerms<f64>,
@@ -325,92 +389,113 @@ pub fn finish_row<const S: bool, const CT: bool, const B0: bool, const V: bool>(
         &mut next.vx[..nx],
         &mut next.vy[..nx],
     );
-    let (pw, diss) = (&mut acc.piston_work[..nx], &mut acc.dissipation[..nx]);
-    let (bw, bdx) = (&mut acc.bottom_work[..nx], &mut acc.bottom_dx[..nx]);
-    let (dt, half_dt) = (c.dt, c.half_dt);
+    let (bsx, bsy, bdx_, bdy) = (&b.sx[..nx], &b.sy[..nx], &b.dx[..nx], &b.dy[..nx]);
+    let (cfx, cfy, colf) = (&i.ct.fx[..nx], &i.ct.fy[..nx], &b.col[..nx]);
+    let (pw, diss) = (&mut b.pw[..nx], &mut b.diss[..nx]);
+    let (bw, bdx) = (&mut b.bw[..nx], &mut b.wx[..nx]);
+    let (dt, half_dt, k_p, g, wall, top_f) = (c.dt, c.half_dt, c.k_p, c.g, i.wall, i.top_f);
     for col in 0..nx {
         let (ux, y, vx, vy) = (cur.ux[col], cur.y[col], cur.vx[col], cur.vy[col]);
-        let fsx = bond_sum!(i, sx, col, -);
-        let fsy = bond_sum!(i, sy, col, -);
-        let fdx = bond_sum!(i, dx, col, -);
-        let fdy = bond_sum!(i, dy, col, -);
-        let x = col as f32 + ux;
+        let (fsx, fsy, fdx, fdy) = (bsx[col], bsy[col], bdx_[col], bdy[col]);
+        let x = colf[col] + ux;
         // MODEL §2: the piston pushes, never pulls.
-        let fp = c.k_p * (i.wall - x).max(0.0);
-        let (fbx, fby) = if CT {
-            (i.ct.fx[col], i.ct.fy[col])
-        } else {
-            (0.0, 0.0)
-        };
+        let fp = k_p * (wall - x).max(0.0);
+        let (fbx, fby) = if CT { (cfx[col], cfy[col]) } else { (0.0, 0.0) };
         let fx = ((fsx + fdx) + fbx) + fp;
-        let fy = (((fsy + fdy) + fby) + c.g) + i.top_f;
+        let fy = (((fsy + fdy) + fby) + g) + top_f;
         // MODEL §5, m = 1: euler-trapezoid v' = v + F dt, r' = r + (v + v')/2 dt;
         // velocity Verlet (leapfrog) v(t+dt/2) = v(t−dt/2) + F dt, r' = r + v' dt.
         // (wx, wy): the displacement F(t) acts over, as in src/cpu/step.rs.
         let v1x = vx + fx * dt;
         let v1y = vy + fy * dt;
-        let (sx, sy, svx, svy, wx, wy) = if V {
+        let (sx, sy, wx, wy) = if V {
             let svx = 0.5 * (vx + v1x);
             let svy = 0.5 * (vy + v1y);
-            (v1x * dt, v1y * dt, svx, svy, svx * dt, svy * dt)
+            (v1x * dt, v1y * dt, svx * dt, svy * dt)
         } else {
             let sx = (vx + v1x) * half_dt;
             let sy = (vy + v1y) * half_dt;
-            (sx, sy, vx, vy, sx, sy)
+            (sx, sy, sx, sy)
         };
         nu[col] = ux + sx;
         ny[col] = y + sy;
         nvx[col] = v1x;
         nvy[col] = v1y;
         // MODEL §8: work of the piston, of damping and of the base.
-        pw[col] += (fp * wx) as f64;
-        diss[col] += ((0.0 - fdx * wx) - fdy * wy) as f64;
+        pw[col] = fp * wx;
+        diss[col] = (0.0 - fdx * wx) - fdy * wy;
         if B0 {
-            bw[col] += (fbx * wx) as f64;
-            bdx[col] += wx as f64;
-        }
-        if S {
-            sample_terms::<CT, B0>(c, i, col, (ux, y, svx, svy), (fbx, fby, fp), sums);
+            bw[col] = fbx * wx;
+            bdx[col] = wx;
         }
     }
+    accumulate(&b.pw, &mut acc.piston_work);
+    accumulate(&b.diss, &mut acc.dissipation);
+    if B0 {
+        accumulate(&b.bw, &mut acc.bottom_work);
+        accumulate(&b.wx, &mut acc.bottom_dx);
+    }
+    if S {
+        sample_row::<CT, B0, V>(c, cur, b, i, sums);
+    }
     // x − wall of column 0, for the trailing-edge gap ε (MODEL §8).
-    (0.0 + cur.ux[0]) - i.wall
+    (0.0 + cur.ux[0]) - wall
 }
 
-/// A sphere's sample terms (MODEL §8), added to `sums` in f64: forces,
-/// energies (kinetic, half of each of its bonds, contacts, gravity and top
-/// load) and motion. As in finish_particle of src/cpu/step.rs.
+/// `acc[c] += v[c]` in f64.
 #[inline(always)]
-fn sample_terms<const CT: bool, const B0: bool>(
+fn accumulate(v: &[f32], acc: &mut [f64]) {
+    let n = acc.len();
+    for (a, &x) in acc.iter_mut().zip(&v[..n]) {
+        *a += x as f64;
+    }
+}
+
+/// The sample terms of a row (MODEL §8), summed into `s` in f64: forces,
+/// energies (kinetic, half of each of its bonds, contacts, gravity and top
+/// load) and motion. As in finish_particle of src/cpu/step.rs; the
+/// synchronous velocity is recomputed from the same operations.
+#[inline(always)]
+fn sample_row<const CT: bool, const B0: bool, const V: bool>(
     c: &Coeffs<f32>,
+    cur: Row,
+    b: &Sums,
     i: &RowInputs,
-    col: usize,
-    (ux, y, svx, svy): (f32, f32, f32, f32),
-    (fbx, fby, fp): (f32, f32, f32),
     s: &mut SampleTerms<f64>,
 ) {
-    let pe_lat = bond_sum!(i, pe, col, +);
-    let (n, pe_con) = if CT {
-        (i.ct.n[col], i.ct.pe[col])
-    } else {
-        (0.0, 0.0)
-    };
-    let ke = 0.5 * (svx * svx + svy * svy);
-    let pe_grav = (0.0 - c.g * y) - i.top_f * y;
-    let f = &mut s.forces;
-    f.base_fx += fbx as f64;
-    f.base_fy += fby as f64;
-    f.piston_f += fp as f64;
-    f.junctions += n as f64;
-    let e = &mut s.energies;
-    e.kinetic += ke as f64;
-    e.lattice += pe_lat as f64;
-    e.contact += pe_con as f64;
-    e.gravity += pe_grav as f64;
-    let m = &mut s.motion;
-    m.ux += ux as f64;
-    m.vx += svx as f64;
-    if B0 && n > 0.0 {
-        m.bottom_contact += 1.0;
+    for col in 0..c.nx {
+        let (ux, y, vx, vy) = (cur.ux[col], cur.y[col], cur.vx[col], cur.vy[col]);
+        let x = col as f32 + ux;
+        let fp = c.k_p * (i.wall - x).max(0.0);
+        let (fbx, fby, n, pe_con) = if CT {
+            (i.ct.fx[col], i.ct.fy[col], i.ct.n[col], i.ct.pe[col])
+        } else {
+            (0.0, 0.0, 0.0, 0.0)
+        };
+        let fx = ((b.sx[col] + b.dx[col]) + fbx) + fp;
+        let fy = (((b.sy[col] + b.dy[col]) + fby) + c.g) + i.top_f;
+        let (svx, svy) = if V {
+            (0.5 * (vx + (vx + fx * c.dt)), 0.5 * (vy + (vy + fy * c.dt)))
+        } else {
+            (vx, vy)
+        };
+        let ke = 0.5 * (svx * svx + svy * svy);
+        let pe_grav = (0.0 - c.g * y) - i.top_f * y;
+        let f = &mut s.forces;
+        f.base_fx += fbx as f64;
+        f.base_fy += fby as f64;
+        f.piston_f += fp as f64;
+        f.junctions += n as f64;
+        let e = &mut s.energies;
+        e.kinetic += ke as f64;
+        e.lattice += b.pe[col] as f64;
+        e.contact += pe_con as f64;
+        e.gravity += pe_grav as f64;
+        let m = &mut s.motion;
+        m.ux += ux as f64;
+        m.vx += svx as f64;
+        if B0 && n > 0.0 {
+            m.bottom_contact += 1.0;
+        }
     }
 }

@@ -33,6 +33,17 @@ pub struct FastOptions {
     pub level: Option<Level>,
 }
 
+/// Threads for one run of `p` on a machine of `cores` cores when the user
+/// gives none: one for small sliders, where handing rows over each step
+/// costs more than it saves; else every core, at most one per row.
+pub fn default_threads(p: &crate::config::Params, cores: usize) -> usize {
+    if p.n_particles() < 16_384 {
+        1
+    } else {
+        cores.clamp(1, p.ny as usize)
+    }
+}
+
 /// The fast CPU stepper, f32.
 pub struct FastStepper {
     env: Env,
@@ -105,6 +116,11 @@ impl FastStepper {
             frame: 0,
             steps: 0,
         })
+    }
+
+    /// "f32, avx2": what a stepper with `level` runs, for messages.
+    pub fn describe_level(level: Level) -> String {
+        format!("f32, {}", level.name())
     }
 
     /// The instruction set in use.

@@ -241,6 +241,12 @@ impl GpuContext {
         Ok(data)
     }
 
+    /// Whether the adapter is a software one (runs on the CPU), which
+    /// `--backend auto` ranks behind the fast CPU stepper.
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// Whether this is Mesa's software rasterizer, where f32 arithmetic
     /// matches the CPU twin bit for bit (WGPU-NOTES).
     pub fn is_llvmpipe(&self) -> bool {

@@ -1,6 +1,7 @@
 //! Throughput measurement for `slidefric-gpu bench` (the criterion benches
-//! in benches/ measure the same way): settle a default-config slider on the
-//! base, then time batches of steps until a minimum wall time has passed.
+//! in benches/ measure the same way): settle a slider (the default config,
+//! or the user's) on the base, then time batches of steps until a minimum
+//! wall time has passed.
 
 use crate::config::{resolve, Config};
 use crate::error::Result;
@@ -11,11 +12,30 @@ use std::time::{Duration, Instant};
 /// The default config (configs/default.toml, embedded) at another size,
 /// with the overrides `sets` (KEY=VALUE).
 pub fn bench_system(nx: u32, ny: u32, sets: &[String]) -> Result<System> {
-    let text = include_str!("../../configs/default.toml");
+    bench_config(None, Some((nx, ny)), sets)
+}
+
+/// The config at `path` (the embedded default when `None`), at size
+/// `size` when given, else its own, with the overrides `sets`: what
+/// `slidefric-gpu bench` times.
+pub fn bench_config(
+    path: Option<&std::path::Path>,
+    size: Option<(u32, u32)>,
+    sets: &[String],
+) -> Result<System> {
     let mut sets = sets.to_vec();
-    sets.extend([format!("slider.x={nx}"), format!("slider.y={ny}")]);
-    let cfg = Config::from_text_with_overrides(text, "configs/default.toml", &sets)?;
-    System::new(resolve(&cfg, None)?)
+    if let Some((nx, ny)) = size {
+        sets.extend([format!("slider.x={nx}"), format!("slider.y={ny}")]);
+    }
+    let (cfg, dir) = match path {
+        None => {
+            let text = include_str!("../../configs/default.toml");
+            let cfg = Config::from_text_with_overrides(text, "configs/default.toml", &sets)?;
+            (cfg, None)
+        }
+        Some(p) => (Config::load(p, &sets)?, p.parent()),
+    };
+    System::new(resolve(&cfg, dir)?)
 }
 
 /// Particle-steps per second of `stepper` on `system`, steps in batches of

@@ -15,6 +15,7 @@ use super::sweep::{PlanFile, RunSpec, SweepPlan};
 use super::{run, start_state, Batch, Progress, RunMachine, RunOptions, Status};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
+use crate::fast::{self, FastOptions, FastStepper};
 use crate::gpu::{EnsReq, Ensemble, GpuContext, GpuOptions, GpuStepper, BATCH_CAP, WORKGROUP_CAP};
 use crate::output::folder::{self, json_diff, Reuse, RUNS_DIR};
 use crate::stepper::Stepper;
@@ -28,6 +29,15 @@ use std::sync::{Arc, Mutex};
 pub enum Executor {
     /// The f64 CPU reference, `threads` runs at a time.
     Cpu { threads: usize },
+    /// The fast CPU stepper, `runs` runs at a time on `cores` cores: each
+    /// run takes its share of them (fast::default_threads), so a few large
+    /// sliders split the cores between runs and threads. With `auto` a run
+    /// cpu-fast cannot do (junction adhesion) falls back to the reference.
+    CpuFast {
+        runs: usize,
+        cores: usize,
+        auto: bool,
+    },
     /// A GPU, one run at a time.
     Gpu(Arc<GpuContext>),
 }
@@ -210,14 +220,23 @@ impl<'a> Tally<'a> {
 }
 
 /// Runs `todo` on the CPU, `threads` at a time.
-fn run_on_cpu(todo: &[&RunSpec], threads: usize, opts: &SweepOptions, tally: &Tally) {
+fn run_on_cpu(
+    todo: &[&RunSpec],
+    (threads, fast): (usize, Option<(usize, bool)>),
+    opts: &SweepOptions,
+    tally: &Tally,
+) {
     let next = AtomicUsize::new(0);
+    let how = match fast {
+        Some((cores, auto)) => Make::Fast { cores, auto },
+        None => Make::Cpu,
+    };
     let work = || loop {
         let i = next.fetch_add(1, Ordering::Relaxed);
         if i >= todo.len() || tally.stopped() {
             break;
         }
-        tally.count(run_one(todo[i], None, opts));
+        tally.count(run_one(todo[i], how, opts));
     };
     std::thread::scope(|s| {
         for _ in 0..threads.max(1).min(todo.len().max(1)) {
@@ -260,7 +279,7 @@ fn run_on_gpu(c: &Arc<GpuContext>, todo: &[&RunSpec], opts: &SweepOptions, tally
                 );
                 chunk
                     .iter()
-                    .for_each(|r| tally.count(run_one(r, Some(c), opts)))
+                    .for_each(|r| tally.count(run_one(r, Make::Gpu(c), opts)))
             }
         }
     }
@@ -268,7 +287,39 @@ fn run_on_gpu(c: &Arc<GpuContext>, todo: &[&RunSpec], opts: &SweepOptions, tally
         if tally.stopped() {
             break;
         }
-        tally.count(run_one(r, Some(c), opts));
+        tally.count(run_one(r, Make::Gpu(c), opts));
+    }
+}
+
+/// Which stepper a run of a sweep gets.
+#[derive(Clone, Copy)]
+enum Make<'a> {
+    Cpu,
+    /// cpu-fast with its share of `cores`; `auto`: the reference for what
+    /// cpu-fast lacks.
+    Fast {
+        cores: usize,
+        auto: bool,
+    },
+    Gpu(&'a Arc<GpuContext>),
+}
+
+impl Make<'_> {
+    fn stepper(self, sys: &System, st: &[crate::model::ParticleState]) -> Result<Box<dyn Stepper>> {
+        Ok(match self {
+            Make::Gpu(c) => Box::new(GpuStepper::new(c.clone(), sys, st, GpuOptions::default())?),
+            Make::Fast { auto: true, .. } if sys.params.adhesion.is_some() => {
+                Box::new(CpuStepper::<f64>::new(sys, st))
+            }
+            Make::Fast { cores, .. } => {
+                let opts = FastOptions {
+                    threads: Some(fast::default_threads(&sys.params, cores)),
+                    level: None,
+                };
+                Box::new(FastStepper::new(sys, st, opts)?)
+            }
+            Make::Cpu => Box::new(CpuStepper::<f64>::new(sys, st)),
+        })
     }
 }
 
@@ -278,7 +329,11 @@ pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> 
     let (todo, skipped) = prepare(plan, opts)?;
     let tally = Tally::new(opts, todo.len());
     match &opts.executor {
-        Executor::Cpu { threads } => run_on_cpu(&todo, *threads, opts, &tally),
+        Executor::Cpu { threads } => run_on_cpu(&todo, (*threads, None), opts, &tally),
+        &Executor::CpuFast { runs, cores, auto } => {
+            let share = (cores / runs.min(todo.len()).max(1)).max(1);
+            run_on_cpu(&todo, (runs, Some((share, auto))), opts, &tally)
+        }
         Executor::Gpu(c) => run_on_gpu(c, &todo, opts, &tally),
     }
     if let Some(b) = &tally.bar {
@@ -312,7 +367,7 @@ fn run_options(spec: &RunSpec, opts: &SweepOptions) -> Option<RunOptions> {
 }
 
 /// One run on its own stepper; true when it completed.
-fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -> bool {
+fn run_one(spec: &RunSpec, how: Make, opts: &SweepOptions) -> bool {
     let dir = run_dir(&opts.out, &spec.id);
     let (Ok((_, params)), Some(ro)) = (&spec.config, run_options(spec, opts)) else {
         let e = spec.config.as_ref().err().cloned().unwrap_or_default();
@@ -324,15 +379,7 @@ fn run_one(spec: &RunSpec, gpu: Option<&Arc<GpuContext>>, opts: &SweepOptions) -
     let started = (|| -> Result<(System, Box<dyn Stepper>)> {
         let sys = System::new(params.clone())?;
         let st = start_state(&sys);
-        let stepper: Box<dyn Stepper> = match gpu {
-            Some(c) => Box::new(GpuStepper::new(
-                c.clone(),
-                &sys,
-                &st,
-                GpuOptions::default(),
-            )?),
-            None => Box::new(CpuStepper::<f64>::new(&sys, &st)),
-        };
+        let stepper = how.stepper(&sys, &st)?;
         Ok((sys, stepper))
     })();
     let (sys, mut stepper) = match started {
