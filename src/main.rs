@@ -738,7 +738,7 @@ fn bench_cmd(b: &BenchArgs) -> anyhow::Result<()> {
             Some(study::bench::throughput(&sys, &mut c, batch, min)?)
         };
         let runs: Vec<(GpuOptions, Option<usize>)> = match &dev {
-            Device::Gpu(_) => shapes
+            Device::Gpu(_) | Device::Cpu(_) => shapes
                 .iter()
                 .map(|&(strip, rows)| {
                     (

@@ -104,7 +104,7 @@ fn explicit_backend_without_a_driver_fails_with_the_install_hint() {
 }
 
 #[test]
-fn auto_backend_without_a_driver_falls_back_to_the_cpu_and_says_so() {
+fn auto_backend_without_a_driver_falls_back_to_cpu_fast_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let out = no_gpu(&mut bin())
         .args(["run", "--backend", "auto", "-q"])
@@ -115,13 +115,13 @@ fn auto_backend_without_a_driver_falls_back_to_the_cpu_and_says_so() {
         .unwrap();
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{e}");
-    assert!(e.contains("using the CPU reference"), "{e}");
+    assert!(e.contains("no GPU, using cpu-fast"), "{e}");
     assert!(
         e.contains("no GPU adapter found") && !e.contains("no any"),
         "{e}"
     );
     let s = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
-    assert!(s.contains("\"backend\": \"cpu (f64 reference)\""));
+    assert!(s.contains("\"backend\": \"cpu-fast (f32, "), "{s}");
 }
 
 #[test]

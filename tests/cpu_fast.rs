@@ -420,3 +420,110 @@ fn adhesion_and_bad_thread_counts_are_refused_with_the_fix() {
         );
     }
 }
+
+/// The golden runs of tests/golden.rs (the three single runs) on
+/// `--backend cpu-fast`: the same files, and every column of
+/// timeseries.csv within FACTOR × the f32 reference's largest deviation
+/// from f64 in that column (tests/golden/*/cpu-f32 against cpu-f64), plus
+/// 1e-6 of the column's size.
+#[test]
+fn golden_runs_stay_close_to_their_reference_values() {
+    const SETS: &[(&str, &[&str])] = &[
+        (
+            "default",
+            &[
+                "run.distance=4",
+                "piston.t_a=4",
+                "run.settle_distance=0",
+                "run.window=0.5",
+            ],
+        ),
+        (
+            "sine-verlet",
+            &[
+                "integrator.scheme=velocity-verlet",
+                "base.topography={kind = \"sine\", amplitude = 0.3, wavelength = 7.0}",
+                "run.distance=3",
+                "piston.t_a=3",
+                "run.settle_distance=0",
+                "run.window=0.5",
+            ],
+        ),
+        (
+            "per-step-96x24",
+            &[
+                "slider.x=96",
+                "slider.y=24",
+                "run.distance=1.5",
+                "piston.t_a=1",
+                "run.settle_distance=0",
+                "run.window=0.5",
+            ],
+        ),
+    ];
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let csv = |p: std::path::PathBuf| -> (Vec<String>, Vec<Vec<String>>) {
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let mut lines = text
+            .lines()
+            .map(|l| l.split(',').map(String::from).collect::<Vec<_>>());
+        (lines.next().unwrap(), lines.collect())
+    };
+    for (case, sets) in SETS {
+        let dir = tempfile::tempdir().unwrap();
+        let mut cmd = common::bin();
+        cmd.args([
+            "run",
+            "configs/default.toml",
+            "--backend",
+            "cpu-fast",
+            "-q",
+            "--out",
+        ])
+        .arg(dir.path());
+        for s in *sets {
+            cmd.args(["--set", s]);
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{case}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let golden = root.join("tests/golden").join(case);
+        for f in ["summary.json", "timeseries.csv"] {
+            assert!(dir.path().join(f).exists(), "{case}: cpu-fast wrote no {f}");
+        }
+        let (head, fast) = csv(dir.path().join("timeseries.csv"));
+        let (h64, r64) = csv(golden.join("cpu-f64/timeseries.csv"));
+        let (_, r32) = csv(golden.join("cpu-f32/timeseries.csv"));
+        assert_eq!(head, h64, "{case}: timeseries.csv columns");
+        assert_eq!(fast.len(), r64.len(), "{case}: timeseries.csv rows");
+        let mut worst = 0.0f64;
+        for (k, name) in head.iter().enumerate() {
+            let num = |r: &Vec<String>| r[k].parse::<f64>().ok();
+            if num(&r64[0]).is_none() {
+                for (i, (a, b)) in fast.iter().zip(&r64).enumerate() {
+                    assert_eq!(a[k], b[k], "{case}: row {i} {name}");
+                }
+                continue;
+            }
+            let (mut env, mut scale) = (0.0f64, 0.0f64);
+            for (a, b) in r32.iter().zip(&r64) {
+                env = env.max((num(a).unwrap() - num(b).unwrap()).abs());
+                scale = scale.max(num(b).unwrap().abs());
+            }
+            let tol = FACTOR * env + 1e-6 * scale;
+            for (i, (a, b)) in fast.iter().zip(&r64).enumerate() {
+                let (x, z) = (num(a).unwrap(), num(b).unwrap());
+                assert!(
+                    (x - z).abs() <= tol,
+                    "{case}: row {i} (t = {}) {name}: cpu-fast {x}, f64 reference {z} (tolerance {tol:.3e}: {FACTOR} × the f32 reference's {env:.3e} + 1e-6 × {scale:.3e})",
+                    a[0]
+                );
+                worst = worst.max((x - z).abs() / tol);
+            }
+        }
+        eprintln!("{case}: cpu-fast's timeseries.csv within {worst:.2} of its tolerance");
+    }
+}

@@ -448,10 +448,13 @@ fn auto_never_takes_gl_unless_asked() {
         .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{e}");
-    assert!(e.contains("using the CPU reference"), "{e}");
-    assert_eq!(
-        json(&dir.path().join("a/summary.json"))["backend"],
-        "cpu (f64 reference)"
+    assert!(e.contains("no GPU, using cpu-fast"), "{e}");
+    let backend = json(&dir.path().join("a/summary.json"))["backend"].clone();
+    assert!(
+        backend
+            .as_str()
+            .is_some_and(|b| b.starts_with("cpu-fast (f32, ")),
+        "{backend}"
     );
 }
 
