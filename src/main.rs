@@ -248,7 +248,7 @@ enum Cmd {
         #[arg(long)]
         overwrite: bool,
         /// Threads for this slider with --backend cpu-fast (default: all
-        /// cores for sliders of 16384 spheres or more, else 1).
+        /// cores for sliders of 4096 spheres or more, else 1).
         #[arg(long)]
         threads: Option<usize>,
         /// No progress output.
@@ -923,6 +923,43 @@ fn memory_check(p: &Params) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Where a sweep's runs execute, from the device and the flags; refuses
+/// flags the executor would ignore.
+fn sweep_executor(
+    dev: Device,
+    threads: Option<usize>,
+    in_shard: usize,
+    no_batch: bool,
+) -> anyhow::Result<Executor> {
+    let executor = match dev {
+        Device::Gpu(c) => Executor::Gpu(c),
+        Device::Cpu(Precision::F32) => bail!(
+            "--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)"
+        ),
+        Device::Cpu(Precision::F64) => Executor::Cpu {
+            threads: threads.unwrap_or_else(cores),
+        },
+        // Runs at a time: --threads, else one per core as the runs allow;
+        // each run then takes its share of the cores.
+        Device::Fast { auto } => Executor::CpuFast {
+            runs: threads.unwrap_or_else(|| cores().min(in_shard.max(1))),
+            cores: cores(),
+            auto,
+        },
+    };
+    match &executor {
+        Executor::Gpu(c) if threads.is_some() => bail!(
+            "--threads: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so --threads does nothing there; drop it, or use --backend cpu",
+            c.describe()
+        ),
+        Executor::Cpu { .. } | Executor::CpuFast { .. } if no_batch => bail!(
+            "--no-batch: sweeps on the CPU run one run per thread and never batch; drop it (it is for GPU sweeps)"
+        ),
+        _ => {}
+    }
+    Ok(executor)
+}
+
 #[allow(clippy::too_many_arguments)]
 fn sweep_cmd(
     config: &Path,
@@ -952,32 +989,7 @@ fn sweep_cmd(
     }
     let out = out.unwrap_or_else(|| default_out(config, "sweep"));
     let dev = Device::open(device)?;
-    let executor = match dev {
-        Device::Gpu(c) => Executor::Gpu(c),
-        Device::Cpu(Precision::F32) => bail!(
-            "--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)"
-        ),
-        Device::Cpu(Precision::F64) => Executor::Cpu {
-            threads: threads.unwrap_or_else(cores),
-        },
-        // Runs at a time: --threads, else one per core as the runs allow;
-        // each run then takes its share of the cores.
-        Device::Fast { auto } => Executor::CpuFast {
-            runs: threads.unwrap_or_else(|| cores().min(in_shard.max(1))),
-            cores: cores(),
-            auto,
-        },
-    };
-    match &executor {
-        Executor::Gpu(c) if threads.is_some() => bail!(
-            "--threads: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so --threads does nothing there; drop it, or use --backend cpu",
-            c.describe()
-        ),
-        Executor::Cpu { .. } | Executor::CpuFast { .. } if no_batch => bail!(
-            "--no-batch: sweeps on the CPU run one run per thread and never batch; drop it (it is for GPU sweeps)"
-        ),
-        _ => {}
-    }
+    let executor = sweep_executor(dev, threads, in_shard, no_batch)?;
     // The largest run, as many at a time as the executor runs.
     let (engine, concurrent) = match &executor {
         Executor::Gpu(_) => (Engine::Gpu, 1),

@@ -37,7 +37,7 @@ pub struct FastOptions {
 /// gives none: one for small sliders, where handing rows over each step
 /// costs more than it saves; else every core, at most one per row.
 pub fn default_threads(p: &crate::config::Params, cores: usize) -> usize {
-    if p.n_particles() < 16_384 {
+    if p.n_particles() < 4096 {
         1
     } else {
         cores.clamp(1, p.ny as usize)
