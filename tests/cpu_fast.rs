@@ -527,3 +527,61 @@ fn golden_runs_stay_close_to_their_reference_values() {
         eprintln!("{case}: cpu-fast's timeseries.csv within {worst:.2} of its tolerance");
     }
 }
+
+/// A sweep on cpu-fast (what `sweep --backend auto` does without a GPU):
+/// every run completes, on cpu-fast; with `auto` a run with adhesion falls
+/// back to the reference, without it that run fails with the fix.
+#[test]
+fn sweeps_run_on_cpu_fast_and_fall_back_for_adhesion_under_auto() {
+    use slidefric_gpu::study::sweep::SweepPlan;
+    use slidefric_gpu::study::sweep_exec::{run_sweep, Executor, SweepOptions};
+    let sweep = |text: &str, executor: Executor| {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = SweepPlan::from_text(text, "test", &[], None).unwrap();
+        let opts = SweepOptions {
+            out: dir.path().to_path_buf(),
+            executor,
+            batch: true,
+            resume: false,
+            overwrite: false,
+            shard: (1, 1),
+            interrupt: None,
+            progress: study::Progress::Quiet,
+        };
+        let o = run_sweep(&plan, &opts).unwrap();
+        let backends: Vec<String> = std::fs::read_dir(dir.path().join("runs"))
+            .unwrap()
+            .flatten()
+            .map(|e| std::fs::read_to_string(e.path().join("summary.json")).unwrap())
+            .collect();
+        (o, backends)
+    };
+    let fast = |auto| Executor::CpuFast {
+        runs: 2,
+        cores: 2,
+        auto,
+    };
+    let (o, summaries) = sweep(common::TINY_SWEEP, fast(false));
+    assert_eq!((o.completed, o.failed), (6, 0), "{o:?}");
+    assert!(
+        summaries
+            .iter()
+            .all(|s| s.contains("\"backend\": \"cpu-fast (f32, ")),
+        "{summaries:?}"
+    );
+    let adhesive = format!("{}\n[adhesion]\nbreak_length = 0.02\n", common::TINY_SWEEP);
+    let (o, summaries) = sweep(&adhesive, fast(true));
+    assert_eq!((o.completed, o.failed), (6, 0), "{o:?}");
+    assert!(
+        summaries
+            .iter()
+            .all(|s| s.contains("\"backend\": \"cpu (f64 reference)\"")),
+        "{summaries:?}"
+    );
+    let (o, summaries) = sweep(&adhesive, fast(false));
+    assert_eq!((o.completed, o.failed), (0, 6), "{o:?}");
+    assert!(
+        summaries.iter().all(|s| s.contains("--backend cpu")),
+        "{summaries:?}"
+    );
+}
