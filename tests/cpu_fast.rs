@@ -585,3 +585,32 @@ fn sweeps_run_on_cpu_fast_and_fall_back_for_adhesion_under_auto() {
         "{summaries:?}"
     );
 }
+
+/// `--backend auto` says what it took and why: a hardware GPU when there
+/// is one, else cpu-fast ahead of a software adapter (lavapipe here), else
+/// cpu-fast for want of any adapter; the run records that backend.
+#[test]
+fn auto_takes_a_hardware_gpu_else_cpu_fast_ahead_of_software_adapters() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::bin()
+        .args(["run", "configs/default.toml", "-q"])
+        .args(common::QUICK_SETS)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{e}");
+    let s = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
+    if e.contains("using the hardware GPU") {
+        assert!(!s.contains("\"backend\": \"cpu"), "{s}");
+    } else {
+        assert!(
+            e.contains("is a software adapter") || e.contains("no GPU, using cpu-fast"),
+            "{e}"
+        );
+        assert!(e.contains("using cpu-fast (f32, "), "{e}");
+        assert!(s.contains("\"backend\": \"cpu-fast (f32, "), "{s}");
+    }
+    eprintln!("auto said: {}", e.trim());
+}
