@@ -208,7 +208,8 @@ pub fn row_bonds<const S: bool>(
     }
 }
 
-/// The bonds up-bonds `ub` of a row below a band (its ghost) only.
+/// Only the bonds from row `r` up to row `u` into `ub`: those from the
+/// ghost row below a band into its first row.
 #[inline(always)]
 pub fn up_bonds<const S: bool>(c: &Coeffs<f32>, r: Row, u: Row, ub: &mut UpBonds) {
     let m = c.nx - 1;
