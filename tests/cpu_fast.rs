@@ -359,17 +359,15 @@ fn long_run_statistics_agree_with_the_reference() {
     let text =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/default.toml"))
             .unwrap();
-    let sets: Vec<String> = ["run.distance=12", "run.window=0.5", "piston.t_a=4"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    // The default run as it is: 40 l0, 17 windows of 2 l0.
+    let sets: Vec<String> = vec![];
     let cfg = slidefric_gpu::Config::from_text_with_overrides(&text, "default", &sets).unwrap();
     let sys = System::new(slidefric_gpu::config::resolve(&cfg, None).unwrap()).unwrap();
     let st = study::start_state(&sys);
     let opts = RunOptions::default();
     let mut r = CpuStepper::<f64>::new(&sys, &st);
     let a = study::run(&sys, &mut r, &opts).unwrap().results;
-    let mut f = fast(&sys, &st, 2, None);
+    let mut f = fast(&sys, &st, 1, None);
     let b = study::run(&sys, &mut f, &opts).unwrap().results;
     let pairs = [
         ("µ_d", a.mu_d, b.mu_d),
