@@ -317,6 +317,10 @@ enum Cmd {
         /// Where `report.md` and `figures/` go.
         #[arg(long, default_value = "docs/validation")]
         out: PathBuf,
+        /// The backend of the checks' runs (the tolerances are stated for
+        /// the CPU reference; the f32 backends are checked against the same).
+        #[arg(long, value_enum, default_value = "cpu")]
+        backend: Backend,
     },
     /// List every GPU adapter wgpu can see, with the limits that matter.
     Adapters,
@@ -922,12 +926,27 @@ fn check_cmd(config: &Path, set: &[String]) -> anyhow::Result<ExitCode> {
 
 /// `validate`: the checks of docs/VALIDATION.md, their report; status 3
 /// when one fails.
-fn validate_cmd(quick: bool, out: &Path) -> anyhow::Result<ExitCode> {
+fn validate_cmd(quick: bool, out: &Path, backend: Backend) -> anyhow::Result<ExitCode> {
     let started = std::time::Instant::now();
+    let stepper: Option<study::validate::StepperFactory> = if backend == Backend::Cpu {
+        None
+    } else {
+        let device = Device::open(&DeviceArgs {
+            backend,
+            adapter: None,
+            precision: None,
+        })?;
+        Some(Arc::new(move |sys: &System, st: &[ParticleState]| {
+            device
+                .stepper(sys, st, GpuOptions::default(), None)
+                .map_err(|e| slidefric_gpu::Error::Validation(e.to_string()))
+        }))
+    };
     let checks = study::validate::validate(&study::validate::ValidateOptions {
         quick,
         out: out.to_path_buf(),
         verbose: true,
+        stepper,
     })?;
     let failed = checks.iter().filter(|c| !c.pass).count();
     println!(
@@ -1192,7 +1211,11 @@ fn dispatch(cmd: Cmd) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Cmd::Validate { quick, out } => validate_cmd(quick, &out),
+        Cmd::Validate {
+            quick,
+            out,
+            backend,
+        } => validate_cmd(quick, &out, backend),
         Cmd::Plot { dir } => {
             if dir.join("sweep_plan.json").exists() {
                 aggregate(&dir)?;

@@ -22,6 +22,7 @@ fn the_quick_report_holds_and_is_written() {
         quick: true,
         out: dir.path().to_path_buf(),
         verbose: false,
+        stepper: None,
     })
     .unwrap();
     assert!(checks.len() >= 12, "{} checks", checks.len());
@@ -125,4 +126,30 @@ fn an_offset_slider_starts_touching_in_the_gaps() {
             .to_string();
         assert!(e.contains("slider.offset"), "{e}");
     }
+}
+
+#[test]
+fn validate_runs_its_checks_on_the_backend_asked_for_and_fails_with_status_3() {
+    // The f32 backends miss the geometric check's tolerance (contacts
+    // compressed by ~4e-6 l0 are resolved to ~1 % in f32: VALIDATION.md),
+    // so this run also shows a failed check's exit status and report.
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"))
+        .args(["validate", "--quick", "--backend", "cpu-fast", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(
+        report.contains("The checks ran on cpu-fast"),
+        "{}",
+        &report[..300.min(report.len())]
+    );
+    let failed = report.matches("**FAIL**").count();
+    assert_eq!(
+        out.status.code(),
+        Some(if failed > 0 { 3 } else { 0 }),
+        "{failed} failed checks; stderr {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

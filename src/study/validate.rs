@@ -16,9 +16,10 @@ use super::run::{self as driver, RunOptions, RunOutcome};
 use crate::config::{resolve, Config, Params, Scheme};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
-use crate::model::System;
+use crate::model::{ParticleState, System};
 use crate::output::plot::{self, Labels};
 use crate::output::write_atomic;
+use crate::stepper::Stepper;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -41,8 +42,12 @@ pub struct Check {
     pub pass: bool,
 }
 
+/// Makes the stepper each check's runs go to (a backend).
+pub type StepperFactory =
+    std::sync::Arc<dyn Fn(&System, &[ParticleState]) -> Result<Box<dyn Stepper>> + Send + Sync>;
+
 /// What `validate` does.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct ValidateOptions {
     /// The CI set (a few minutes here) instead of the full report.
     pub quick: bool,
@@ -50,6 +55,9 @@ pub struct ValidateOptions {
     pub out: PathBuf,
     /// Print each check as it finishes.
     pub verbose: bool,
+    /// The backend of the checks' runs; `None`: the CPU reference, f64
+    /// (the sweeps of the full report always run on it).
+    pub stepper: Option<StepperFactory>,
 }
 
 /// A report in the making: checks, Markdown sections, figures.
@@ -58,9 +66,26 @@ struct Report {
     md: String,
     figures: PathBuf,
     verbose: bool,
+    stepper: Option<StepperFactory>,
+    /// The backend the runs went to (the first run's description).
+    backend: std::cell::RefCell<Option<String>>,
 }
 
 impl Report {
+    /// A whole run on the chosen backend, no files.
+    fn run(&self, p: Params) -> Result<RunOutcome> {
+        let sys = System::new(p)?;
+        let st = driver::start_state(&sys);
+        let mut s: Box<dyn Stepper> = match &self.stepper {
+            Some(make) => make(&sys, &st)?,
+            None => Box::new(CpuStepper::<f64>::new(&sys, &st)),
+        };
+        self.backend
+            .borrow_mut()
+            .get_or_insert_with(|| s.describe());
+        driver::run(&sys, s.as_mut(), &RunOptions::default())
+    }
+
     fn check(
         &mut self,
         id: &'static str,
@@ -99,6 +124,8 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
         md: String::new(),
         figures,
         verbose: o.verbose,
+        stepper: o.stepper.clone(),
+        backend: Default::default(),
     };
     geometric(&mut r, o.quick)?;
     contact_area(&mut r, o.quick)?;
@@ -113,9 +140,11 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
     let mut text = String::new();
     let _ = writeln!(
         text,
-        "# Validation report\n\nWritten by `slidefric-gpu validate{}` (slidefric-gpu {}); the derivations are in [VALIDATION.md](../VALIDATION.md). CPU reference, f64.\n",
+        "# Validation report\n\nWritten by `slidefric-gpu validate{}` (slidefric-gpu {}); the derivations are in [VALIDATION.md](../VALIDATION.md). The checks ran on {}{}.\n",
         if o.quick { " --quick" } else { "" },
-        env!("CARGO_PKG_VERSION")
+        env!("CARGO_PKG_VERSION"),
+        r.backend.borrow().clone().unwrap_or_default(),
+        if o.quick { "" } else { "; the sweeps of §6 on the CPU reference, f64" }
     );
     let failed = r.checks.iter().filter(|c| !c.pass).count();
     let _ = writeln!(
@@ -152,14 +181,6 @@ fn sets(s: &[&str]) -> Vec<String> {
     s.iter().map(|s| s.to_string()).collect()
 }
 
-/// A whole run on the CPU reference, no files.
-fn run(p: Params) -> Result<RunOutcome> {
-    let sys = System::new(p)?;
-    let st = driver::start_state(&sys);
-    let mut s = CpuStepper::<f64>::new(&sys, &st);
-    driver::run(&sys, &mut s, &RunOptions::default())
-}
-
 /// The quasi-static force ratio of a sphere climbing a base sphere whose
 /// centre is `u` l0 ahead of its own: u / √(1 − u²) (docs/VALIDATION.md §1).
 pub fn climb_mu(u: f64) -> f64 {
@@ -170,7 +191,7 @@ pub fn climb_mu(u: f64) -> f64 {
 fn geometric(r: &mut Report, quick: bool) -> Result<()> {
     let p = params(GEOMETRIC_FLAT, "geometric-flat", &[])?;
     let (nx, v) = (p.nx as f64, p.v);
-    let o = run(p)?;
+    let o = r.run(p)?;
     // The bottom row's phase: x_cm − (X − 1)/2 = the mean ux (a stiff
     // slider), the base spheres at integers; u to the sphere ahead.
     let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
@@ -258,7 +279,7 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
             "geometric-flat",
             &[format!("base.jitter={j}")],
         )?;
-        let o = run(p)?;
+        let o = r.run(p)?;
         let peak_j = static_mu(&o.rows);
         let mean = o.results.mu_load.mean.unwrap_or(f64::NAN);
         let _ = writeln!(rows, "| {j} | {peak_j:.4} | {mean:.4} |");
@@ -381,7 +402,7 @@ fn contact_area(r: &mut Report, quick: bool) -> Result<()> {
             "contact-area-sine",
             &[format!("load.g={g}")],
         )?;
-        let o = run(p)?;
+        let o = r.run(p)?;
         let j = o.results.junctions.mean.unwrap_or(f64::NAN);
         let f = o.results.contact_fraction.mean.unwrap_or(f64::NAN);
         let (dj, df) = rigid_contacts(&sys, n);
@@ -464,7 +485,7 @@ fn energy(r: &mut Report, quick: bool) -> Result<()> {
         )?;
         debug_assert_eq!(p.scheme, scheme);
         let n_load = p.normal_load;
-        let o = run(p)?;
+        let o = r.run(p)?;
         let e = o.results.energy.balance_error.unwrap_or(f64::NAN);
         r.check(
             if scheme == Scheme::VelocityVerlet {
@@ -551,7 +572,7 @@ fn drift(r: &mut Report, quick: bool) -> Result<()> {
         p.steps = steps;
         p.total_time = steps as f64 * p.dt;
         p.collect_from = p.total_time;
-        let o = match run(p) {
+        let o = match r.run(p) {
             Ok(o) => o,
             // The thesis's stepper may grow without bound: that is the result.
             Err(Error::Unstable { .. }) if name == "euler-trapezoid" => {
@@ -629,7 +650,7 @@ fn dt_convergence(r: &mut Report, quick: bool) -> Result<()> {
                 ]),
             )?;
             let dt = p.dt;
-            let o = run(p)?;
+            let o = r.run(p)?;
             let m = o.results.mu_d.mean.unwrap_or(f64::NAN);
             let se = o.results.mu_d.sem.unwrap_or(f64::NAN);
             let eps = o.results.epsilon.unwrap_or(f64::NAN);
