@@ -128,6 +128,7 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
         backend: Default::default(),
     };
     geometric(&mut r, o.quick)?;
+    geometric_sine(&mut r)?;
     contact_area(&mut r, o.quick)?;
     energy(&mut r, o.quick)?;
     drift(&mut r, o.quick)?;
@@ -185,6 +186,45 @@ fn sets(s: &[&str]) -> Vec<String> {
 /// centre is `u` l0 ahead of its own: u / √(1 − u²) (docs/VALIDATION.md §1).
 pub fn climb_mu(u: f64) -> f64 {
     u / (1.0 - u * u).sqrt()
+}
+
+/// The sine base of period 4 l0 under a light load (docs/VALIDATION.md §1):
+/// only the spheres at A carry the row, one slider sphere climbing each.
+const SINE_LIGHT: &str = "base.topography={kind=\"sine\", amplitude=0.05, wavelength=4.0}";
+
+/// The climbing law on the sine base of period 4 l0 at a light load: the
+/// same µ(u) as the flat base, the same peak.
+fn geometric_sine(r: &mut Report) -> Result<()> {
+    let p = params(GEOMETRIC_FLAT, "geometric-flat", &sets(&[SINE_LIGHT]))?;
+    let (nx, v) = (p.nx as f64, p.v);
+    let o = r.run(p)?;
+    let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
+    let mut worst: f64 = 0.0;
+    let mut n = 0;
+    for (w, x) in o.rows.iter().zip(&ux) {
+        let u = x.ceil() - x;
+        if (0.02..0.48).contains(&u) && (w.v_cm - v).abs() < 0.1 * v {
+            worst = worst.max((w.mu_load - climb_mu(u)).abs());
+            n += 1;
+        }
+    }
+    r.check(
+        "geometric.sine.curve",
+        "sine base (period 4 l0, A = 0.05 l0), light load: µ(u) while climbing vs u/√(1 − u²)",
+        format!("max |Δµ| = {worst:.2e} over {n} samples"),
+        "5e-3",
+        n > 100 && worst < 5e-3,
+    );
+    let peak = static_mu(&o.rows);
+    let rel = peak * 3f64.sqrt() - 1.0;
+    r.check(
+        "geometric.sine.peak",
+        "sine base, light load: static µ vs 1/√3 = 0.5774",
+        format!("{peak:.4} ({:+.2} %)", 100.0 * rel),
+        "2 %",
+        rel.abs() < 0.02,
+    );
+    Ok(())
 }
 
 /// §1: geometric friction of an aligned flat base.
