@@ -9,7 +9,7 @@
 //! No `mul_add`: every operation rounds once, as in the reference, and the
 //! instruction sets give the same bits (tests/cpu_fast.rs checks it).
 
-use crate::cpu::{Coeffs, Real};
+use crate::cpu::Coeffs;
 use crate::stepper::SampleTerms;
 
 /// One row of a state, structure of arrays: [ux, y, vx, vy] per column.
@@ -229,8 +229,8 @@ pub fn up_bonds<const S: bool>(c: &Coeffs<f32>, r: Row, u: Row, ub: &mut UpBonds
 }
 
 /// The geometric contacts of each sphere of row `r` with the base
-/// (MODEL §2), as base_contacts in src/cpu/step.rs: candidates ⌊x⌋ − 1 …
-/// ⌊x⌋ + 2, a spring k_sb while |r| < 1. A sphere higher than one
+/// (MODEL §2): the reference's own base_contacts (src/cpu/step.rs) per
+/// sphere, into the row's arrays. A sphere higher than one
 /// diameter above the highest base sphere cannot touch it and is skipped.
 #[inline(always)]
 pub fn contacts_row<const S: bool>(
@@ -242,38 +242,17 @@ pub fn contacts_row<const S: bool>(
     out: &mut ContactRow,
 ) {
     for col in 0..c.nx {
-        let (mut fx, mut fy, mut n, mut pe) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
         let y = r.y[col];
-        if y < z_reach {
+        let ct = if y < z_reach {
             let x = col as f32 + r.ux[col];
-            let j0 = x.floor_i64() - 1;
-            for m in 0..4 {
-                let j_rel = j0 + m;
-                let b = j_rel + base_origin;
-                if b < 0 || b >= base.len() as i64 {
-                    continue;
-                }
-                let [bdx, bz] = base[b as usize];
-                let dx = (j_rel as f32 + bdx) - x;
-                let dy = bz - y;
-                let r2 = dx * dx + dy * dy;
-                if r2 < 1.0 {
-                    let len = r2.sqrt();
-                    let ext = len - 1.0;
-                    let s = c.k_sb * ext / len;
-                    fx += s * dx;
-                    fy += s * dy;
-                    n += 1.0;
-                    if S {
-                        pe += 0.5 * c.k_sb * ext * ext;
-                    }
-                }
-            }
-        }
-        out.fx[col] = fx;
-        out.fy[col] = fy;
-        out.n[col] = n;
-        out.pe[col] = pe;
+            crate::cpu::step::base_contacts(c, base, base_origin, x, y, S)
+        } else {
+            Default::default()
+        };
+        out.fx[col] = ct.fx;
+        out.fy[col] = ct.fy;
+        out.n[col] = ct.n;
+        out.pe[col] = ct.pe;
     }
 }
 

@@ -136,21 +136,7 @@ pub fn plot_mu_t(
     series: &[(&str, &[f64])],
     collect_from: Option<f64>,
 ) -> Result<()> {
-    if t.is_empty() || series.is_empty() {
-        return Err(input_error(stem, "µ(t): no data (empty t or no series)"));
-    }
-    for (name, values) in series {
-        if values.len() != t.len() {
-            return Err(input_error(
-                stem,
-                format!(
-                    "µ(t): series \"{name}\" has {} values for {} times",
-                    values.len(),
-                    t.len()
-                ),
-            ));
-        }
-    }
+    check_series(stem, t, series)?;
     let lines: Vec<(&str, Vec<Polyline>)> = series
         .iter()
         .map(|(name, values)| (*name, finite_runs(t, values)))
@@ -203,21 +189,9 @@ pub fn plot_mu_t_panels(
     mu_d: Option<&MuDMarks>,
     smooth: usize,
 ) -> Result<()> {
-    if t.is_empty() || series.is_empty() {
-        return Err(input_error(stem, "µ(t): no data (empty t or no series)"));
-    }
+    check_series(stem, t, series)?;
     let mut panels = Vec::new();
     for (name, values) in series {
-        if values.len() != t.len() {
-            return Err(input_error(
-                stem,
-                format!(
-                    "µ(t): series \"{name}\" has {} values for {} times",
-                    values.len(),
-                    t.len()
-                ),
-            ));
-        }
         let mean = running_mean(values, smooth.max(1));
         let raw = finite_runs(t, values);
         let smooth_runs = finite_runs(t, &mean);
@@ -255,6 +229,26 @@ pub fn plot_mu_t_panels(
     };
     let h = 60 + 300 * series.len() as u32;
     save(stem, (SIZE.0, h), &fig)
+}
+
+/// Refuses an empty µ(t) or a series whose length is not t's, naming it.
+fn check_series(stem: &Path, t: &[f64], series: &[(&str, &[f64])]) -> Result<()> {
+    if t.is_empty() || series.is_empty() {
+        return Err(input_error(stem, "µ(t): no data (empty t or no series)"));
+    }
+    for (name, values) in series {
+        if values.len() != t.len() {
+            return Err(input_error(
+                stem,
+                format!(
+                    "µ(t): series \"{name}\" has {} values for {} times",
+                    values.len(),
+                    t.len()
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The mean of each sample and the `n − 1` before it (NaN until there are

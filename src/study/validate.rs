@@ -188,6 +188,47 @@ pub fn climb_mu(u: f64) -> f64 {
     u / (1.0 - u * u).sqrt()
 }
 
+/// The bottom row's climbs over the base spheres (docs/VALIDATION.md §1).
+struct Climb {
+    /// Per sample: the row's position ux, the distance u to the base sphere
+    /// ahead, whether it is climbing at the piston's speed.
+    ux: Vec<f64>,
+    u: Vec<f64>,
+    climbing: Vec<bool>,
+    /// max |µ − u/√(1 − u²)| over the n climbing samples.
+    worst: f64,
+    n: usize,
+}
+
+/// The phase of a stiff slider's bottom row, x_cm − (X − 1)/2 = the mean
+/// ux, against base spheres at integers, and µ's deviation from the
+/// climbing law while it climbs (0.02 < u < 0.48, at ±10 % of v).
+fn climb(o: &RunOutcome, nx: f64, v: f64) -> Climb {
+    let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
+    let u: Vec<f64> = ux.iter().map(|x| x.ceil() - x).collect();
+    let climbing: Vec<bool> = o
+        .rows
+        .iter()
+        .zip(&u)
+        .map(|(w, u)| (0.02..0.48).contains(u) && (w.v_cm - v).abs() < 0.1 * v)
+        .collect();
+    let mut worst: f64 = 0.0;
+    let mut n = 0;
+    for ((w, &uk), &c) in o.rows.iter().zip(&u).zip(&climbing) {
+        if c {
+            worst = worst.max((w.mu_load - climb_mu(uk)).abs());
+            n += 1;
+        }
+    }
+    Climb {
+        ux,
+        u,
+        climbing,
+        worst,
+        n,
+    }
+}
+
 /// The sine base of period 4 l0 under a light load (docs/VALIDATION.md §1):
 /// only the spheres at A carry the row, one slider sphere climbing each.
 const SINE_LIGHT: &str = "base.topography={kind=\"sine\", amplitude=0.05, wavelength=4.0}";
@@ -198,16 +239,7 @@ fn geometric_sine(r: &mut Report) -> Result<()> {
     let p = params(GEOMETRIC_FLAT, "geometric-flat", &sets(&[SINE_LIGHT]))?;
     let (nx, v) = (p.nx as f64, p.v);
     let o = r.run(p)?;
-    let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
-    let mut worst: f64 = 0.0;
-    let mut n = 0;
-    for (w, x) in o.rows.iter().zip(&ux) {
-        let u = x.ceil() - x;
-        if (0.02..0.48).contains(&u) && (w.v_cm - v).abs() < 0.1 * v {
-            worst = worst.max((w.mu_load - climb_mu(u)).abs());
-            n += 1;
-        }
-    }
+    let Climb { worst, n, .. } = climb(&o, nx, v);
     r.check(
         "geometric.sine.curve",
         "sine base (period 4 l0, A = 0.05 l0), light load: µ(u) while climbing vs u/√(1 − u²)",
@@ -232,22 +264,13 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
     let p = params(GEOMETRIC_FLAT, "geometric-flat", &[])?;
     let (nx, v) = (p.nx as f64, p.v);
     let o = r.run(p)?;
-    // The bottom row's phase: x_cm − (X − 1)/2 = the mean ux (a stiff
-    // slider), the base spheres at integers; u to the sphere ahead.
-    let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
-    let u: Vec<f64> = ux.iter().map(|x| x.ceil() - x).collect();
-    let climbing = |k: usize| {
-        let w = &o.rows[k];
-        (0.02..0.48).contains(&u[k]) && (w.v_cm - v).abs() < 0.1 * v
-    };
-    let mut worst: f64 = 0.0;
-    let mut n = 0;
-    for (k, (w, &uk)) in o.rows.iter().zip(&u).enumerate() {
-        if climbing(k) {
-            worst = worst.max((w.mu_load - climb_mu(uk)).abs());
-            n += 1;
-        }
-    }
+    let Climb {
+        ux,
+        u,
+        climbing,
+        worst,
+        n,
+    } = climb(&o, nx, v);
     r.check(
         "geometric.curve",
         "flat aligned base: µ(u) while climbing vs u/√(1 − u²)",
@@ -267,7 +290,7 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
     );
     // Period: the climbs start (u falls through 0.45) one l0 apart.
     let starts: Vec<f64> = (1..o.rows.len())
-        .filter(|&k| climbing(k) && u[k] < 0.45 && u[k - 1] >= 0.45)
+        .filter(|&k| climbing[k] && u[k] < 0.45 && u[k - 1] >= 0.45)
         .map(|k| ux[k])
         .collect();
     let gaps: Vec<f64> = starts.windows(2).map(|w| w[1] - w[0]).collect();
@@ -281,7 +304,7 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
     );
     let derived: Vec<f64> = (0..o.rows.len())
         .map(|k| {
-            if climbing(k) {
+            if climbing[k] {
                 climb_mu(u[k])
             } else {
                 f64::NAN
