@@ -44,18 +44,7 @@ fn system(extra: &str) -> System {
     System::new(p).unwrap()
 }
 
-/// The initial lattice, pushed into the base, shaken and moving.
-fn perturbed(sys: &System) -> Vec<ParticleState> {
-    let mut st = sys.initial_state();
-    for (i, s) in st.iter_mut().enumerate() {
-        let a = i as f64;
-        s[0] += 0.03 * (a * 0.7).sin();
-        s[1] -= 0.05 + 0.02 * (a * 1.3).cos();
-        s[2] = 0.2 * (a * 0.3).sin();
-        s[3] = 0.2 * (a * 0.9).cos();
-    }
-    st
-}
+use common::perturbed;
 
 fn fast(sys: &System, st: &[ParticleState], threads: usize, level: Option<Level>) -> FastStepper {
     let opts = FastOptions {

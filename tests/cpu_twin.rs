@@ -13,14 +13,7 @@ fn check<T: slidefric_gpu::cpu::Real>(extra: &str) {
         common::SMALL.replace("x = 16\ny = 4", "x = 13\ny = 5")
     ));
     let sys = System::new(p).unwrap();
-    let mut st = sys.initial_state();
-    for (i, s) in st.iter_mut().enumerate() {
-        let a = i as f64;
-        s[0] += 0.03 * (a * 0.7).sin();
-        s[1] -= 0.05 + 0.02 * (a * 1.3).cos();
-        s[2] = 0.2 * (a * 0.3).sin();
-        s[3] = 0.2 * (a * 0.9).cos();
-    }
+    let st = common::perturbed(&sys);
     let mut a = CpuStepper::<T>::new(&sys, &st);
     let mut b = CpuStepper::<T>::new(&sys, &st);
     for k in 0..300 {

@@ -123,3 +123,18 @@ pub fn snapshot(dir: &std::path::Path) -> Vec<(std::path::PathBuf, u64, std::tim
     out.sort();
     out
 }
+
+/// The initial lattice of `sys`, pushed into the base, shaken and moving:
+/// a state that exercises every force term from the first step.
+#[allow(dead_code)]
+pub fn perturbed(sys: &System) -> Vec<ParticleState> {
+    let mut st = sys.initial_state();
+    for (i, s) in st.iter_mut().enumerate() {
+        let a = i as f64;
+        s[0] += 0.03 * (a * 0.7).sin();
+        s[1] -= 0.05 + 0.02 * (a * 1.3).cos();
+        s[2] = 0.2 * (a * 0.3).sin();
+        s[3] = 0.2 * (a * 0.9).cos();
+    }
+    st
+}
