@@ -33,7 +33,11 @@ const CASES: [&str; 4] = [
 ];
 
 fn system(extra: &str) -> System {
-    let text = common::SMALL.replace("x = 16\ny = 4", "x = 13\ny = 5");
+    system_sized(extra, 13, 5)
+}
+
+fn system_sized(extra: &str, nx: usize, ny: usize) -> System {
+    let text = common::SMALL.replace("x = 16\ny = 4", &format!("x = {nx}\ny = {ny}"));
     let p = match extra {
         "undamped" => common::params(&format!(
             "{}\n[integrator]\nscheme = \"velocity-verlet\"\n",
@@ -257,6 +261,62 @@ fn a_trajectory_of_ten_thousand_steps_stays_in_the_envelope() {
 }
 
 #[test]
+fn widths_with_whole_vectors_of_padding_step_as_the_reference() {
+    // A row is padded to whole 16-lane vectors (src/fast/kernel.rs): 18
+    // and 33 columns leave vectors with no sphere in them at every lane
+    // width, 1 column has no bond along its row. Contacts on every row.
+    let extra = "[contact]\nrows = \"all\"\n[load]\ntop_force = 5.0\n";
+    for (nx, ny) in [(18, 3), (33, 2), (1, 4)] {
+        let sys = system_sized(extra, nx, ny);
+        let st = perturbed(&sys);
+        let mut r64 = CpuStepper::<f64>::new(&sys, &st);
+        let mut r32 = CpuStepper::<f32>::new(&sys, &st);
+        let mut fs: Vec<FastStepper> = Level::ALL
+            .into_iter()
+            .filter(|l| l.supported())
+            .map(|l| fast(&sys, &st, 1, Some(l)))
+            .collect();
+        let mut envelope = [0.0f64; 4];
+        let mut observed = vec![];
+        for batch in 0..10 {
+            let walls: Vec<f64> = (0..100)
+                .map(|k| 0.2 + 1e-4 * (batch * 100 + k) as f64)
+                .collect();
+            r64.advance(&walls, true).unwrap();
+            r32.advance(&walls, true).unwrap();
+            let (e, x) = (r64.read_state().unwrap(), r32.read_state().unwrap());
+            let d32 = max_dev(&x, &e);
+            for k in 0..4 {
+                envelope[k] = envelope[k].max(d32[k]);
+            }
+            let (o64, o32) = (r64.observe(true).unwrap(), r32.observe(true).unwrap());
+            for f in &mut fs {
+                f.advance(&walls, true).unwrap();
+                let what = format!(
+                    "{nx}×{ny}, {}, after {} steps",
+                    f.describe(),
+                    (batch + 1) * 100
+                );
+                within(&f.read_state().unwrap(), &e, envelope, nx, &what);
+                observed.push((what, f.observe(true).unwrap(), o32.clone(), o64.clone()));
+            }
+        }
+        // The measurements against the f32 reference's largest deviation
+        // over the run, as in the 10⁴-step test.
+        let mut env = vec![];
+        for (_, _, o32, o64) in &observed {
+            for (k, ((_, y), (_, z))) in scalars(o32).into_iter().zip(scalars(o64)).enumerate() {
+                env.resize(env.len().max(k + 1), 0.0f64);
+                env[k] = env[k].max((y - z).abs());
+            }
+        }
+        for (what, of, o32, o64) in &observed {
+            observations_within(of, o32, o64, &mut env.clone(), what);
+        }
+    }
+}
+
+#[test]
 fn every_instruction_set_gives_the_same_bits() {
     let mut skipped = vec![];
     for extra in CASES {
@@ -377,11 +437,17 @@ fn long_run_statistics_agree_with_the_reference() {
         );
         assert!((mx - my).abs() <= 3.0 * se, "{name}: reference {mx} and cpu-fast {my} differ by more than 3 combined standard errors ({se})");
     }
-    let (ea, eb) = (a.epsilon.unwrap(), b.epsilon.unwrap());
-    eprintln!("ε: reference {ea:.5}, cpu-fast {eb:.5}");
+    // ε is one extreme of one run, with no standard error: its yardstick
+    // is the f32 reference's own distance from f64 over the same run
+    // (1.32 against 1.55 here, 17 %), FACTOR times, or 10 % of it.
+    let mut r32 = CpuStepper::<f32>::new(&sys, &st);
+    let c = study::run(&sys, &mut r32, &opts).unwrap().results;
+    let (ea, eb, ec) = (a.epsilon.unwrap(), b.epsilon.unwrap(), c.epsilon.unwrap());
+    let tol = (FACTOR * (ec - ea).abs()).max(0.1 * ea);
+    eprintln!("ε: reference {ea:.5}, cpu-fast {eb:.5}, f32 reference {ec:.5} (tolerance {tol:.3})");
     assert!(
-        (ea - eb).abs() <= 0.1 * ea,
-        "ε: reference {ea}, cpu-fast {eb}"
+        (ea - eb).abs() <= tol,
+        "ε: reference {ea}, cpu-fast {eb}, f32 reference {ec}: |Δ| > {tol}"
     );
 }
 

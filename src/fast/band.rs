@@ -1,20 +1,23 @@
 //! A band of rows of the slider, the work of one thread: its own state in
 //! structure of arrays (two copies, ping-pong) with a ghost row beside
 //! each edge it shares with another band, its bond rows, its
-//! accumulators. One step walks its rows bottom-up, computing each bond
-//! once (kernel.rs); the bonds between a band and its ghost row are
-//! computed by both bands, one row of bonds per shared edge.
+//! accumulators. One step walks its rows bottom-up, one fused pass per
+//! row (kernel.rs) that computes each bond once; the bonds between a band
+//! and its ghost row below are computed by both bands, one row of bonds
+//! per shared edge.
 
 use super::kernel::{
-    contacts_row, finish_row, row_bonds, sum_bonds, up_bonds, Acc, BondRow, ContactRow, Row,
-    RowInputs, RowMut, Sums, UpBonds,
+    contacts_row, fused_row, sample_row, stride, up_bonds, Acc, Carry, Columns, ContactRow, Row,
+    RowArgs, Sums, GUARD,
 };
+use super::lanes::Lanes;
 use crate::cpu::Coeffs;
 use crate::stepper::SampleTerms;
 
-/// What every band reads: the coefficients and the base.
+/// What every band reads: the coefficients, the columns and the base.
 pub struct Env {
     pub c: Coeffs<f32>,
+    pub cols: Columns,
     /// `[δx, z]` of each base sphere; `base_origin` indexes j_rel = 0.
     pub base: Vec<[f32; 2]>,
     pub base_origin: i64,
@@ -22,52 +25,69 @@ pub struct Env {
     pub z_reach: f32,
 }
 
-/// A state in structure of arrays, `rows × nx`.
+/// A state in structure of arrays: `rows` rows of `stride(nx)` floats per
+/// field, with `GUARD` floats before and after (kernel.rs's layout).
 #[derive(Clone, Debug)]
 pub struct Soa {
-    pub ux: Vec<f32>,
-    pub y: Vec<f32>,
-    pub vx: Vec<f32>,
-    pub vy: Vec<f32>,
+    pub w: usize,
+    pub fields: [Vec<f32>; 4],
 }
 
 impl Soa {
-    fn zeros(n: usize) -> Self {
+    /// `rows` rows for a slider `nx` wide, zeros.
+    pub fn zeros(rows: usize, nx: usize) -> Self {
+        let w = stride(nx);
         Soa {
-            ux: vec![0.0; n],
-            y: vec![0.0; n],
-            vx: vec![0.0; n],
-            vy: vec![0.0; n],
+            w,
+            fields: std::array::from_fn(|_| vec![0.0; rows * w + 2 * GUARD]),
         }
     }
 
-    pub fn row(&self, r: usize, nx: usize) -> Row<'_> {
-        let s = r * nx..(r + 1) * nx;
+    fn span(&self, r: usize) -> std::ops::Range<usize> {
+        GUARD + r * self.w..GUARD + (r + 1) * self.w
+    }
+
+    pub fn row(&self, r: usize) -> Row<'_> {
+        let [ux, y, vx, vy] = &self.fields;
+        let s = self.span(r);
         Row {
-            ux: &self.ux[s.clone()],
-            y: &self.y[s.clone()],
-            vx: &self.vx[s.clone()],
-            vy: &self.vy[s],
+            ux: &ux[s.clone()],
+            y: &y[s.clone()],
+            vx: &vx[s.clone()],
+            vy: &vy[s],
         }
     }
 
-    fn row_mut(&mut self, r: usize, nx: usize) -> RowMut<'_> {
-        let s = r * nx..(r + 1) * nx;
-        RowMut {
-            ux: &mut self.ux[s.clone()],
-            y: &mut self.y[s.clone()],
-            vx: &mut self.vx[s.clone()],
-            vy: &mut self.vy[s],
+    /// Sphere `c` of row `r`: [ux, y, vx, vy].
+    pub fn get(&self, r: usize, c: usize) -> [f32; 4] {
+        let i = self.span(r).start + c;
+        self.fields.each_ref().map(|f| f[i])
+    }
+
+    /// Sets sphere `c` of row `r`.
+    pub fn set(&mut self, r: usize, c: usize, v: [f32; 4]) {
+        let i = self.span(r).start + c;
+        for (f, x) in self.fields.iter_mut().zip(v) {
+            f[i] = x;
         }
     }
 
-    /// Row `r` set from `src`.
-    pub fn set_row(&mut self, r: usize, nx: usize, src: Row) {
-        let d = self.row_mut(r, nx);
-        d.ux.copy_from_slice(src.ux);
-        d.y.copy_from_slice(src.y);
-        d.vx.copy_from_slice(src.vx);
-        d.vy.copy_from_slice(src.vy);
+    /// Row `r` set from row `from` of `src` (padding included).
+    pub fn set_row(&mut self, r: usize, src: &Soa, from: usize) {
+        let (d, s) = (self.span(r), src.span(from));
+        for (f, g) in self.fields.iter_mut().zip(&src.fields) {
+            f[d.clone()].copy_from_slice(&g[s.clone()]);
+        }
+    }
+
+    fn ptrs(&self, r: usize) -> [*const f32; 4] {
+        let i = self.span(r).start;
+        self.fields.each_ref().map(|f| f[i..].as_ptr())
+    }
+
+    fn ptrs_mut(&mut self, r: usize) -> [*mut f32; 4] {
+        let i = self.span(r).start;
+        self.fields.each_mut().map(|f| f[i..].as_mut_ptr())
     }
 }
 
@@ -80,10 +100,10 @@ pub struct Band {
     pub rows: usize,
     pub cur: Soa,
     next: Soa,
-    h: BondRow,
-    ub: [UpBonds; 2],
-    zero: UpBonds,
+    ub: [Carry; 2],
+    zero: Carry,
     ct: ContactRow,
+    no_ct: ContactRow,
     bsum: Sums,
     pub acc: Acc,
     /// [max, min] of x − wall in column 0 since the last observation.
@@ -94,14 +114,14 @@ pub struct Band {
 
 impl Band {
     /// Rows `a .. b` of a `nx × ny` slider at the state `state` (global
-    /// rows, structure of arrays).
+    /// rows, kernel.rs's layout).
     pub fn new(nx: usize, ny: usize, (a, b): (usize, usize), state: &Soa) -> Self {
         let lo = a.saturating_sub(1);
         let hi = (b + 1).min(ny);
         let rows = hi - lo;
-        let mut cur = Soa::zeros(rows * nx);
+        let mut cur = Soa::zeros(rows, nx);
         for r in 0..rows {
-            cur.set_row(r, nx, state.row(lo + r, nx));
+            cur.set_row(r, state, lo + r);
         }
         Band {
             a,
@@ -110,10 +130,10 @@ impl Band {
             rows,
             next: cur.clone(),
             cur,
-            h: BondRow::new(nx),
-            ub: [UpBonds::new(nx), UpBonds::new(nx)],
-            zero: UpBonds::new(nx),
+            ub: [Carry::new(nx), Carry::new(nx)],
+            zero: Carry::new(nx),
             ct: ContactRow::new(nx),
+            no_ct: ContactRow::new(nx),
             bsum: Sums::new(nx),
             acc: Acc::new(nx),
             trail: [f32::NEG_INFINITY, f32::INFINITY],
@@ -121,67 +141,81 @@ impl Band {
         }
     }
 
-    /// One step of the band's rows; the ghost rows are left for the caller
-    /// to refresh from the neighbours.
+    /// One step of the band's rows with the vectors `L`; the ghost rows
+    /// are left for the caller to refresh from the neighbours.
+    ///
+    /// # Safety
+    /// The CPU has L's instruction set.
     #[inline(always)]
-    pub fn step(&mut self, env: &Env, wall: f32, sample: bool) {
+    pub unsafe fn step<L: Lanes>(&mut self, env: &Env, wall: f32, sample: bool) {
         match (sample, env.c.verlet) {
-            (false, false) => self.step_with::<false, false>(env, wall),
-            (false, true) => self.step_with::<false, true>(env, wall),
-            (true, false) => self.step_with::<true, false>(env, wall),
-            (true, true) => self.step_with::<true, true>(env, wall),
+            (false, false) => self.step_with::<L, false, false>(env, wall),
+            (false, true) => self.step_with::<L, false, true>(env, wall),
+            (true, false) => self.step_with::<L, true, false>(env, wall),
+            (true, true) => self.step_with::<L, true, true>(env, wall),
         }
     }
 
+    /// # Safety
+    /// As `step`.
     #[inline(always)]
-    fn step_with<const S: bool, const V: bool>(&mut self, env: &Env, wall: f32) {
+    unsafe fn step_with<L: Lanes, const S: bool, const V: bool>(&mut self, env: &Env, wall: f32) {
         let c = &env.c;
-        let (nx, ny) = (c.nx, c.ny);
+        let ny = c.ny;
         if S {
             self.sums = SampleTerms::default();
         }
         // The bonds from the ghost row below into the first row.
         let mut k = 0;
         if self.a > 0 {
-            up_bonds::<S>(c, self.cur.row(0, nx), self.cur.row(1, nx), &mut self.ub[0]);
+            up_bonds::<L, S>(
+                c,
+                self.cur.ptrs(0),
+                self.cur.ptrs(1),
+                &mut self.ub[0],
+                &env.cols,
+            );
         }
         for g in self.a..self.b {
             let r = g - self.lo;
             let has_up = g + 1 < ny;
-            let [b0, b1] = &mut self.ub;
-            let (dn, up) = if k == 0 { (&*b0, b1) } else { (&*b1, b0) };
-            let up_row = has_up.then(|| self.cur.row(r + 1, nx));
-            row_bonds::<S>(c, self.cur.row(r, nx), up_row, &mut self.h, up);
             let contact = g == 0 || c.all_rows;
             if contact {
-                let cur = self.cur.row(r, nx);
-                contacts_row::<S>(
-                    c,
-                    &env.base,
-                    env.base_origin,
-                    env.z_reach,
-                    cur,
-                    &mut self.ct,
-                );
+                let cur = self.cur.row(r);
+                let (base, origin, reach) = (&env.base, env.base_origin, env.z_reach);
+                contacts_row::<L, S>(c, base, origin, reach, cur, &env.cols, &mut self.ct);
             }
-            let inputs = RowInputs {
-                h: &self.h,
-                up: if has_up { up } else { &self.zero },
+            let [b0, b1] = &mut self.ub;
+            let (dn, ub) = if k == 0 { (&*b0, b1) } else { (&*b1, b0) };
+            let ct = if contact { &self.ct } else { &self.no_ct };
+            let top_f = if has_up { 0.0 } else { c.top_f };
+            let args = RowArgs {
+                cur: self.cur.ptrs(r),
+                up: if has_up {
+                    self.cur.ptrs(r + 1)
+                } else {
+                    self.cur.ptrs(r)
+                },
+                next: self.next.ptrs_mut(r),
                 dn: if g == 0 { &self.zero } else { dn },
-                ct: &self.ct,
+                ub,
+                ct,
+                acc: &mut self.acc,
+                bottom: g == 0,
+                sums: &mut self.bsum,
+                cols: &env.cols,
                 wall,
-                top_f: if has_up { 0.0 } else { c.top_f },
+                top_f,
             };
-            sum_bonds::<S>(&inputs, &mut self.bsum);
-            let (cur, next) = (self.cur.row(r, nx), self.next.row_mut(r, nx));
-            let (b, acc, sums) = (&mut self.bsum, &mut self.acc, &mut self.sums);
-            let t = match (contact, g == 0) {
-                (false, _) => finish_row::<S, false, false, V>(c, cur, next, b, &inputs, acc, sums),
-                (true, false) => {
-                    finish_row::<S, true, false, V>(c, cur, next, b, &inputs, acc, sums)
-                }
-                (true, true) => finish_row::<S, true, true, V>(c, cur, next, b, &inputs, acc, sums),
+            let t = if has_up {
+                fused_row::<L, S, V, true>(c, args)
+            } else {
+                fused_row::<L, S, V, false>(c, args)
             };
+            if S {
+                let w = (wall, top_f, g == 0);
+                sample_row::<V>(c, self.cur.row(r), &self.bsum, ct, w, &mut self.sums);
+            }
             self.trail = [self.trail[0].max(t), self.trail[1].min(t)];
             k ^= 1;
         }

@@ -26,28 +26,23 @@ impl Mailbox {
     fn new(nx: usize) -> Self {
         let slot = || Slot {
             stamp: AtomicU64::new(0),
-            row: Mutex::new(Soa {
-                ux: vec![0.0; nx],
-                y: vec![0.0; nx],
-                vx: vec![0.0; nx],
-                vy: vec![0.0; nx],
-            }),
+            row: Mutex::new(Soa::zeros(1, nx)),
         };
         Mailbox {
             slots: [slot(), slot()],
         }
     }
 
-    fn post(&self, stamp: u64, band: &Band, local: usize, nx: usize) {
+    fn post(&self, stamp: u64, band: &Band, local: usize) {
         let slot = &self.slots[(stamp % 2) as usize];
         {
             let mut row = slot.row.lock().unwrap_or_else(|e| e.into_inner());
-            row.set_row(0, nx, band.cur.row(local, nx));
+            row.set_row(0, &band.cur, local);
         }
         slot.stamp.store(stamp, Ordering::Release);
     }
 
-    fn take(&self, stamp: u64, band: &mut Band, local: usize, nx: usize) {
+    fn take(&self, stamp: u64, band: &mut Band, local: usize) {
         let slot = &self.slots[(stamp % 2) as usize];
         let mut spins = 0u32;
         while slot.stamp.load(Ordering::Acquire) != stamp {
@@ -60,7 +55,7 @@ impl Mailbox {
             }
         }
         let row = slot.row.lock().unwrap_or_else(|e| e.into_inner());
-        band.cur.set_row(local, nx, row.row(0, nx));
+        band.cur.set_row(local, &row, 0);
     }
 }
 
@@ -90,17 +85,17 @@ pub fn advance(
             simd::step(level, band, env, w, sample && k == 0);
             let stamp = done + k as u64 + 1;
             if i > 0 {
-                down[i - 1].post(stamp, band, band.local(band.a), nx);
+                down[i - 1].post(stamp, band, band.local(band.a));
             }
             if i < last {
-                up[i].post(stamp, band, band.local(band.b - 1), nx);
+                up[i].post(stamp, band, band.local(band.b - 1));
             }
             if i > 0 {
-                up[i - 1].take(stamp, band, 0, nx);
+                up[i - 1].take(stamp, band, 0);
             }
             if i < last {
                 let top = band.rows - 1;
-                down[i].take(stamp, band, top, nx);
+                down[i].take(stamp, band, top);
             }
         }
     };

@@ -1,18 +1,39 @@
-//! The row loops of the fast CPU stepper: the physics of src/cpu/step.rs
-//! (MODEL §2, §5, §8) rewritten as whole-row loops over structure-of-arrays
-//! rows, so that the compiler vectorises them (simd.rs compiles them once
-//! per instruction set). Each bond is computed once, in `bond_loop`, and
-//! added to both its ends in `finish_row`; the sums run in another order
-//! than the reference's gather, so results agree with it to f32 rounding,
-//! not bit for bit (tests/cpu_fast.rs states the tolerance).
+//! The row kernel of the fast CPU stepper: the physics of src/cpu/step.rs
+//! (MODEL §2, §5, §8) as one fused pass per row over structure-of-arrays
+//! rows, written in the vectors of lanes.rs (one implementation per
+//! instruction set, simd.rs). For each vector of columns the pass loads
+//! the row's state once, computes the bond to the right neighbour and the
+//! three bonds up to the row above (each bond once), stores the up bonds
+//! for the row above, adds the bonds from the row below (stored by the
+//! row below's pass), the base contacts, piston, gravity and top load,
+//! integrates and books the accumulator terms. The bond to the left
+//! neighbour is the right bond of the lane before, moved in by a shuffle.
 //!
-//! No `mul_add`: every operation rounds once, as in the reference, and the
-//! instruction sets give the same bits (tests/cpu_fast.rs checks it).
+//! The sums run in another order than the reference's gather, so results
+//! agree with it to f32 rounding, not bit for bit (tests/cpu_fast.rs
+//! states the tolerance). Every operation rounds once, in one order for
+//! every lane width, so every instruction set gives the same bits.
+//!
+//! Layout: a row is `stride(nx)` floats, a multiple of the widest vector;
+//! the columns past nx are padding, kept at finite values and never
+//! updated, and every state and bond plane has `GUARD` floats before and
+//! after it, so that a load one column to either side of a vector stays
+//! inside its buffer. Bonds that do not exist (past either edge) are
+//! masked to exact zeros.
 
+use super::lanes::{mask, Lanes};
 use crate::cpu::Coeffs;
 use crate::stepper::SampleTerms;
 
-/// One row of a state, structure of arrays: [ux, y, vx, vy] per column.
+/// Floats before and after each buffer (the widest vector).
+pub const GUARD: usize = 16;
+
+/// Floats per row: nx rounded up to a whole number of the widest vectors.
+pub fn stride(nx: usize) -> usize {
+    nx.div_ceil(GUARD) * GUARD
+}
+
+/// One row of a state: [ux, y, vx, vy] per column (stride long).
 #[derive(Clone, Copy)]
 pub struct Row<'a> {
     pub ux: &'a [f32],
@@ -21,73 +42,32 @@ pub struct Row<'a> {
     pub vy: &'a [f32],
 }
 
-impl<'a> Row<'a> {
-    /// Columns `from .. from + n`.
-    #[inline(always)]
-    fn cols(self, from: usize, n: usize) -> Row<'a> {
-        Row {
-            ux: &self.ux[from..from + n],
-            y: &self.y[from..from + n],
-            vx: &self.vx[from..from + n],
-            vy: &self.vy[from..from + n],
-        }
-    }
-}
+/// The terms of a bond: spring force (sx, sy) and damping force (dx, dy)
+/// on its lower sphere, and ¼ k ext² (sampled steps).
+const TERMS: usize = 5;
 
-/// The next state of one row.
-pub struct RowMut<'a> {
-    pub ux: &'a mut [f32],
-    pub y: &'a mut [f32],
-    pub vx: &'a mut [f32],
-    pub vy: &'a mut [f32],
-}
-
-/// One kind of bond along a row, `nx + 1` long so that a missing bond at
-/// either edge reads as an exact zero: spring force (sx, sy) and damping
-/// force (dx, dy) on the bond's first sphere, and ¼ k ext² (sampled steps).
+/// What the bonds from a row give each sphere of the row above, summed
+/// (vertical, from the lower left, from the lower right), as the terms on
+/// their lower spheres (the upper sphere takes minus the forces and plus
+/// the energies): one plane of `stride` floats per term.
 #[derive(Clone, Debug)]
-pub struct BondRow {
-    pub sx: Vec<f32>,
-    pub sy: Vec<f32>,
-    pub dx: Vec<f32>,
-    pub dy: Vec<f32>,
-    pub pe: Vec<f32>,
+pub struct Carry {
+    pub planes: Vec<f32>,
+    pub plane: usize,
 }
 
-impl BondRow {
+impl Carry {
     pub fn new(nx: usize) -> Self {
-        let z = vec![0.0; nx + 1];
-        BondRow {
-            sx: z.clone(),
-            sy: z.clone(),
-            dx: z.clone(),
-            dy: z.clone(),
-            pe: z,
+        let plane = stride(nx);
+        Carry {
+            planes: vec![0.0; TERMS * plane],
+            plane,
         }
     }
 }
 
-/// The bonds from a row to the row above: vertical `v[c]` from (c, r) to
-/// (c, r+1); diagonal `d1[c+1]` from (c, r) to (c+1, r+1); diagonal
-/// `d2[c+1]` from (c+1, r) to (c, r+1).
-#[derive(Clone, Debug)]
-pub struct UpBonds {
-    pub v: BondRow,
-    pub d1: BondRow,
-    pub d2: BondRow,
-}
-
-impl UpBonds {
-    pub fn new(nx: usize) -> Self {
-        UpBonds {
-            v: BondRow::new(nx),
-            d1: BondRow::new(nx),
-            d2: BondRow::new(nx),
-        }
-    }
-}
-
-/// The base's terms on each sphere of a contact row (MODEL §2).
+/// The base's terms on each sphere of a contact row (MODEL §2), stride
+/// long (zeros past nx).
 #[derive(Clone, Debug)]
 pub struct ContactRow {
     pub fx: Vec<f32>,
@@ -98,7 +78,7 @@ pub struct ContactRow {
 
 impl ContactRow {
     pub fn new(nx: usize) -> Self {
-        let z = vec![0.0; nx];
+        let z = vec![0.0; stride(nx)];
         ContactRow {
             fx: z.clone(),
             fy: z.clone(),
@@ -108,9 +88,9 @@ impl ContactRow {
     }
 }
 
-/// The accumulators of a band, per column, in f64 (MODEL §8): piston work
-/// and dissipation summed over the band's rows, base work and displacement
-/// of row 0.
+/// The accumulators of a band, per column (stride long, zeros past nx), in
+/// f64 (MODEL §8): piston work and dissipation summed over the band's
+/// rows, base work and displacement of row 0.
 #[derive(Clone, Debug)]
 pub struct Acc {
     pub piston_work: Vec<f64>,
@@ -121,7 +101,7 @@ pub struct Acc {
 
 impl Acc {
     pub fn new(nx: usize) -> Self {
-        let z = vec![0.0; nx];
+        let z = vec![0.0; stride(nx)];
         Acc {
             piston_work: z.clone(),
             dissipation: z.clone(),
@@ -142,325 +122,474 @@ impl Acc {
     }
 }
 
-/// A lattice law: stiffness, rest length, damping.
-#[derive(Clone, Copy)]
-pub struct Law {
-    pub k: f32,
-    pub d: f32,
-    pub eta: f32,
+/// What every row pass reads besides its rows: per column its index as
+/// f32 and the masks of the bonds that exist (all ones, else +0): to the
+/// right (c + 1 < nx), up-left (1 ≤ c < nx), the column itself (c < nx).
+#[derive(Clone, Debug)]
+pub struct Columns {
+    pub col: Vec<f32>,
+    pub right: Vec<f32>,
+    pub left: Vec<f32>,
+    pub valid: Vec<f32>,
 }
 
-/// The bonds from `a[c]` to `b[c]` for c < n, written to `out[o + c]`,
-/// where b sits `dc` columns to the right of a (MODEL §2: spring
-/// k (|r| − d) r̂ and damping η (v_b − v_a), r = r_b − r_a).
-#[inline(always)]
-pub fn bond_loop<const S: bool>(a: Row, b: Row, dc: f32, law: Law, out: &mut BondRow, o: usize) {
-    let n = a.ux.len();
-    let (a, b) = (a.cols(0, n), b.cols(0, n));
-    let sx = &mut out.sx[o..o + n];
-    let sy = &mut out.sy[o..o + n];
-    let dx = &mut out.dx[o..o + n];
-    let dy = &mut out.dy[o..o + n];
-    let pe = &mut out.pe[o..o + n];
-    for c in 0..n {
-        let rx = dc + (b.ux[c] - a.ux[c]);
-        let ry = b.y[c] - a.y[c];
-        let len = (rx * rx + ry * ry).sqrt();
-        let ext = len - law.d;
-        let s = law.k * ext / len;
-        sx[c] = s * rx;
-        sy[c] = s * ry;
-        dx[c] = law.eta * (b.vx[c] - a.vx[c]);
-        dy[c] = law.eta * (b.vy[c] - a.vy[c]);
-        if S {
-            pe[c] = 0.25 * law.k * ext * ext;
+impl Columns {
+    pub fn new(nx: usize) -> Self {
+        let w = stride(nx);
+        Columns {
+            col: (0..w).map(|c| c as f32).collect(),
+            right: (0..w).map(|c| mask(c + 1 < nx)).collect(),
+            left: (0..w).map(|c| mask(c >= 1 && c < nx)).collect(),
+            valid: (0..w).map(|c| mask(c < nx)).collect(),
         }
     }
 }
 
-/// The bonds of row `r` along it (`h`) and to the row above `up` (when
-/// there is one) into `ub`.
-#[inline(always)]
-pub fn row_bonds<const S: bool>(
-    c: &Coeffs<f32>,
-    r: Row,
-    up: Option<Row>,
-    h: &mut BondRow,
-    ub: &mut UpBonds,
-) {
-    let nx = c.nx;
-    let l1 = Law {
-        k: c.k1,
-        d: 1.0,
-        eta: c.eta1,
-    };
-    let l2 = Law {
-        k: c.k2,
-        d: c.d2,
-        eta: c.eta2,
-    };
-    let m = nx - 1;
-    bond_loop::<S>(r.cols(0, m), r.cols(1, m), 1.0, l1, h, 1);
-    if let Some(u) = up {
-        bond_loop::<S>(r, u, 0.0, l1, &mut ub.v, 0);
-        bond_loop::<S>(r.cols(0, m), u.cols(1, m), 1.0, l2, &mut ub.d1, 1);
-        bond_loop::<S>(r.cols(1, m), u.cols(0, m), -1.0, l2, &mut ub.d2, 1);
+/// The per-sphere bond sums of a sampled step (spring sx, sy, damping
+/// dx, dy, energy), stride long, for `sample_row`.
+#[derive(Clone, Debug)]
+pub struct Sums {
+    pub terms: [Vec<f32>; TERMS],
+}
+
+impl Sums {
+    pub fn new(nx: usize) -> Self {
+        Sums {
+            terms: std::array::from_fn(|_| vec![0.0; stride(nx)]),
+        }
     }
 }
 
-/// Only the bonds from row `r` up to row `u` into `ub`: those from the
-/// ghost row below a band into its first row.
-#[inline(always)]
-pub fn up_bonds<const S: bool>(c: &Coeffs<f32>, r: Row, u: Row, ub: &mut UpBonds) {
-    let m = c.nx - 1;
-    let l1 = Law {
-        k: c.k1,
-        d: 1.0,
-        eta: c.eta1,
-    };
-    let l2 = Law {
-        k: c.k2,
-        d: c.d2,
-        eta: c.eta2,
-    };
-    bond_loop::<S>(r, u, 0.0, l1, &mut ub.v, 0);
-    bond_loop::<S>(r.cols(0, m), u.cols(1, m), 1.0, l2, &mut ub.d1, 1);
-    bond_loop::<S>(r.cols(1, m), u.cols(0, m), -1.0, l2, &mut ub.d2, 1);
-}
-
-/// The geometric contacts of each sphere of row `r` with the base
-/// (MODEL §2): the reference's own base_contacts (src/cpu/step.rs) per
-/// sphere, into the row's arrays. A sphere higher than one
-/// diameter above the highest base sphere cannot touch it and is skipped.
-#[inline(always)]
-pub fn contacts_row<const S: bool>(
-    c: &Coeffs<f32>,
-    base: &[[f32; 2]],
-    base_origin: i64,
-    z_reach: f32,
-    r: Row,
-    out: &mut ContactRow,
-) {
-    for col in 0..c.nx {
-        let y = r.y[col];
-        let ct = if y < z_reach {
-            let x = col as f32 + r.ux[col];
-            crate::cpu::step::base_contacts(c, base, base_origin, x, y, S)
-        } else {
-            Default::default()
-        };
-        out.fx[col] = ct.fx;
-        out.fy[col] = ct.fy;
-        out.n[col] = ct.n;
-        out.pe[col] = ct.pe;
-    }
-}
-
-/// What `finish_row` needs besides the state: the row's bonds along it,
-/// to the row above (`up`) and from the row below (`dn`), its contacts.
-pub struct RowInputs<'a> {
-    pub h: &'a BondRow,
-    pub up: &'a UpBonds,
-    pub dn: &'a UpBonds,
+/// Where one row pass reads and writes, as pointers at column 0 of each
+/// row (`fused_row` says what must be valid).
+pub struct RowArgs<'a> {
+    /// This row's state [ux, y, vx, vy].
+    pub cur: [*const f32; 4],
+    /// The row above (read when there is one).
+    pub up: [*const f32; 4],
+    /// This row's next state.
+    pub next: [*mut f32; 4],
+    /// The bonds from the row below up to this one (zeros for row 0).
+    pub dn: &'a Carry,
+    /// The bonds from this row up, written when there is a row above.
+    pub ub: &'a mut Carry,
     pub ct: &'a ContactRow,
+    pub acc: &'a mut Acc,
+    /// Row 0: book the base's work and the displacement per column.
+    pub bottom: bool,
+    /// Sampled steps: the bond sums, per sphere.
+    pub sums: &'a mut Sums,
+    pub cols: &'a Columns,
     /// x_p + x_p0 − frame.
     pub wall: f32,
     /// The top load's force on each sphere of this row (0 below the top).
     pub top_f: f32,
 }
 
-/// The bond sums of a row: spring (sx, sy), damping (dx, dy) and energy;
-/// then the row's accumulator terms of this step (piston work,
-/// dissipation, base work, w_x) before they go into the f64 accumulators
-/// in a loop of their own (which keeps the main loop at full f32 width).
-#[derive(Clone, Debug)]
-pub struct Sums {
-    pub sx: Vec<f32>,
-    pub sy: Vec<f32>,
-    pub dx: Vec<f32>,
-    pub dy: Vec<f32>,
-    pub pe: Vec<f32>,
-    pw: Vec<f32>,
-    diss: Vec<f32>,
-    bw: Vec<f32>,
-    wx: Vec<f32>,
-    /// Each column's index as f32.
-    col: Vec<f32>,
+/// The lattice laws as vectors: stiffness, rest length, damping, ¼ k.
+#[derive(Clone, Copy)]
+struct Law<L> {
+    k: L,
+    d: L,
+    eta: L,
+    qk: L,
 }
 
-impl Sums {
-    pub fn new(nx: usize) -> Self {
-        let z = vec![0.0; nx];
-        Sums {
-            sx: z.clone(),
-            sy: z.clone(),
-            dx: z.clone(),
-            dy: z.clone(),
-            pe: z.clone(),
-            pw: z.clone(),
-            diss: z.clone(),
-            bw: z.clone(),
-            wx: z,
-            col: (0..nx).map(|c| c as f32).collect(),
+impl<L: Lanes> Law<L> {
+    /// # Safety
+    /// The CPU has L's instruction set.
+    #[inline(always)]
+    unsafe fn new(k: f32, d: f32, eta: f32) -> Self {
+        Law {
+            k: L::splat(k),
+            d: L::splat(d),
+            eta: L::splat(eta),
+            qk: L::splat(0.25 * k),
         }
     }
 }
 
-/// One component's sum on each sphere of the row, `out[c]` =
-/// +h[c+1] − h[c] (along the row) + v[c] + d1[c+1] + d2[c] (to the row
-/// above) − v[c] − d1[c] − d2[c+1] (from the row below); with `PLUS` every
-/// term is added (the energies, half of each bond to each end).
+/// The state of N spheres, [ux, y, vx, vy], from the pointers at column c.
+///
+/// # Safety
+/// `p[i] + c .. p[i] + c + N` readable.
 #[inline(always)]
-fn sum_component<const PLUS: bool>(
-    pick: impl Fn(&BondRow) -> &Vec<f32>,
-    i: &RowInputs,
-    out: &mut [f32],
-) {
-    let n = out.len();
-    let (h, uv, ud1, ud2) = (pick(i.h), pick(&i.up.v), pick(&i.up.d1), pick(&i.up.d2));
-    let (dv, dd1, dd2) = (pick(&i.dn.v), pick(&i.dn.d1), pick(&i.dn.d2));
-    let (h1, h0) = (&h[1..n + 1], &h[..n]);
-    let (uv, ud1, ud2) = (&uv[..n], &ud1[1..n + 1], &ud2[..n]);
-    let (dv, dd1, dd2) = (&dv[..n], &dd1[..n], &dd2[1..n + 1]);
-    let sign = if PLUS { 1.0f32 } else { -1.0 };
-    for c in 0..n {
-        // Negation is exact, so −b is added as b subtracted.
-        let along = h1[c] + sign * h0[c];
-        let above = ((along + uv[c]) + ud1[c]) + ud2[c];
-        out[c] = ((above + sign * dv[c]) + sign * dd1[c]) + sign * dd2[c];
-    }
+unsafe fn load4<L: Lanes>(p: &[*const f32; 4], c: isize) -> [L; 4] {
+    // Written out: array::map's closure would not be inlined into the
+    // target-feature function, and each load would become a call.
+    [
+        L::load(p[0].offset(c)),
+        L::load(p[1].offset(c)),
+        L::load(p[2].offset(c)),
+        L::load(p[3].offset(c)),
+    ]
 }
 
-/// The bond sums of every sphere of the row into `sums` (the energies only
-/// when sampled).
+/// The bond from spheres `a` to `b` (b sits `dc` columns right of a,
+/// none: above), its terms on a (MODEL §2: spring k (|r| − d) r̂, damping
+/// η (v_b − v_a), r = r_b − r_a; with S its energy ¼ k ext²); where mask
+/// `m` is +0 the bond does not exist and every term is ±0 (the factors
+/// multiplying finite differences are masked).
 #[inline(always)]
-pub fn sum_bonds<const S: bool>(i: &RowInputs, sums: &mut Sums) {
-    sum_component::<false>(|b| &b.sx, i, &mut sums.sx);
-    sum_component::<false>(|b| &b.sy, i, &mut sums.sy);
-    sum_component::<false>(|b| &b.dx, i, &mut sums.dx);
-    sum_component::<false>(|b| &b.dy, i, &mut sums.dy);
+fn bond<L: Lanes, const S: bool>(
+    a: &[L; 4],
+    b: &[L; 4],
+    dc: Option<L>,
+    law: &Law<L>,
+    m: Option<L>,
+) -> [L; TERMS] {
+    let dx = b[0] - a[0];
+    let rx = match dc {
+        Some(dc) => dc + dx,
+        None => dx,
+    };
+    let ry = b[1] - a[1];
+    let len = (rx * rx + ry * ry).sqrt();
+    let ext = len - law.d;
+    let (mut s, mut eta, mut qk) = (law.k * ext / len, law.eta, law.qk);
+    if let Some(m) = m {
+        (s, eta) = (s.and(m), eta.and(m));
+        if S {
+            qk = qk.and(m);
+        }
+    }
+    let mut t = [
+        s * rx,
+        s * ry,
+        eta * (b[2] - a[2]),
+        eta * (b[3] - a[3]),
+        ext,
+    ];
     if S {
-        sum_component::<true>(|b| &b.pe, i, &mut sums.pe);
+        t[4] = qk * ext * ext;
     }
+    t
 }
 
-/// Adds base contacts (CT), piston, gravity and top load to the bond sums
-/// `b` of each sphere of a row, integrates it (V: velocity Verlet, else
-/// euler-trapezoid) and books its measurement terms (B0: the base work of
-/// row 0; S: the sample terms, summed into `sums`). Mirrors
-/// finish_particle in src/cpu/step.rs (MODEL §2, §5, §8). Returns x − wall
-/// of column 0.
+/// What the vector before hands on to the next (kernel doc): its last
+/// lane's terms for the first sphere of this vector.
+#[derive(Clone, Copy)]
+struct Prev<L> {
+    /// On the lower sphere to the right: −H + D2 (energies +H + D2); the
+    /// row's top row passes only −H (+H).
+    x: [L; TERMS],
+    /// On the upper sphere to the right: D1.
+    d1: [L; TERMS],
+}
+
+/// The bonds of the N spheres at column c of row `cur` (state `s`, and
+/// `sr` one column right) along the row and, with UP, up to row `up`:
+/// H (c → c + 1), vertical V (c → c above), D1 (c → c + 1 above), D2
+/// (c + 1 → c above), each missing one an exact zero. Returns their sums
+/// on each lower sphere, ((H + V) + D1) + (D2 − H of the lane before);
+/// their sum on each upper sphere, (V + D1 of the lane before) + D2, goes
+/// to `carry` at c. The energies add where the forces subtract.
+///
+/// # Safety
+/// `cur` and `up` valid from c to c + N + 1, `carry` made for this nx,
+/// c + N ≤ stride.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn finish_row<const S: bool, const CT: bool, const B0: bool, const V: bool>(
+unsafe fn chunk_bonds<L: Lanes, const S: bool, const UP: bool>(
+    cur: &[*const f32; 4],
+    up: &[*const f32; 4],
+    c: isize,
+    (l1, l2): (&Law<L>, &Law<L>),
+    right: L,
+    carry: *mut f32,
+    plane: usize,
+    prev: &mut Prev<L>,
+) -> ([L; 4], [L; TERMS]) {
+    let terms = if S { TERMS } else { 4 };
+    let (s, sr) = (load4::<L>(cur, c), load4::<L>(cur, c + 1));
+    let (one, minus) = (L::splat(1.0), L::splat(-1.0));
+    let h = bond::<L, S>(&s, &sr, Some(one), l1, Some(right));
+    let mut f = h;
+    if UP {
+        let (u, ur) = (load4::<L>(up, c), load4::<L>(up, c + 1));
+        let v = bond::<L, S>(&s, &u, None, l1, None);
+        let d1 = bond::<L, S>(&s, &ur, Some(one), l2, Some(right));
+        let d2 = bond::<L, S>(&sr, &u, Some(minus), l2, Some(right));
+        for j in 0..terms {
+            let x = if j < 4 { d2[j] - h[j] } else { d2[j] + h[j] };
+            let (x_before, d1_before) = (x.shift_in(prev.x[j]), d1[j].shift_in(prev.d1[j]));
+            ((v[j] + d1_before) + d2[j]).store(carry.add(j * plane).offset(c));
+            f[j] = ((f[j] + v[j]) + d1[j]) + x_before;
+            prev.x[j] = x;
+        }
+        prev.d1 = d1;
+    } else {
+        for j in 0..terms {
+            let h_before = h[j].shift_in(prev.x[j]);
+            f[j] = if j < 4 {
+                f[j] - h_before
+            } else {
+                f[j] + h_before
+            };
+            prev.x[j] = h[j];
+        }
+    }
+    (s, f)
+}
+
+/// The carry of a band's ghost row below (`cur`) into its first row
+/// (`up`): the row below's part of a row pass.
+///
+/// # Safety
+/// As `fused_row`, and the CPU has L's instruction set.
+#[inline(always)]
+pub unsafe fn up_bonds<L: Lanes, const S: bool>(
     c: &Coeffs<f32>,
-    cur: Row,
-    next: RowMut,
-    b: &mut Sums,
-    i: &RowInputs,
-    acc: &mut Acc,
-    sums: &mut SampleTerms<f64>,
+    cur: [*const f32; 4],
+    up: [*const f32; 4],
+    carry: &mut Carry,
+    cols: &Columns,
+) {
+    let l1 = Law::<L>::new(c.k1, 1.0, c.eta1);
+    let l2 = Law::<L>::new(c.k2, c.d2, c.eta2);
+    let (plane, out) = (carry.plane, carry.planes.as_mut_ptr());
+    let zero = L::splat(0.0);
+    let mut prev = Prev {
+        x: [zero; TERMS],
+        d1: [zero; TERMS],
+    };
+    for cu in (0..stride(c.nx)).step_by(L::N) {
+        let right = L::load(cols.right.as_ptr().add(cu));
+        let lanes = (&l1, &l2);
+        chunk_bonds::<L, S, true>(&cur, &up, cu as isize, lanes, right, out, plane, &mut prev);
+    }
+}
+
+/// One step of one row (MODEL §2, §5, §8) in two passes over its vectors
+/// of columns: `bond_pass` (the bonds, each once, and the carry to the
+/// row above) and `finish_pass` (contacts, piston, gravity, top load,
+/// integration, accumulator terms). Two shorter loops rather than one:
+/// one vector's whole step is a chain of ~90 cycles, and a loop body that
+/// long leaves the out-of-order window one vector deep (issue 14,
+/// BENCHMARKS.md). Mirrors finish_particle in src/cpu/step.rs. Returns
+/// x − wall of column 0.
+///
+/// # Safety
+/// The CPU has L's instruction set; `a.cur`, `a.next` (and `a.up` with UP)
+/// point at column 0 of rows of `stride(nx)` floats with `GUARD` readable
+/// floats after them; the buffers of `a` are made for this nx.
+#[inline(always)]
+pub unsafe fn fused_row<L: Lanes, const S: bool, const V: bool, const UP: bool>(
+    c: &Coeffs<f32>,
+    mut a: RowArgs,
 ) -> f32 {
-    let nx = c.nx;
-    let cur = cur.cols(0, nx);
-    let (nu, ny, nvx, nvy) = (
-        &mut next.ux[..nx],
-        &mut next.y[..nx],
-        &mut next.vx[..nx],
-        &mut next.vy[..nx],
+    bond_pass::<L, S, UP>(c, &mut a);
+    finish_pass::<L, V>(c, &mut a);
+    // x − wall of column 0, for the trailing-edge gap ε (MODEL §8).
+    (0.0 + *a.cur[0]) - a.wall
+}
+
+/// The bond sums of each sphere of the row into `a.sums` (the energies
+/// only with S), and with UP the carry to the row above into `a.ub`.
+///
+/// # Safety
+/// As `fused_row`.
+#[inline(always)]
+unsafe fn bond_pass<L: Lanes, const S: bool, const UP: bool>(c: &Coeffs<f32>, a: &mut RowArgs) {
+    let l1 = Law::<L>::new(c.k1, 1.0, c.eta1);
+    let l2 = Law::<L>::new(c.k2, c.d2, c.eta2);
+    let zero = L::splat(0.0);
+    let (plane, ub, dn) = (a.ub.plane, a.ub.planes.as_mut_ptr(), a.dn.planes.as_ptr());
+    let right_p = a.cols.right.as_ptr();
+    let sums = a.sums.terms.each_mut().map(|t| t.as_mut_ptr());
+    let (cur, up) = (a.cur, a.up);
+    let terms = if S { TERMS } else { 4 };
+    let mut prev = Prev {
+        x: [zero; TERMS],
+        d1: [zero; TERMS],
+    };
+    for cu in (0..stride(c.nx)).step_by(L::N) {
+        let ci = cu as isize;
+        let right = L::load(right_p.add(cu));
+        let lanes = (&l1, &l2);
+        let (_, f) = chunk_bonds::<L, S, UP>(&cur, &up, ci, lanes, right, ub, plane, &mut prev);
+        // And the carry from the row below.
+        for j in 0..terms {
+            let below = L::load(dn.add(j * plane).offset(ci));
+            let x = if j < 4 { f[j] - below } else { f[j] + below };
+            x.store(sums[j].add(cu));
+        }
+    }
+}
+
+/// Contacts, piston, gravity and top load added to each sphere's bond sums
+/// (`a.sums`), its integration (V: velocity Verlet, else euler-trapezoid)
+/// and its accumulator terms.
+///
+/// # Safety
+/// As `fused_row`.
+#[inline(always)]
+unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs) {
+    let (zero, half) = (L::splat(0.0), L::splat(0.5));
+    let (dt, half_dt, k_p, g) = (
+        L::splat(c.dt),
+        L::splat(c.half_dt),
+        L::splat(c.k_p),
+        L::splat(c.g),
     );
-    let (bsx, bsy, bdx_, bdy) = (&b.sx[..nx], &b.sy[..nx], &b.dx[..nx], &b.dy[..nx]);
-    let (cfx, cfy, colf) = (&i.ct.fx[..nx], &i.ct.fy[..nx], &b.col[..nx]);
-    let (pw, diss) = (&mut b.pw[..nx], &mut b.diss[..nx]);
-    let (bw, bdx) = (&mut b.bw[..nx], &mut b.wx[..nx]);
-    let (dt, half_dt, k_p, g, wall, top_f) = (c.dt, c.half_dt, c.k_p, c.g, i.wall, i.top_f);
-    for col in 0..nx {
-        let (ux, y, vx, vy) = (cur.ux[col], cur.y[col], cur.vx[col], cur.vy[col]);
-        let (fsx, fsy, fdx, fdy) = (bsx[col], bsy[col], bdx_[col], bdy[col]);
-        let x = colf[col] + ux;
+    let (wall, top_f) = (L::splat(a.wall), L::splat(a.top_f));
+    let (col_p, valid_p) = (a.cols.col.as_ptr(), a.cols.valid.as_ptr());
+    let (fx_p, fy_p) = (a.ct.fx.as_ptr(), a.ct.fy.as_ptr());
+    let t = &a.sums.terms;
+    let sums = [t[0].as_ptr(), t[1].as_ptr(), t[2].as_ptr(), t[3].as_ptr()];
+    let acc = &mut *a.acc;
+    let (pw_p, diss_p) = (acc.piston_work.as_mut_ptr(), acc.dissipation.as_mut_ptr());
+    let (bw_p, bdx_p) = (acc.bottom_work.as_mut_ptr(), acc.bottom_dx.as_mut_ptr());
+    let (cur, next, bottom) = (a.cur, a.next, a.bottom);
+    for cu in (0..stride(c.nx)).step_by(L::N) {
+        let ci = cu as isize;
+        let valid = L::load(valid_p.add(cu));
+        let s = load4::<L>(&cur, ci);
+        let f = load4::<L>(&sums, ci);
+        let (fbx, fby) = (L::load(fx_p.add(cu)), L::load(fy_p.add(cu)));
+        let x = L::load(col_p.add(cu)) + s[0];
         // MODEL §2: the piston pushes, never pulls.
-        let fp = k_p * (wall - x).max(0.0);
-        let (fbx, fby) = if CT { (cfx[col], cfy[col]) } else { (0.0, 0.0) };
-        let fx = ((fsx + fdx) + fbx) + fp;
-        let fy = (((fsy + fdy) + fby) + g) + top_f;
+        let fp = k_p * (wall - x).max(zero);
+        let fx = ((f[0] + f[2]) + fbx) + fp;
+        let fy = (((f[1] + f[3]) + fby) + g) + top_f;
         // MODEL §5, m = 1: euler-trapezoid v' = v + F dt, r' = r + (v + v')/2 dt;
         // velocity Verlet (leapfrog) v(t+dt/2) = v(t−dt/2) + F dt, r' = r + v' dt.
         // (wx, wy): the displacement F(t) acts over, as in src/cpu/step.rs.
-        let v1x = vx + fx * dt;
-        let v1y = vy + fy * dt;
+        let v1x = s[2] + fx * dt;
+        let v1y = s[3] + fy * dt;
         let (sx, sy, wx, wy) = if V {
-            let svx = 0.5 * (vx + v1x);
-            let svy = 0.5 * (vy + v1y);
+            let (svx, svy) = (half * (s[2] + v1x), half * (s[3] + v1y));
             (v1x * dt, v1y * dt, svx * dt, svy * dt)
         } else {
-            let sx = (vx + v1x) * half_dt;
-            let sy = (vy + v1y) * half_dt;
+            let (sx, sy) = ((s[2] + v1x) * half_dt, (s[3] + v1y) * half_dt);
             (sx, sy, sx, sy)
         };
-        nu[col] = ux + sx;
-        ny[col] = y + sy;
-        nvx[col] = v1x;
-        nvy[col] = v1y;
+        // Columns past nx keep their state.
+        let new = [s[0] + sx, s[1] + sy, v1x, v1y];
+        for i in 0..4 {
+            s[i].select(new[i], valid).store(next[i].add(cu));
+        }
         // MODEL §8: work of the piston, of damping and of the base.
-        pw[col] = fp * wx;
-        diss[col] = (0.0 - fdx * wx) - fdy * wy;
-        if B0 {
-            bw[col] = fbx * wx;
-            bdx[col] = wx;
+        // The piston touches only the trailing columns: elsewhere its
+        // work is +0 (adding it would change no bit of the sum).
+        if !fp.all_zero() {
+            (fp * wx).and(valid).add_to_f64(pw_p.add(cu));
+        }
+        ((zero - f[2] * wx) - f[3] * wy)
+            .and(valid)
+            .add_to_f64(diss_p.add(cu));
+        if bottom {
+            (fbx * wx).and(valid).add_to_f64(bw_p.add(cu));
+            wx.and(valid).add_to_f64(bdx_p.add(cu));
         }
     }
-    accumulate(&b.pw, &mut acc.piston_work);
-    accumulate(&b.diss, &mut acc.dissipation);
-    if B0 {
-        accumulate(&b.bw, &mut acc.bottom_work);
-        accumulate(&b.wx, &mut acc.bottom_dx);
-    }
-    if S {
-        sample_row::<CT, B0, V>(c, cur, b, i, sums);
-    }
-    // x − wall of column 0, for the trailing-edge gap ε (MODEL §8).
-    (0.0 + cur.ux[0]) - wall
 }
 
-/// `acc[c] += v[c]` in f64.
+/// The geometric contacts of each sphere of row `r` with the base
+/// (MODEL §2), as the reference's base_contacts (src/cpu/step.rs) does
+/// them but N spheres at a time and without branches: the four candidate
+/// base spheres of each lane are looked up one lane at a time (a gather),
+/// then every candidate's spring is computed and masked out where there
+/// is no contact. A vector whose spheres are all higher than one diameter
+/// above the highest base sphere cannot touch it and is skipped.
+///
+/// # Safety
+/// The CPU has L's instruction set; `out` and `cols` made for this nx.
 #[inline(always)]
-fn accumulate(v: &[f32], acc: &mut [f64]) {
-    let n = acc.len();
-    for (a, &x) in acc.iter_mut().zip(&v[..n]) {
-        *a += x as f64;
+pub unsafe fn contacts_row<L: Lanes, const S: bool>(
+    c: &Coeffs<f32>,
+    base: &[[f32; 2]],
+    base_origin: i64,
+    z_reach: f32,
+    r: Row,
+    cols: &Columns,
+    out: &mut ContactRow,
+) {
+    let nx = c.nx;
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let (k_sb, half_k) = (L::splat(c.k_sb), L::splat(0.5 * c.k_sb));
+    // Per candidate m and lane: j_rel as f32, the base sphere's δx and z,
+    // and whether it exists.
+    let mut cand = [[[0.0f32; GUARD]; 4]; 4];
+    for cu in (0..stride(nx)).step_by(L::N) {
+        // (A vector wholly past nx is padding: stride rounds up to the
+        // widest vector.)
+        let lanes = cu.min(nx)..(cu + L::N).min(nx);
+        let dest = [&mut out.fx, &mut out.fy, &mut out.n, &mut out.pe];
+        if r.y[lanes].iter().all(|&y| y >= z_reach) {
+            for d in dest {
+                zero.store(d.as_mut_ptr().add(cu));
+            }
+            continue;
+        }
+        for l in 0..L::N {
+            let col = cu + l;
+            let j0 = (col as f32 + r.ux[col]).floor() as i64 - 1;
+            for (m, t) in cand.iter_mut().enumerate() {
+                let j_rel = j0 + m as i64;
+                let b = j_rel + base_origin;
+                (t[0][l], t[1][l], t[2][l], t[3][l]) = match base.get(b as usize) {
+                    Some(&[bdx, bz]) if col < nx && b >= 0 => {
+                        (j_rel as f32, bdx, bz, super::lanes::ONES)
+                    }
+                    _ => (0.0, 0.0, 0.0, 0.0),
+                };
+            }
+        }
+        let x = L::load(cols.col.as_ptr().add(cu)) + L::load(r.ux.as_ptr().add(cu));
+        let y = L::load(r.y.as_ptr().add(cu));
+        let (mut fx, mut fy, mut n, mut pe) = (zero, zero, zero, zero);
+        for t in &cand {
+            let (jf, bdx) = (L::load(t[0].as_ptr()), L::load(t[1].as_ptr()));
+            let (bz, ok) = (L::load(t[2].as_ptr()), L::load(t[3].as_ptr()));
+            let dx = (jf + bdx) - x;
+            let dy = bz - y;
+            let r2 = dx * dx + dy * dy;
+            let hit = r2.lt(one).and(ok);
+            let len = r2.sqrt();
+            let ext = len - one;
+            let s = (k_sb * ext / len).and(hit);
+            fx = fx + s * dx;
+            fy = fy + s * dy;
+            n = n + one.and(hit);
+            if S {
+                pe = pe + (half_k * ext * ext).and(hit);
+            }
+        }
+        for (d, v) in dest.into_iter().zip([fx, fy, n, pe]) {
+            v.store(d.as_mut_ptr().add(cu));
+        }
     }
 }
 
-/// The sample terms of a row (MODEL §8), summed into `s` in f64: forces,
-/// energies (kinetic, half of each of its bonds, contacts, gravity and top
-/// load) and motion. As in finish_particle of src/cpu/step.rs; the
-/// synchronous velocity is recomputed from the same operations.
-#[inline(always)]
-fn sample_row<const CT: bool, const B0: bool, const V: bool>(
+/// The sample terms of a row (MODEL §8), summed into `s` in f64 in column
+/// order: forces, energies (kinetic, half of each of its bonds, contacts,
+/// gravity and top load) and motion. As in finish_particle of
+/// src/cpu/step.rs; the forces and the synchronous velocity are recomputed
+/// from the same operations as the row pass's.
+pub fn sample_row<const V: bool>(
     c: &Coeffs<f32>,
     cur: Row,
     b: &Sums,
-    i: &RowInputs,
+    ct: &ContactRow,
+    (wall, top_f, bottom): (f32, f32, bool),
     s: &mut SampleTerms<f64>,
 ) {
+    let [bsx, bsy, bdx, bdy, bpe] = &b.terms;
     for col in 0..c.nx {
         let (ux, y, vx, vy) = (cur.ux[col], cur.y[col], cur.vx[col], cur.vy[col]);
         let x = col as f32 + ux;
-        let fp = c.k_p * (i.wall - x).max(0.0);
-        let (fbx, fby, n, pe_con) = if CT {
-            (i.ct.fx[col], i.ct.fy[col], i.ct.n[col], i.ct.pe[col])
-        } else {
-            (0.0, 0.0, 0.0, 0.0)
-        };
-        let fx = ((b.sx[col] + b.dx[col]) + fbx) + fp;
-        let fy = (((b.sy[col] + b.dy[col]) + fby) + c.g) + i.top_f;
+        let fp = c.k_p * (wall - x).max(0.0);
+        let (fbx, fby, n, pe_con) = (ct.fx[col], ct.fy[col], ct.n[col], ct.pe[col]);
+        let fx = ((bsx[col] + bdx[col]) + fbx) + fp;
+        let fy = (((bsy[col] + bdy[col]) + fby) + c.g) + top_f;
         let (svx, svy) = if V {
             (0.5 * (vx + (vx + fx * c.dt)), 0.5 * (vy + (vy + fy * c.dt)))
         } else {
             (vx, vy)
         };
         let ke = 0.5 * (svx * svx + svy * svy);
-        let pe_grav = (0.0 - c.g * y) - i.top_f * y;
+        let pe_grav = (0.0 - c.g * y) - top_f * y;
         let f = &mut s.forces;
         f.base_fx += fbx as f64;
         f.base_fy += fby as f64;
@@ -468,13 +597,13 @@ fn sample_row<const CT: bool, const B0: bool, const V: bool>(
         f.junctions += n as f64;
         let e = &mut s.energies;
         e.kinetic += ke as f64;
-        e.lattice += b.pe[col] as f64;
+        e.lattice += bpe[col] as f64;
         e.contact += pe_con as f64;
         e.gravity += pe_grav as f64;
         let m = &mut s.motion;
         m.ux += ux as f64;
         m.vx += svx as f64;
-        if B0 && n > 0.0 {
+        if bottom && n > 0.0 {
             m.bottom_contact += 1.0;
         }
     }

@@ -3,9 +3,9 @@
 //! coordinates, for speed rather than for being obviously right, and
 //! checked against the reference by tests/cpu_fast.rs.
 //!
-//! How: the state in structure of arrays; whole-row loops that the
-//! compiler vectorises (kernel.rs), compiled for AVX-512, AVX2 and the
-//! baseline and chosen at run time (simd.rs); each bond computed once per
+//! How: the state in structure of arrays; one fused pass per row in
+//! explicit vectors (kernel.rs, lanes.rs), for AVX-512, AVX2 and the
+//! baseline, chosen at run time (simd.rs); each bond computed once per
 //! step; the rows split into bands, one per thread (band.rs), whose
 //! threads live for a whole `advance` and hand each other their edge rows
 //! after every step (exchange.rs). Junction adhesion (MODEL §7) is not
@@ -14,6 +14,7 @@
 mod band;
 mod exchange;
 pub mod kernel;
+pub mod lanes;
 pub mod simd;
 
 pub use simd::Level;
@@ -56,9 +57,12 @@ pub struct FastStepper {
 
 impl FastStepper {
     /// Heap bytes a stepper for `p` allocates with one band: the state
-    /// twice, f64 accumulators per column, bond and contact rows, the base.
+    /// twice, and per column (padded, kernel.rs) the f64 accumulators,
+    /// contact rows, bond sums, column masks and three rows of up bonds;
+    /// the base.
     pub fn heap_bytes(p: &crate::config::Params) -> u64 {
-        p.n_particles() * 32 + p.nx as u64 * (32 + 4 * 16 + 70 * 4) + p.base.length as u64 * 8
+        let w = kernel::stride(p.nx as usize) as u64;
+        w * p.ny as u64 * 32 + w * (32 + 32 + 20 + 16 + 3 * 15 * 4) + p.base.length as u64 * 8
     }
 
     /// A stepper at `state` (`[ux, y, vx, vy]` per sphere, frame 0).
@@ -84,22 +88,23 @@ impl FastStepper {
         }
         let level = opts.level.unwrap_or_else(Level::best).check()?;
         assert_eq!(state.len(), nx * ny, "state has one entry per sphere");
-        let mut soa = Soa {
-            ux: Vec::with_capacity(nx * ny),
-            y: Vec::with_capacity(nx * ny),
-            vx: Vec::with_capacity(nx * ny),
-            vy: Vec::with_capacity(nx * ny),
-        };
-        for s in state {
-            soa.ux.push(s[0] as f32);
-            soa.y.push(s[1] as f32);
-            soa.vx.push(s[2] as f32);
-            soa.vy.push(s[3] as f32);
+        // The padding columns past nx (kernel.rs) copy the row's last
+        // sphere at rest: finite, and never updated.
+        let mut soa = Soa::zeros(ny, nx);
+        for (i, st) in state.iter().enumerate() {
+            let (r, c) = (i / nx, i % nx);
+            soa.set(r, c, st.map(|v| v as f32));
+            if c == nx - 1 {
+                for pad in nx..soa.w {
+                    soa.set(r, pad, [0.0, st[1] as f32, 0.0, 0.0]);
+                }
+            }
         }
         let base = system.base.table(|v| v as f32);
         let z_max = base.iter().map(|b| b[1]).fold(f32::NEG_INFINITY, f32::max);
         let env = Env {
             c: Coeffs::from_params(p),
+            cols: kernel::Columns::new(nx),
             base,
             base_origin: -system.base.j_min,
             // One diameter above the highest base sphere, with a margin
@@ -159,19 +164,18 @@ impl Stepper for FastStepper {
     }
 
     fn observe(&mut self, with_sample: bool) -> Result<Observation> {
+        let nx = self.env.c.nx;
         let mut acc = AccTerms::<f64>::default();
         let mut sample = SampleTerms::<f64>::default();
         for b in &self.bands {
-            acc.piston_work += b.acc.piston_work.iter().sum::<f64>();
-            acc.dissipation += b.acc.dissipation.iter().sum::<f64>();
+            acc.piston_work += b.acc.piston_work[..nx].iter().sum::<f64>();
+            acc.dissipation += b.acc.dissipation[..nx].iter().sum::<f64>();
             sample = sample + b.sums;
         }
         let b0 = &self.bands[0];
-        let row0: Vec<AccTerms<f64>> = b0
-            .acc
-            .bottom_work
+        let row0: Vec<AccTerms<f64>> = b0.acc.bottom_work[..nx]
             .iter()
-            .zip(&b0.acc.bottom_dx)
+            .zip(&b0.acc.bottom_dx[..nx])
             .map(|(&w, &d)| AccTerms {
                 bottom_work: w,
                 bottom_dx: d,
@@ -203,14 +207,8 @@ impl Stepper for FastStepper {
         let nx = self.env.c.nx;
         let mut out = Vec::with_capacity(nx * self.env.c.ny);
         for b in &self.bands {
-            let s = &b.cur;
-            for i in b.local(b.a) * nx..b.local(b.b) * nx {
-                out.push([
-                    s.ux[i] as f64,
-                    s.y[i] as f64,
-                    s.vx[i] as f64,
-                    s.vy[i] as f64,
-                ]);
+            for r in b.local(b.a)..b.local(b.b) {
+                out.extend((0..nx).map(|c| b.cur.get(r, c).map(|v| v as f64)));
             }
         }
         Ok(out)
@@ -218,9 +216,15 @@ impl Stepper for FastStepper {
 
     fn rebase(&mut self, shift: i64) -> Result<()> {
         // As src/cpu/rebase.rs: every ux − shift, rounded once.
-        let s = shift as f32;
+        let (s, nx) = (shift as f32, self.env.c.nx);
         for b in &mut self.bands {
-            b.cur.ux.iter_mut().for_each(|u| *u -= s);
+            for r in 0..b.rows {
+                for c in 0..nx {
+                    let mut v = b.cur.get(r, c);
+                    v[0] -= s;
+                    b.cur.set(r, c, v);
+                }
+            }
         }
         self.frame += shift;
         self.env.base_origin += shift;

@@ -1,12 +1,13 @@
-//! The instruction set the fast stepper's row loops run with, chosen at run
+//! The instruction set the fast stepper's row pass runs with, chosen at run
 //! time from one binary built for the baseline target: the same generic
-//! loops (kernel.rs, band.rs) are compiled three times, under
-//! `#[target_feature]` for AVX-512 and AVX2, and for the baseline (SSE2 on
-//! x86-64, NEON on aarch64: the compiler's own vectors, no feature needed).
-//! No operation is fused or reassociated, so every level gives the same
-//! bits (tests/cpu_fast.rs).
+//! pass (kernel.rs, band.rs) is compiled once per vector type of lanes.rs,
+//! under `#[target_feature]` for AVX-512 (16 lanes) and AVX2 (8), and for
+//! the baseline (SSE2's 4 lanes on x86-64; elsewhere plain arrays of 4,
+//! which the compiler maps to NEON on aarch64). No operation is fused or
+//! reassociated, so every level gives the same bits (tests/cpu_fast.rs).
 
 use super::band::{Band, Env};
+use super::lanes;
 use crate::error::{Error, Result};
 
 /// A vector instruction set of the row loops.
@@ -87,11 +88,16 @@ impl Level {
     }
 }
 
-/// One step of `band` (band.rs) with the loops of `level`, which must be
-/// supported (checked when the stepper is made).
+/// One step of `band` (band.rs) with the vectors of `level`, which must
+/// be supported (checked when the stepper is made).
 pub fn step(level: Level, band: &mut Band, env: &Env, wall: f32, sample: bool) {
     match level {
-        Level::Baseline => band.step(env, wall, sample),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of x86-64.
+        Level::Baseline => unsafe { band.step::<lanes::Sse2>(env, wall, sample) },
+        #[cfg(not(target_arch = "x86_64"))]
+        // SAFETY: Plain4 needs no instruction set.
+        Level::Baseline => unsafe { band.step::<lanes::Plain4>(env, wall, sample) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the stepper is made only with a level its CPU supports
         // (Level::check), so the features these functions enable exist.
@@ -100,18 +106,19 @@ pub fn step(level: Level, band: &mut Band, env: &Env, wall: f32, sample: bool) {
         // SAFETY: as above.
         Level::Avx512 => unsafe { step_avx512(band, env, wall, sample) },
         #[cfg(not(target_arch = "x86_64"))]
-        _ => band.step(env, wall, sample),
+        // SAFETY: as above.
+        _ => unsafe { band.step::<lanes::Plain4>(env, wall, sample) },
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn step_avx2(band: &mut Band, env: &Env, wall: f32, sample: bool) {
-    band.step(env, wall, sample)
+    band.step::<lanes::Avx2>(env, wall, sample)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw")]
 unsafe fn step_avx512(band: &mut Band, env: &Env, wall: f32, sample: bool) {
-    band.step(env, wall, sample)
+    band.step::<lanes::Avx512>(env, wall, sample)
 }
