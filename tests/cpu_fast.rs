@@ -667,3 +667,85 @@ fn auto_takes_a_hardware_gpu_else_cpu_fast_ahead_of_software_adapters() {
     }
     eprintln!("auto said: {}", e.trim());
 }
+
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn every_vector_type_computes_each_lane_as_the_plain_fallback() {
+    // The plain arrays of 4 (lanes.rs) are what aarch64 and other targets
+    // run, and no machine here runs them as a stepper: each operation on
+    // them must give the bits SSE2 and AVX2 give, lane for lane (shift_in
+    // too: lane c gets lane c − 1 at every width, lane 0 the previous
+    // vector's last, here −5). 0/0 gives a NaN.
+    use slidefric_gpu::fast::lanes::{Avx2, Lanes, Plain4, Sse2, ONES};
+    let a: [f32; 16] = [
+        0.0, -0.0, 1.0, -1.0, 3.7, -2.5e-3, 1e-30, 1e30, 7.0, 0.5, 2.0, 1e-41, 9.99, -7.25, 0.1,
+        64.0,
+    ];
+    let b: [f32; 16] = [
+        -0.0, 0.0, 3.0, 1.0, -3.7, 4.0, 2.0, -1e30, 0.25, 0.5, -2.0, 3.0, 1e-3, 8.0, 0.3, 1.5,
+    ];
+    let m: [f32; 16] = std::array::from_fn(|i| if i % 3 == 0 { ONES } else { 0.0 });
+    /// Every operation on `a`, `b` and mask `m`, as bits per operation and
+    /// lane, then the f64 accumulation; and whether all_zero held for a
+    /// zero vector and failed for `a`'s.
+    fn ops<L: Lanes>(a: &[f32; 16], b: &[f32; 16], m: &[f32; 16]) -> (Vec<u64>, bool) {
+        let mut res = [[0.0f32; 16]; 10];
+        let mut acc = [0.25f64; 16];
+        let mut flags = true;
+        // SAFETY: each type runs only where its CPU has it (the caller),
+        // and every pointer range lies inside the arrays.
+        unsafe {
+            let (zero, mut prev) = (L::splat(0.0), L::splat(-5.0));
+            for c in (0..16).step_by(L::N) {
+                let (x, y) = (L::load(a.as_ptr().add(c)), L::load(b.as_ptr().add(c)));
+                let k = L::load(m.as_ptr().add(c));
+                let out = [
+                    x + y,
+                    x - y,
+                    x * y,
+                    x / y,
+                    (x * x).sqrt(),
+                    x.max(zero),
+                    x.and(k),
+                    x.select(y, k),
+                    x.shift_in(prev),
+                    x.lt(y),
+                ];
+                for (r, v) in res.iter_mut().zip(out) {
+                    v.store(r.as_mut_ptr().add(c));
+                }
+                x.add_to_f64(acc.as_mut_ptr().add(c));
+                flags &= zero.all_zero() && !x.all_zero();
+                prev = x;
+            }
+        }
+        // NaN's sign and payload are the CPU's (x86 makes −NaN, the
+        // compiler's arrays +NaN): any NaN counts as one value.
+        let bits = |f: &f32| {
+            if f.is_nan() {
+                u64::MAX
+            } else {
+                f.to_bits() as u64
+            }
+        };
+        let mut bits: Vec<u64> = res.iter().flatten().map(bits).collect();
+        bits.extend(acc.iter().map(|d| d.to_bits()));
+        (bits, flags)
+    }
+    let plain = ops::<Plain4>(&a, &b, &m);
+    assert!(plain.1, "Plain4's all_zero");
+    assert_eq!(
+        ops::<Sse2>(&a, &b, &m),
+        plain,
+        "SSE2 differs from the plain fallback"
+    );
+    #[target_feature(enable = "avx2")]
+    unsafe fn avx2_ops(a: &[f32; 16], b: &[f32; 16], m: &[f32; 16]) -> (Vec<u64>, bool) {
+        ops::<Avx2>(a, b, m)
+    }
+    if is_x86_feature_detected!("avx2") {
+        // SAFETY: AVX2 is present.
+        let avx = unsafe { avx2_ops(&a, &b, &m) };
+        assert_eq!(avx, plain, "AVX2 differs from the plain fallback");
+    }
+}
