@@ -7,8 +7,8 @@
 //! per shared edge.
 
 use super::kernel::{
-    contacts_row, fused_row, sample_row, stride, up_bonds, Acc, Carry, Columns, ContactRow, Row,
-    RowArgs, Sums, GUARD,
+    contacts_row, fused_row, sample_row, stride, up_bonds, Acc, Base, Carry, Columns, ContactRow,
+    Row, RowArgs, Sums, GUARD,
 };
 use super::lanes::Lanes;
 use crate::cpu::Coeffs;
@@ -18,8 +18,8 @@ use crate::stepper::SampleTerms;
 pub struct Env {
     pub c: Coeffs<f32>,
     pub cols: Columns,
-    /// `[δx, z]` of each base sphere; `base_origin` indexes j_rel = 0.
-    pub base: Vec<[f32; 2]>,
+    /// The base table; `base_origin` indexes j_rel = 0.
+    pub base: Base,
     pub base_origin: i64,
     /// A sphere at y ≥ z_reach cannot touch any base sphere.
     pub z_reach: f32,

@@ -66,6 +66,26 @@ impl Carry {
     }
 }
 
+/// The base table (MODEL §2): `[δx, z]` of each base sphere, and the same
+/// as two columns with `GUARD` zeros after them, for vector loads.
+#[derive(Clone, Debug)]
+pub struct Base {
+    pub pairs: Vec<[f32; 2]>,
+    pub dx: Vec<f32>,
+    pub z: Vec<f32>,
+}
+
+impl Base {
+    pub fn new(pairs: Vec<[f32; 2]>) -> Self {
+        let col = |k: usize| pairs.iter().map(|p| p[k]).chain([0.0; GUARD]).collect();
+        Base {
+            dx: col(0),
+            z: col(1),
+            pairs,
+        }
+    }
+}
+
 /// The base's terms on each sphere of a contact row (MODEL §2), stride
 /// long (zeros past nx).
 #[derive(Clone, Debug)]
@@ -498,7 +518,7 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
 #[inline(always)]
 pub unsafe fn contacts_row<L: Lanes, const S: bool>(
     c: &Coeffs<f32>,
-    base: &[[f32; 2]],
+    base: &Base,
     base_origin: i64,
     z_reach: f32,
     r: Row,
@@ -522,26 +542,59 @@ pub unsafe fn contacts_row<L: Lanes, const S: bool>(
             }
             continue;
         }
-        for l in 0..L::N {
-            let col = cu + l;
-            let j0 = (col as f32 + r.ux[col]).floor() as i64 - 1;
-            for (m, t) in cand.iter_mut().enumerate() {
-                let j_rel = j0 + m as i64;
-                let b = j_rel + base_origin;
-                (t[0][l], t[1][l], t[2][l], t[3][l]) = match base.get(b as usize) {
-                    Some(&[bdx, bz]) if col < nx && b >= 0 => {
-                        (j_rel as f32, bdx, bz, super::lanes::ONES)
-                    }
-                    _ => (0.0, 0.0, 0.0, 0.0),
-                };
+        // The candidates of lane l are base spheres j0_l .. j0_l + 3. When
+        // j0_l = j0_0 + l over the vector (spheres one l0 apart over a base
+        // one l0 apart, as nearly always), they are four unaligned loads
+        // of the base's columns; else they are gathered lane by lane.
+        let j0 = |col: usize| (col as f32 + r.ux[col]).floor() as i64 - 1;
+        let (j0_0, mut affine) = (j0(cu), true);
+        let b0 = j0_0 + base_origin;
+        affine &= b0 >= 0 && b0 as usize + L::N + 3 <= base.dx.len();
+        for col in cu + 1..(cu + L::N).min(nx) {
+            affine &= j0(col) == j0_0 + (col - cu) as i64;
+        }
+        let col_v = L::load(cols.col.as_ptr().add(cu));
+        let mut cv = [[zero; 4]; 4];
+        if affine {
+            let valid = L::load(cols.valid.as_ptr().add(cu));
+            for (m, v) in cv.iter_mut().enumerate() {
+                let b = b0 as usize + m;
+                let jf = col_v + L::splat((j0_0 + m as i64 - cu as i64) as f32);
+                *v = [
+                    jf,
+                    L::load(base.dx.as_ptr().add(b)),
+                    L::load(base.z.as_ptr().add(b)),
+                    valid,
+                ];
+            }
+        } else {
+            for l in 0..L::N {
+                let col = cu + l;
+                let j0 = j0(col);
+                for (m, t) in cand.iter_mut().enumerate() {
+                    let j_rel = j0 + m as i64;
+                    let b = j_rel + base_origin;
+                    (t[0][l], t[1][l], t[2][l], t[3][l]) = match base.pairs.get(b as usize) {
+                        Some(&[bdx, bz]) if col < nx && b >= 0 => {
+                            (j_rel as f32, bdx, bz, super::lanes::ONES)
+                        }
+                        _ => (0.0, 0.0, 0.0, 0.0),
+                    };
+                }
+            }
+            for (v, t) in cv.iter_mut().zip(&cand) {
+                *v = [
+                    L::load(t[0].as_ptr()),
+                    L::load(t[1].as_ptr()),
+                    L::load(t[2].as_ptr()),
+                    L::load(t[3].as_ptr()),
+                ];
             }
         }
-        let x = L::load(cols.col.as_ptr().add(cu)) + L::load(r.ux.as_ptr().add(cu));
+        let x = col_v + L::load(r.ux.as_ptr().add(cu));
         let y = L::load(r.y.as_ptr().add(cu));
         let (mut fx, mut fy, mut n, mut pe) = (zero, zero, zero, zero);
-        for t in &cand {
-            let (jf, bdx) = (L::load(t[0].as_ptr()), L::load(t[1].as_ptr()));
-            let (bz, ok) = (L::load(t[2].as_ptr()), L::load(t[3].as_ptr()));
+        for &[jf, bdx, bz, ok] in &cv {
             let dx = (jf + bdx) - x;
             let dy = bz - y;
             let r2 = dx * dx + dy * dy;

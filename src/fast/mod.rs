@@ -102,6 +102,7 @@ impl FastStepper {
         }
         let base = system.base.table(|v| v as f32);
         let z_max = base.iter().map(|b| b[1]).fold(f32::NEG_INFINITY, f32::max);
+        let base = kernel::Base::new(base);
         let env = Env {
             c: Coeffs::from_params(p),
             cols: kernel::Columns::new(nx),
