@@ -1,8 +1,8 @@
 //! A band of rows of the slider, the work of one thread: its own state in
 //! structure of arrays (two copies, ping-pong) with a ghost row beside
 //! each edge it shares with another band, its bond rows, its
-//! accumulators. One step walks its rows bottom-up, one fused pass per
-//! row (kernel.rs) that computes each bond once; the bonds between a band
+//! accumulators. One step walks its rows bottom-up, two passes per row
+//! (kernel.rs) that compute each bond once; the bonds between a band
 //! and its ghost row below are computed by both bands, one row of bonds
 //! per shared edge.
 

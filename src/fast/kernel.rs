@@ -1,13 +1,15 @@
 //! The row kernel of the fast CPU stepper: the physics of src/cpu/step.rs
-//! (MODEL §2, §5, §8) as one fused pass per row over structure-of-arrays
+//! (MODEL §2, §5, §8) as two passes per row over structure-of-arrays
 //! rows, written in the vectors of lanes.rs (one implementation per
-//! instruction set, simd.rs). For each vector of columns the pass loads
-//! the row's state once, computes the bond to the right neighbour and the
-//! three bonds up to the row above (each bond once), stores the up bonds
-//! for the row above, adds the bonds from the row below (stored by the
-//! row below's pass), the base contacts, piston, gravity and top load,
-//! integrates and books the accumulator terms. The bond to the left
-//! neighbour is the right bond of the lane before, moved in by a shuffle.
+//! instruction set, simd.rs). For each vector of columns `bond_pass`
+//! loads the row's state once, computes the bond to the right neighbour
+//! and the three bonds up to the row above (each bond once), stores their
+//! sum on each sphere of the row above (the carry) and adds to each
+//! sphere of this row its bonds and the carry from the row below;
+//! `finish_pass` adds the base contacts (`contacts_row`, before both),
+//! piston, gravity and top load, integrates and books the accumulator
+//! terms. What a lane hands to the next (the bond to the left neighbour
+//! is the right bond of the lane before) moves in by a shuffle.
 //!
 //! The sums run in another order than the reference's gather, so results
 //! agree with it to f32 rounding, not bit for bit (tests/cpu_fast.rs
@@ -143,13 +145,12 @@ impl Acc {
 }
 
 /// What every row pass reads besides its rows: per column its index as
-/// f32 and the masks of the bonds that exist (all ones, else +0): to the
-/// right (c + 1 < nx), up-left (1 ≤ c < nx), the column itself (c < nx).
+/// f32 and the masks (all ones, else +0) of the bonds to the right that
+/// exist (c + 1 < nx) and of the columns that are spheres (c < nx).
 #[derive(Clone, Debug)]
 pub struct Columns {
     pub col: Vec<f32>,
     pub right: Vec<f32>,
-    pub left: Vec<f32>,
     pub valid: Vec<f32>,
 }
 
@@ -159,14 +160,14 @@ impl Columns {
         Columns {
             col: (0..w).map(|c| c as f32).collect(),
             right: (0..w).map(|c| mask(c + 1 < nx)).collect(),
-            left: (0..w).map(|c| mask(c >= 1 && c < nx)).collect(),
             valid: (0..w).map(|c| mask(c < nx)).collect(),
         }
     }
 }
 
-/// The per-sphere bond sums of a sampled step (spring sx, sy, damping
-/// dx, dy, energy), stride long, for `sample_row`.
+/// The per-sphere bond sums of a row (spring sx, sy, damping dx, dy; the
+/// energy on sampled steps), stride long: written by `bond_pass`, read by
+/// `finish_pass` and, on sampled steps, `sample_row`.
 #[derive(Clone, Debug)]
 pub struct Sums {
     pub terms: [Vec<f32>; TERMS],
@@ -273,17 +274,9 @@ fn bond<L: Lanes, const S: bool>(
             qk = qk.and(m);
         }
     }
-    let mut t = [
-        s * rx,
-        s * ry,
-        eta * (b[2] - a[2]),
-        eta * (b[3] - a[3]),
-        ext,
-    ];
-    if S {
-        t[4] = qk * ext * ext;
-    }
-    t
+    // The energy only with S (its lane is unused otherwise).
+    let pe = if S { qk * ext * ext } else { ext };
+    [s * rx, s * ry, eta * (b[2] - a[2]), eta * (b[3] - a[3]), pe]
 }
 
 /// What the vector before hands on to the next (kernel doc): its last
@@ -291,14 +284,13 @@ fn bond<L: Lanes, const S: bool>(
 #[derive(Clone, Copy)]
 struct Prev<L> {
     /// On the lower sphere to the right: −H + D2 (energies +H + D2); the
-    /// row's top row passes only −H (+H).
+    /// slider's top row passes only −H (+H).
     x: [L; TERMS],
     /// On the upper sphere to the right: D1.
     d1: [L; TERMS],
 }
 
-/// The bonds of the N spheres at column c of row `cur` (state `s`, and
-/// `sr` one column right) along the row and, with UP, up to row `up`:
+/// The bonds of the N spheres at column c of row `cur` along the row and, with UP, up to row `up`:
 /// H (c → c + 1), vertical V (c → c above), D1 (c → c + 1 above), D2
 /// (c + 1 → c above), each missing one an exact zero. Returns their sums
 /// on each lower sphere, ((H + V) + D1) + (D2 − H of the lane before);
@@ -319,7 +311,7 @@ unsafe fn chunk_bonds<L: Lanes, const S: bool, const UP: bool>(
     carry: *mut f32,
     plane: usize,
     prev: &mut Prev<L>,
-) -> ([L; 4], [L; TERMS]) {
+) -> [L; TERMS] {
     let terms = if S { TERMS } else { 4 };
     let (s, sr) = (load4::<L>(cur, c), load4::<L>(cur, c + 1));
     let (one, minus) = (L::splat(1.0), L::splat(-1.0));
@@ -349,7 +341,7 @@ unsafe fn chunk_bonds<L: Lanes, const S: bool, const UP: bool>(
             prev.x[j] = h[j];
         }
     }
-    (s, f)
+    f
 }
 
 /// The carry of a band's ghost row below (`cur`) into its first row
@@ -384,8 +376,8 @@ pub unsafe fn up_bonds<L: Lanes, const S: bool>(
 /// of columns: `bond_pass` (the bonds, each once, and the carry to the
 /// row above) and `finish_pass` (contacts, piston, gravity, top load,
 /// integration, accumulator terms). Two shorter loops rather than one:
-/// one vector's whole step is a chain of ~90 cycles, and a loop body that
-/// long leaves the out-of-order window one vector deep (issue 14,
+/// one vector's whole step is a chain of ~90 cycles (estimated from
+/// the instructions' latencies), and a loop body that long leaves the out-of-order window one vector deep (issue 14,
 /// BENCHMARKS.md). Mirrors finish_particle in src/cpu/step.rs. Returns
 /// x − wall of column 0.
 ///
@@ -427,7 +419,7 @@ unsafe fn bond_pass<L: Lanes, const S: bool, const UP: bool>(c: &Coeffs<f32>, a:
         let ci = cu as isize;
         let right = L::load(right_p.add(cu));
         let lanes = (&l1, &l2);
-        let (_, f) = chunk_bonds::<L, S, UP>(&cur, &up, ci, lanes, right, ub, plane, &mut prev);
+        let f = chunk_bonds::<L, S, UP>(&cur, &up, ci, lanes, right, ub, plane, &mut prev);
         // And the carry from the row below.
         for j in 0..terms {
             let below = L::load(dn.add(j * plane).offset(ci));

@@ -3,7 +3,7 @@
 //! coordinates, for speed rather than for being obviously right, and
 //! checked against the reference by tests/cpu_fast.rs.
 //!
-//! How: the state in structure of arrays; one fused pass per row in
+//! How: the state in structure of arrays; two passes per row in
 //! explicit vectors (kernel.rs, lanes.rs), for AVX-512, AVX2 and the
 //! baseline, chosen at run time (simd.rs); each bond computed once per
 //! step; the rows split into bands, one per thread (band.rs), whose
@@ -56,15 +56,6 @@ pub struct FastStepper {
 }
 
 impl FastStepper {
-    /// Heap bytes a stepper for `p` allocates with one band: the state
-    /// twice, and per column (padded, kernel.rs) the f64 accumulators,
-    /// contact rows, bond sums, column masks and three rows of up bonds;
-    /// the base.
-    pub fn heap_bytes(p: &crate::config::Params) -> u64 {
-        let w = kernel::stride(p.nx as usize) as u64;
-        w * p.ny as u64 * 32 + w * (32 + 32 + 20 + 16 + 3 * 15 * 4) + p.base.length as u64 * 8
-    }
-
     /// A stepper at `state` (`[ux, y, vx, vy]` per sphere, frame 0).
     pub fn new(system: &System, state: &[ParticleState], opts: FastOptions) -> Result<Self> {
         let p = &system.params;
