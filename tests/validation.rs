@@ -6,7 +6,9 @@
 mod common;
 
 use slidefric_gpu::config::{resolve, Config};
-use slidefric_gpu::study::validate::{self, climb_mu, rigid_contacts, ValidateOptions};
+use slidefric_gpu::study::validate::{
+    self, climb_mu, rigid_contacts, rigid_mu, rigid_static_mu, ValidateOptions,
+};
 use slidefric_gpu::System;
 
 fn system(text: &str, sets: &[&str]) -> System {
@@ -98,6 +100,32 @@ fn the_rigid_slider_on_the_sine_base_has_the_hand_derived_steps() {
             "load {load} (N1 = {n1}, N2 = {n2})"
         );
     }
+}
+
+#[test]
+fn the_rigid_slider_climbs_the_sine_base_by_the_light_law_and_less_steeply_when_pressed() {
+    // Under a vanishing load only the spheres at A carry the row, each
+    // climbed by the one bottom sphere behind it: the §1 law of the flat
+    // base, u = ½ − s the distance to the sphere ahead (docs/VALIDATION.md
+    // §1). This checks the solver's geometry and signs against the hand
+    // derivation. (N = 1e-6 compresses a contact by ~2e-9 l0; far smaller
+    // loads lose digits to 1 − d.)
+    let sys = system(validate::GEOMETRIC_SINE_HEAVY, &[]);
+    for k in 1..50 {
+        let s = k as f64 / 100.0;
+        let (got, want) = (rigid_mu(&sys, s, 1e-6), climb_mu(0.5 - s));
+        assert!((got - want).abs() < 1e-6, "s = {s}: {got} vs {want}");
+    }
+    // Pressed onto the spheres at 0 (N = 2 N1, the config's load), the row
+    // starts from rest between both levels (µ(0) = 0 by the symmetry of
+    // each pair of gaps) and its contacts lean less steeply than the light
+    // law's: the static µ is below 1/√3.
+    let n = sys.params.normal_load;
+    assert!((n - 75.0).abs() < 1e-9, "N = {n}");
+    assert!(rigid_mu(&sys, 0.0, n).abs() < 1e-9);
+    let mu_s = rigid_static_mu(&sys, n);
+    assert!(mu_s < 0.95 / 3f64.sqrt(), "static µ {mu_s}");
+    assert!(mu_s > climb_mu(0.5 - 0.1), "static µ {mu_s}");
 }
 
 #[test]

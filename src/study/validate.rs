@@ -6,14 +6,16 @@
 //!
 //! The checks: geometric friction of an aligned flat base against the
 //! quasi-static µ(u) = u/√(1 − u²) (MODEL §6 "flat"), its static peak and
-//! period, and how jitter lowers it; the junction count A_r(N) on a sine
+//! period, and how jitter lowers it; the same law on a sine base under a
+//! light load, and under a load that brings in its lower spheres against
+//! the rigid slider's equilibrium (`rigid_mu`); the junction count A_r(N) on a sine
 //! base against the rigid-slider derivation; the energy balance and the
 //! dissipation of steady sliding on both schemes (MODEL §5, §8); the
 //! non-symplectic drift of the thesis's stepper on an undamped slider;
 //! µ_d against dt.
 
 use super::run::{self as driver, RunOptions, RunOutcome};
-use crate::config::{resolve, Config, Params, Scheme};
+use crate::config::{resolve, Config, Params, Protocol, Scheme};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
@@ -26,6 +28,8 @@ use std::path::PathBuf;
 /// The shipped configs the checks start from.
 pub const GEOMETRIC_FLAT: &str = include_str!("../../configs/validation/geometric-flat.toml");
 pub const CONTACT_AREA_SINE: &str = include_str!("../../configs/validation/contact-area-sine.toml");
+pub const GEOMETRIC_SINE_HEAVY: &str =
+    include_str!("../../configs/validation/geometric-sine-heavy.toml");
 pub const DEFAULT: &str = include_str!("../../configs/default.toml");
 pub const SWEEP_VELOCITY: &str = include_str!("../../configs/sweep-velocity.toml");
 pub const SWEEP_LOAD: &str = include_str!("../../configs/sweep-load.toml");
@@ -129,6 +133,7 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
     };
     geometric(&mut r, o.quick)?;
     geometric_sine(&mut r)?;
+    geometric_sine_heavy(&mut r, o.quick)?;
     contact_area(&mut r, o.quick)?;
     energy(&mut r, o.quick)?;
     drift(&mut r, o.quick)?;
@@ -259,6 +264,126 @@ fn geometric_sine(r: &mut Report) -> Result<()> {
     Ok(())
 }
 
+/// The piston's velocity once it pushes: the last velocity step's, or v.
+fn push_velocity(p: &Params) -> f64 {
+    match &p.protocol {
+        Some(Protocol::VelocitySteps { steps }) => steps.last().map_or(p.v, |s| s.v),
+        _ => p.v,
+    }
+}
+
+/// The sine base of period 4 l0 under a load that brings in its spheres at
+/// 0 (docs/VALIDATION.md §1): the first climb's µ(s) against the rigid
+/// slider's and its peak, the static µ; the full report adds µ_s against N.
+fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
+    let p = params(GEOMETRIC_SINE_HEAVY, "geometric-sine-heavy", &[])?;
+    let sys = System::new(p.clone())?;
+    let (load, v) = (p.normal_load, push_velocity(&p));
+    let o = r.run(p)?;
+    let (s, mu) = first_climb(&o);
+    let mut dev: Vec<f64> = o.rows[..s.len()]
+        .iter()
+        .zip(&s)
+        .zip(&mu)
+        .filter(|((w, s), _)| (0.02..0.48).contains(*s) && (w.v_cm - v).abs() < 0.1 * v)
+        .map(|((_, &s), &m)| (m - rigid_mu(&sys, s, load)).abs())
+        .collect();
+    dev.sort_by(f64::total_cmp);
+    let n = dev.len();
+    let p98 = dev
+        .get((0.98 * n as f64) as usize)
+        .copied()
+        .unwrap_or(f64::NAN);
+    let worst = dev.last().copied().unwrap_or(f64::NAN);
+    r.check(
+        "geometric.sine_heavy.curve",
+        "sine base, N = 2 N1 (the spheres at 0 carry too): µ(s) while climbing vs the rigid slider's",
+        format!("98 % of {n} samples within {p98:.2e} (max {worst:.2e})"),
+        "98 % within 5e-3",
+        n > 100 && p98 < 5e-3,
+    );
+    let peak = mu.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let derived = rigid_static_mu(&sys, load);
+    let rel = peak / derived - 1.0;
+    r.check(
+        "geometric.sine_heavy.peak",
+        "sine base, N = 2 N1: static µ vs the rigid slider's (1/√3 under a light load)",
+        format!("{peak:.4} vs {derived:.4} ({:+.2} %)", 100.0 * rel),
+        "2 %",
+        rel.abs() < 0.02,
+    );
+    let rigid: Vec<f64> = s.iter().map(|&s| rigid_mu(&sys, s, load)).collect();
+    let light: Vec<f64> = s
+        .iter()
+        .map(|&s| climb_mu((0.5 - s).clamp(0.0, 0.5)))
+        .collect();
+    plot::plot_mu_t(
+        &r.figure("geometric_sine_heavy"),
+        &Labels::new(
+            "Geometric friction, sine base (period 4 l0, A = 0.05 l0), N = 2 N1",
+            "shift of the bottom row s [l0] (its start in the gaps)",
+            "µ = −F_x^base / N [-]",
+        ),
+        &s,
+        &[
+            ("simulated", &mu),
+            ("derived, rigid slider at N = 2 N1", &rigid),
+            ("light load: (½ − s)/√(1 − (½ − s)²)", &light),
+        ],
+        None,
+    )?;
+    let table = if quick {
+        String::new()
+    } else {
+        static_mu_against_load(r, &sys)?
+    };
+    let _ = write!(
+        r.md,
+        "### Sine base under a load that brings in its lower spheres\n\n`configs/validation/geometric-sine-heavy.toml`: the 18 × 2 slider of §2 at N = {load:.1} = 2 N1, settled for 400 t0, then pushed at {v} l0/t0. Static µ {peak:.4}, the rigid slider's {derived:.4}.\n\n![µ against shift](figures/geometric_sine_heavy.png)\n\n{table}"
+    );
+    Ok(())
+}
+
+/// The first climb of a run from the gaps: per sample until the row has
+/// moved ½ l0 (past it, it falls into the next gap), the shift
+/// s = x_cm − x_cm(0) and µ_load.
+fn first_climb(o: &RunOutcome) -> (Vec<f64>, Vec<f64>) {
+    let x0 = o.rows.first().map_or(0.0, |w| w.x_cm);
+    o.rows
+        .iter()
+        .map(|w| (w.x_cm - x0, w.mu_load))
+        .take_while(|(s, _)| *s < 0.5)
+        .unzip()
+}
+
+/// The full report's table of the static µ of the sine base against the
+/// load, simulated (the first climb's peak) and the rigid slider's.
+fn static_mu_against_load(r: &mut Report, sys: &System) -> Result<String> {
+    let n1 = 0.75 * sys.params.k_sb * 0.05 * 10.0;
+    let mut table = String::from(
+        "Static µ against load (same config, `load.g` set; N1 = 37.5, N2 = 142.5):\n\n| N | N/N1 | static µ | rigid slider | Δ |\n|---|---|---|---|---|\n",
+    );
+    for f in [0.5, 2.0, 3.0, 5.7, 7.6] {
+        let n = f * n1;
+        let g = -n / (sys.params.nx * sys.params.ny) as f64;
+        let p = params(
+            GEOMETRIC_SINE_HEAVY,
+            "geometric-sine-heavy",
+            &[format!("load.g={g}")],
+        )?;
+        let (_, mu) = first_climb(&r.run(p)?);
+        let peak = mu.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let derived = rigid_static_mu(sys, n);
+        let _ = writeln!(
+            table,
+            "| {n:.1} | {f} | {peak:.4} | {derived:.4} | {:+.1} % |",
+            100.0 * (peak / derived - 1.0)
+        );
+    }
+    table.push('\n');
+    Ok(table)
+}
+
 /// §1: geometric friction of an aligned flat base.
 fn geometric(r: &mut Report, quick: bool) -> Result<()> {
     let p = params(GEOMETRIC_FLAT, "geometric-flat", &[])?;
@@ -373,10 +498,10 @@ fn static_mu(rows: &[crate::observe::Row]) -> f64 {
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
-/// The bottom row's neighbourhoods: per sphere, the (dx, z) of the base
-/// spheres within reach.
-fn bottom_row(sys: &System) -> Vec<Vec<(f64, f64)>> {
-    let offset = sys.params.offset.unwrap_or(0.0);
+/// The bottom row's neighbourhoods, the row shifted by `shift` l0 along x
+/// from its start: per sphere, the (dx, z) of the base spheres within reach.
+fn bottom_row(sys: &System, shift: f64) -> Vec<Vec<(f64, f64)>> {
+    let offset = sys.params.offset.unwrap_or(0.0) + shift;
     (0..sys.params.nx)
         .map(|c| {
             let x = c as f64 + offset;
@@ -385,39 +510,71 @@ fn bottom_row(sys: &System) -> Vec<Vec<(f64, f64)>> {
         .collect()
 }
 
-/// The upward force of the base's contacts on a rigid slider whose bottom
-/// row is at height `y` (x = col + offset), contacts of stiffness k_sb
-/// (MODEL §2).
-pub fn rigid_load(sys: &System, y: f64) -> f64 {
-    let mut f = 0.0;
-    for s in bottom_row(sys) {
+/// The force (F_x, F_y) of the base's contacts on a rigid slider whose
+/// bottom row is shifted by `shift` l0 from its start (x = col + offset +
+/// shift) and at height `y`, contacts of stiffness k_sb along the line of
+/// centres (MODEL §2).
+pub fn rigid_force(sys: &System, shift: f64, y: f64) -> (f64, f64) {
+    let (mut fx, mut fy) = (0.0, 0.0);
+    for s in bottom_row(sys, shift) {
         for (dx, bz) in s {
             let dy = y - bz;
             let d = (dx * dx + dy * dy).sqrt();
             if d < 1.0 {
-                f += sys.params.k_sb * (1.0 - d) * dy / d;
+                let f = sys.params.k_sb * (1.0 - d) / d;
+                fx -= f * dx;
+                fy += f * dy;
             }
         }
     }
-    f
+    (fx, fy)
 }
 
-/// The junction count and contact fraction of a rigid slider pressed down
-/// by `load` (docs/VALIDATION.md §2): the height where [`rigid_load`]
-/// carries the load, by bisection, and the contacts there.
-pub fn rigid_contacts(sys: &System, load: f64) -> (f64, f64) {
+/// The upward force of the base's contacts on the rigid slider at its
+/// start, its bottom row at height `y`.
+pub fn rigid_load(sys: &System, y: f64) -> f64 {
+    rigid_force(sys, 0.0, y).1
+}
+
+/// The height at which the rigid slider's contacts, its row shifted by
+/// `shift`, carry `load` (bisection: the upward force falls with height).
+fn rigid_height(sys: &System, shift: f64, load: f64) -> f64 {
     let (mut lo, mut hi) = (sys.base.max_height(), sys.base.max_height() + 1.0);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if rigid_load(sys, mid) > load {
+        if rigid_force(sys, shift, mid).1 > load {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    let y = 0.5 * (lo + hi);
+    0.5 * (lo + hi)
+}
+
+/// The quasi-static force ratio −F_x/N of a rigid slider pressed down by
+/// `load`, its bottom row shifted by `shift` l0 from its start
+/// (docs/VALIDATION.md §1): vertical equilibrium fixes the height, the
+/// contacts there give F_x. The slider's tilt is neglected.
+pub fn rigid_mu(sys: &System, shift: f64, load: f64) -> f64 {
+    let y = rigid_height(sys, shift, load);
+    -rigid_force(sys, shift, y).0 / load
+}
+
+/// The static µ of the rigid slider: the peak of [`rigid_mu`] over the
+/// first half period of the row (shifts 0 to ½ l0, on a grid of 10⁻³ l0).
+pub fn rigid_static_mu(sys: &System, load: f64) -> f64 {
+    (0..=500)
+        .map(|k| rigid_mu(sys, k as f64 * 1e-3, load))
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The junction count and contact fraction of a rigid slider pressed down
+/// by `load` (docs/VALIDATION.md §2), at the height where its contacts
+/// carry the load.
+pub fn rigid_contacts(sys: &System, load: f64) -> (f64, f64) {
+    let y = rigid_height(sys, 0.0, load);
     let (mut junctions, mut touching) = (0.0, 0.0);
-    for s in bottom_row(sys) {
+    for s in bottom_row(sys, 0.0) {
         let n = s
             .iter()
             .filter(|&&(dx, bz)| (dx * dx + (y - bz).powi(2)).sqrt() < 1.0)
