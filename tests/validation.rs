@@ -158,9 +158,10 @@ fn an_offset_slider_starts_touching_in_the_gaps() {
 
 #[test]
 fn validate_runs_its_checks_on_the_backend_asked_for_and_fails_with_status_3() {
-    // The f32 backends miss the geometric check's tolerance (contacts
-    // compressed by ~4e-6 l0 are resolved to ~1 % in f32: VALIDATION.md),
-    // so this run also shows a failed check's exit status and report.
+    // The f32 backends miss the light-load sine check's tolerance
+    // (contacts compressed by ~2e-5 l0 are resolved to ~1 % in f32:
+    // VALIDATION.md §6), so this run usually also shows a failed check's
+    // exit status and report; either way the status must match it.
     let dir = tempfile::tempdir().unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"))
         .args(["validate", "--quick", "--backend", "cpu-fast", "--out"])

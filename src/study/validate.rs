@@ -207,15 +207,24 @@ struct Climb {
 
 /// The phase of a stiff slider's bottom row, x_cm − (X − 1)/2 = the mean
 /// ux, against base spheres at integers, and µ's deviation from the
-/// climbing law while it climbs (0.02 < u < 0.48, at ±10 % of v).
+/// climbing law while it climbs (0.02 < u < 0.48, at ±10 % of v for the
+/// sample and both its neighbours).
 fn climb(o: &RunOutcome, nx: f64, v: f64) -> Climb {
     let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
     let u: Vec<f64> = ux.iter().map(|x| x.ceil() - x).collect();
-    let climbing: Vec<bool> = o
+    // At the piston's speed for three samples running: a bounce after the
+    // fall into a gap passes through v for a sample too (µ ~ 3 there).
+    let steady: Vec<bool> = o
         .rows
         .iter()
-        .zip(&u)
-        .map(|(w, u)| (0.02..0.48).contains(u) && (w.v_cm - v).abs() < 0.1 * v)
+        .map(|w| (w.v_cm - v).abs() < 0.1 * v)
+        .collect();
+    let climbing: Vec<bool> = (0..u.len())
+        .map(|k| {
+            (0.02..0.48).contains(&u[k])
+                && k > 0
+                && steady[k - 1..(k + 2).min(u.len())].iter().all(|&s| s)
+        })
         .collect();
     let mut worst: f64 = 0.0;
     let mut n = 0;
@@ -236,12 +245,17 @@ fn climb(o: &RunOutcome, nx: f64, v: f64) -> Climb {
 
 /// The sine base of period 4 l0 under a light load (docs/VALIDATION.md §1):
 /// only the spheres at A carry the row, one slider sphere climbing each.
-const SINE_LIGHT: &str = "base.topography={kind=\"sine\", amplitude=0.05, wavelength=4.0}";
+/// A tenth of the flat base's load: the slider resting on a quarter of the
+/// base spheres bends between them, which g = −1 shows (−2.5 % on µ_s).
+const SINE_LIGHT: [&str; 2] = [
+    "base.topography={kind=\"sine\", amplitude=0.05, wavelength=4.0}",
+    "load.g=-0.1",
+];
 
 /// The climbing law on the sine base of period 4 l0 at a light load: the
 /// same µ(u) as the flat base, the same peak.
 fn geometric_sine(r: &mut Report) -> Result<()> {
-    let p = params(GEOMETRIC_FLAT, "geometric-flat", &sets(&[SINE_LIGHT]))?;
+    let p = params(GEOMETRIC_FLAT, "geometric-flat", &sets(&SINE_LIGHT))?;
     let (nx, v) = (p.nx as f64, p.v);
     let o = r.run(p)?;
     let Climb { worst, n, .. } = climb(&o, nx, v);
@@ -252,14 +266,12 @@ fn geometric_sine(r: &mut Report) -> Result<()> {
         "5e-3",
         n > 100 && worst < 5e-3,
     );
-    let peak = static_mu(&o.rows);
-    let rel = peak * 3f64.sqrt() - 1.0;
-    r.check(
+    peak_check(
+        r,
         "geometric.sine.peak",
         "sine base, light load: static µ vs 1/√3 = 0.5774",
-        format!("{peak:.4} ({:+.2} %)", 100.0 * rel),
-        "2 %",
-        rel.abs() < 0.02,
+        static_mu(&o.rows),
+        1.0 / 3f64.sqrt(),
     );
     Ok(())
 }
@@ -304,13 +316,12 @@ fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
     );
     let peak = mu.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let derived = rigid_static_mu(&sys, load);
-    let rel = peak / derived - 1.0;
-    r.check(
+    peak_check(
+        r,
         "geometric.sine_heavy.peak",
-        "sine base, N = 2 N1: static µ vs the rigid slider's (1/√3 under a light load)",
-        format!("{peak:.4} vs {derived:.4} ({:+.2} %)", 100.0 * rel),
-        "2 %",
-        rel.abs() < 0.02,
+        &format!("sine base, N = 2 N1: static µ vs the rigid slider's {derived:.4} (1/√3 under a light load)"),
+        peak,
+        derived,
     );
     let rigid: Vec<f64> = s.iter().map(|&s| rigid_mu(&sys, s, load)).collect();
     let light: Vec<f64> = s
@@ -404,14 +415,12 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
         n > 100 && worst < 5e-3,
     );
     let peak = static_mu(&o.rows);
-    let mu_s = 1.0 / 3f64.sqrt();
-    let rel = peak / mu_s - 1.0;
-    r.check(
+    peak_check(
+        r,
         "geometric.peak",
         "static µ of the aligned flat base vs 1/√3 = 0.5774",
-        format!("{peak:.4} ({:+.2} %)", 100.0 * rel),
-        "2 %",
-        rel.abs() < 0.02,
+        peak,
+        1.0 / 3f64.sqrt(),
     );
     // Period: the climbs start (u falls through 0.45) one l0 apart.
     let starts: Vec<f64> = (1..o.rows.len())
@@ -482,10 +491,23 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
     );
     let _ = write!(
         r.md,
-        "## 1. Geometric friction of a flat base\n\n`configs/validation/geometric-flat.toml`: a 16 × 4 slider, k1 = 10⁴, pushed at v = 0.005 by a piston as stiff as the lattice, its bottom row starting in the gaps (`slider.offset = 0.5`), load g = −0.1.\n\n![µ against position](figures/geometric_flat.png)\n\nStatic µ (the peak of −F_x/N before the slider has moved 0.3 l0) and the mean µ over the collection phase, against the base's jitter (same config, `base.jitter` set):\n\n| jitter | static µ | mean µ |\n|---|---|---|\n| 0 | {peak:.4} | {:.4} |\n{rows}\n",
+        "## 1. Geometric friction of a flat base\n\n`configs/validation/geometric-flat.toml`: a 16 × 4 slider, k1 = 10⁴, pushed at v = 0.005 by a piston as stiff as the lattice, its bottom row starting in the gaps (`slider.offset = 0.5`), load g = −1.\n\n![µ against position](figures/geometric_flat.png)\n\nStatic µ (the peak of −F_x/N before the slider has moved 0.3 l0) and the mean µ over the collection phase, against the base's jitter (same config, `base.jitter` set):\n\n| jitter | static µ | mean µ |\n|---|---|---|\n| 0 | {peak:.4} | {:.4} |\n{rows}\n",
         o.results.mu_load.mean.unwrap_or(f64::NAN)
     );
     Ok(())
+}
+
+/// A static µ against its derived value, to 2 % (the piston's ramp and
+/// the slider's elasticity move the peak by up to ~1 %).
+fn peak_check(r: &mut Report, id: &'static str, what: &str, peak: f64, derived: f64) {
+    let rel = peak / derived - 1.0;
+    r.check(
+        id,
+        what,
+        format!("{peak:.4} ({:+.2} %)", 100.0 * rel),
+        "2 %",
+        rel.abs() < 0.02,
+    );
 }
 
 /// The static µ of a run: the peak of −F_x/N before the slider has moved
@@ -1033,9 +1055,22 @@ fn studies(r: &mut Report) -> Result<()> {
         "every run completes (the change is reported, not bounded)",
         complete && change.is_finite(),
     );
+    let mut table = String::new();
+    for p in j["points"].as_array().into_iter().flatten() {
+        // resolution.l0 is in metres; ε in each point's own l0.
+        let l0_mm = 1e3 * p["values"][0].as_f64().unwrap_or(f64::NAN);
+        let eps = num(p, &["epsilon", "mean"]);
+        let _ = writeln!(
+            table,
+            "| {l0_mm} | {:.4} ± {:.4} | {eps:.3} | {:.3} |",
+            num(p, &["mu_d", "mean"]),
+            num(p, &["mu_d", "sem"]),
+            eps * l0_mm
+        );
+    }
     let _ = write!(
         r.md,
-        "### µ_d against l0\n\n`configs/sweep-resolution.toml` (a 16 mm × 4 mm slider at l0 = 1, 0.5 and 0.25 mm, 2 seeds): µ_d changes by {:.1} % between the two finest l0. A finer l0 (and more seeds) needs a GPU or a night.\n\n![µ_d against l0](figures/sweep_mu_l0.png)\n\n",
+        "### µ_d against l0\n\n`configs/sweep-resolution.toml` (a 16 mm × 4 mm slider at l0 = 1, 0.5 and 0.25 mm, 2 seeds): µ_d changes by {:.1} % between the two finest l0. A finer l0 (and more seeds) needs a GPU or a night.\n\n| l0 [mm] | µ_d ± se | ε [l0] | ε [mm] |\n|---|---|---|---|\n{table}\n![µ_d against l0](figures/sweep_mu_l0.png)\n\n",
         100.0 * change
     );
     Ok(())
