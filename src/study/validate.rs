@@ -374,7 +374,9 @@ fn static_mu_against_load(r: &mut Report, sys: &System) -> Result<String> {
     let mut table = String::from(
         "Static µ against load (same config, `load.g` set; N1 = 37.5, N2 = 142.5):\n\n| N | N/N1 | static µ | rigid slider | Δ |\n|---|---|---|---|---|\n",
     );
-    for f in [0.5, 2.0, 3.0, 5.7, 7.6] {
+    let fractions = [0.5, 2.0, 3.0, 5.7, 7.6];
+    let mut sim = Vec::new();
+    for f in fractions {
         let n = f * n1;
         let g = -n / (sys.params.nx * sys.params.ny) as f64;
         let p = params(
@@ -390,8 +392,35 @@ fn static_mu_against_load(r: &mut Report, sys: &System) -> Result<String> {
             "| {n:.1} | {f} | {peak:.4} | {derived:.4} | {:+.1} % |",
             100.0 * (peak / derived - 1.0)
         );
+        sim.push((n, peak));
     }
-    table.push('\n');
+    // The rigid slider's µ_s on a grid from 0.1 N1 to 10 N1 that holds
+    // the simulated loads too (drawn as points: NaN elsewhere).
+    let mut grid: Vec<f64> = (0..=48)
+        .map(|k| 0.1 * n1 * 100f64.powf(k as f64 / 48.0))
+        .chain(sim.iter().map(|p| p.0))
+        .collect();
+    grid.sort_by(f64::total_cmp);
+    let derived: Vec<f64> = grid.iter().map(|&n| rigid_static_mu(sys, n)).collect();
+    let simulated: Vec<f64> = grid
+        .iter()
+        .map(|&n| sim.iter().find(|p| p.0 == n).map_or(f64::NAN, |p| p.1))
+        .collect();
+    plot::plot_mu_t(
+        &r.figure("geometric_sine_load"),
+        &Labels::new(
+            "Static µ against load, sine base (period 4 l0, A = 0.05 l0)",
+            "normal load N [m0 l0/t0²] (N1 = 37.5, N2 = 142.5)",
+            "static µ [-]",
+        ),
+        &grid,
+        &[
+            ("derived (rigid slider)", &derived),
+            ("simulated (first climb's peak)", &simulated),
+        ],
+        None,
+    )?;
+    table.push_str("\n![static µ against load](figures/geometric_sine_load.png)\n\n");
     Ok(table)
 }
 
