@@ -749,3 +749,46 @@ fn every_vector_type_computes_each_lane_as_the_plain_fallback() {
         assert_eq!(avx, plain, "AVX2 differs from the plain fallback");
     }
 }
+
+/// The sizes of the l0 sweeps (512 × 128 is the resolution sweep's
+/// 0.03125 mm point, docs/VALIDATION.md §5): two threads over a wide
+/// slider stay in the f32 reference's envelope, as the small cases do.
+#[test]
+fn a_wide_slider_on_two_threads_stays_in_the_envelope() {
+    let sys = system_sized("", 512, 128);
+    let st = perturbed(&sys);
+    let mut r64 = CpuStepper::<f64>::new(&sys, &st);
+    let mut r32 = CpuStepper::<f32>::new(&sys, &st);
+    let mut f = fast(&sys, &st, 2, None);
+    let mut envelope = [0.0f64; 4];
+    let mut worst = 0.0f64;
+    for batch in 0..10 {
+        let walls: Vec<f64> = (0..100)
+            .map(|k| 0.2 + 1e-4 * (batch * 100 + k) as f64)
+            .collect();
+        for s in [&mut r64 as &mut dyn Stepper, &mut r32, &mut f] {
+            s.advance(&walls, false).unwrap();
+        }
+        let (e, x, y) = (
+            r64.read_state().unwrap(),
+            r32.read_state().unwrap(),
+            f.read_state().unwrap(),
+        );
+        let d32 = max_dev(&x, &e);
+        for k in 0..4 {
+            envelope[k] = envelope[k].max(d32[k]);
+        }
+        within(
+            &y,
+            &e,
+            envelope,
+            512,
+            &format!("512 × 128 after {} steps", (batch + 1) * 100),
+        );
+        let dfast = max_dev(&y, &e);
+        for k in 0..4 {
+            worst = worst.max(dfast[k] / (envelope[k] + ulp(&e)[k]));
+        }
+    }
+    eprintln!("512 × 128: cpu-fast's deviation from f64 at most {worst:.2} × the f32 reference's envelope");
+}
