@@ -201,48 +201,72 @@ fn one_step_is_within_the_f32_references_round_off() {
     }
 }
 
+/// One observation of the three steppers after a batch: (what, cpu-fast,
+/// f32 reference, f64 reference).
+type Observed = (String, Observation, Observation, Observation);
+
+/// `batches` batches of 100 steps of the f64 and f32 references and
+/// cpu-fast on two threads (sampled every tenth), cpu-fast's state checked
+/// against the f32 reference's running envelope of f64 after each; with
+/// `observe` each batch's observations. Returns the observations and
+/// cpu-fast's largest deviation in units of that envelope.
+fn in_the_envelope(
+    sys: &System,
+    label: &str,
+    batches: usize,
+    observe: bool,
+) -> (Vec<Observed>, f64) {
+    let st = perturbed(sys);
+    let mut r64 = CpuStepper::<f64>::new(sys, &st);
+    let mut r32 = CpuStepper::<f32>::new(sys, &st);
+    let mut f = fast(sys, &st, 2, None);
+    let nx = sys.params.nx as usize;
+    let mut envelope = [0.0f64; 4];
+    let mut worst = 0.0f64;
+    let mut observed = vec![];
+    for batch in 0..batches {
+        let walls: Vec<f64> = (0..100)
+            .map(|k| 0.2 + 1e-4 * (batch * 100 + k) as f64)
+            .collect();
+        let sample = batch % 10 == 0;
+        for s in [&mut r64 as &mut dyn Stepper, &mut r32, &mut f] {
+            s.advance(&walls, sample).unwrap();
+        }
+        let what = format!("{label} after {} steps", (batch + 1) * 100);
+        if observe {
+            let (o64, o32, of) = (
+                r64.observe(sample).unwrap(),
+                r32.observe(sample).unwrap(),
+                f.observe(sample).unwrap(),
+            );
+            observed.push((what.clone(), of, o32, o64));
+        }
+        let (e, x, y) = (
+            r64.read_state().unwrap(),
+            r32.read_state().unwrap(),
+            f.read_state().unwrap(),
+        );
+        let d32 = max_dev(&x, &e);
+        for k in 0..4 {
+            envelope[k] = envelope[k].max(d32[k]);
+        }
+        within(&y, &e, envelope, nx, &what);
+        let dfast = max_dev(&y, &e);
+        for k in 0..4 {
+            worst = worst.max(dfast[k] / (envelope[k] + ulp(&e)[k]));
+        }
+    }
+    eprintln!(
+        "{label}: cpu-fast's deviation from f64 at most {worst:.2} × the f32 reference's envelope"
+    );
+    (observed, worst)
+}
+
 #[test]
 fn a_trajectory_of_ten_thousand_steps_stays_in_the_envelope() {
     for extra in CASES {
         let sys = system(extra);
-        let st = perturbed(&sys);
-        let mut r64 = CpuStepper::<f64>::new(&sys, &st);
-        let mut r32 = CpuStepper::<f32>::new(&sys, &st);
-        let mut f = fast(&sys, &st, 2, None);
-        let nx = sys.params.nx as usize;
-        let mut envelope = [0.0f64; 4];
-        let mut worst = 0.0f64;
-        let mut observed = vec![];
-        for batch in 0..100 {
-            let walls: Vec<f64> = (0..100)
-                .map(|k| 0.2 + 1e-4 * (batch * 100 + k) as f64)
-                .collect();
-            for s in [&mut r64 as &mut dyn Stepper, &mut r32, &mut f] {
-                s.advance(&walls, batch % 10 == 0).unwrap();
-            }
-            let (o64, o32, of) = (
-                r64.observe(batch % 10 == 0).unwrap(),
-                r32.observe(batch % 10 == 0).unwrap(),
-                f.observe(batch % 10 == 0).unwrap(),
-            );
-            let (e, x, y) = (
-                r64.read_state().unwrap(),
-                r32.read_state().unwrap(),
-                f.read_state().unwrap(),
-            );
-            let d32 = max_dev(&x, &e);
-            for k in 0..4 {
-                envelope[k] = envelope[k].max(d32[k]);
-            }
-            let what = format!("{extra:?} after {} steps", (batch + 1) * 100);
-            within(&y, &e, envelope, nx, &what);
-            let dfast = max_dev(&y, &e);
-            for k in 0..4 {
-                worst = worst.max(dfast[k] / (envelope[k] + ulp(&e)[k]));
-            }
-            observed.push((what, of, o32, o64));
-        }
-        eprintln!("{extra:?}: cpu-fast's deviation from f64 at most {worst:.2} × the f32 reference's envelope");
+        let (observed, _) = in_the_envelope(&sys, &format!("{extra:?}"), 100, true);
         // The measurements against the f32 reference's largest deviation
         // over the whole trajectory (one sample may by chance be exact).
         let mut envelope = vec![];
@@ -756,39 +780,5 @@ fn every_vector_type_computes_each_lane_as_the_plain_fallback() {
 #[test]
 fn a_wide_slider_on_two_threads_stays_in_the_envelope() {
     let sys = system_sized("", 512, 128);
-    let st = perturbed(&sys);
-    let mut r64 = CpuStepper::<f64>::new(&sys, &st);
-    let mut r32 = CpuStepper::<f32>::new(&sys, &st);
-    let mut f = fast(&sys, &st, 2, None);
-    let mut envelope = [0.0f64; 4];
-    let mut worst = 0.0f64;
-    for batch in 0..10 {
-        let walls: Vec<f64> = (0..100)
-            .map(|k| 0.2 + 1e-4 * (batch * 100 + k) as f64)
-            .collect();
-        for s in [&mut r64 as &mut dyn Stepper, &mut r32, &mut f] {
-            s.advance(&walls, false).unwrap();
-        }
-        let (e, x, y) = (
-            r64.read_state().unwrap(),
-            r32.read_state().unwrap(),
-            f.read_state().unwrap(),
-        );
-        let d32 = max_dev(&x, &e);
-        for k in 0..4 {
-            envelope[k] = envelope[k].max(d32[k]);
-        }
-        within(
-            &y,
-            &e,
-            envelope,
-            512,
-            &format!("512 × 128 after {} steps", (batch + 1) * 100),
-        );
-        let dfast = max_dev(&y, &e);
-        for k in 0..4 {
-            worst = worst.max(dfast[k] / (envelope[k] + ulp(&e)[k]));
-        }
-    }
-    eprintln!("512 × 128: cpu-fast's deviation from f64 at most {worst:.2} × the f32 reference's envelope");
+    in_the_envelope(&sys, "512 × 128", 10, false);
 }
