@@ -15,7 +15,7 @@
 //! µ_d against dt.
 
 use super::run::{self as driver, RunOptions, RunOutcome};
-use crate::config::{resolve, Config, Params, Protocol, Scheme};
+use crate::config::{resolve, Config, Params, PistonSchedule, Scheme};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
@@ -276,22 +276,16 @@ fn geometric_sine(r: &mut Report) -> Result<()> {
     Ok(())
 }
 
-/// The piston's velocity once it pushes: the last velocity step's, or v.
-fn push_velocity(p: &Params) -> f64 {
-    match &p.protocol {
-        Some(Protocol::VelocitySteps { steps }) => steps.last().map_or(p.v, |s| s.v),
-        _ => p.v,
-    }
-}
-
 /// The sine base of period 4 l0 under a load that brings in its spheres at
 /// 0 (docs/VALIDATION.md §1): the first climb's µ(s) against the rigid
 /// slider's and its peak, the static µ; the full report adds µ_s against N.
 fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
     let p = params(GEOMETRIC_SINE_HEAVY, "geometric-sine-heavy", &[])?;
     let sys = System::new(p.clone())?;
-    let (load, v) = (p.normal_load, push_velocity(&p));
+    let (load, schedule) = (p.normal_load, PistonSchedule::from_params(&p));
     let o = r.run(p)?;
+    // The speed it is pushed at after settling: the piston's at the end.
+    let v = schedule.velocity(o.rows.last().map_or(0.0, |w| w.t));
     let (s, mu) = first_climb(&o);
     let mut dev: Vec<f64> = o.rows[..s.len()]
         .iter()
@@ -355,6 +349,9 @@ fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
     Ok(())
 }
 
+/// The amplitude of the sine base of §1 and §2 (configs/validation/), in l0.
+const SINE_A: f64 = 0.05;
+
 /// The first climb of a run from the gaps: per sample until the row has
 /// moved ½ l0 (past it, it falls into the next gap), the shift
 /// s = x_cm − x_cm(0) and µ_load.
@@ -370,9 +367,13 @@ fn first_climb(o: &RunOutcome) -> (Vec<f64>, Vec<f64>) {
 /// The full report's table of the static µ of the sine base against the
 /// load, simulated (the first climb's peak) and the rigid slider's.
 fn static_mu_against_load(r: &mut Report, sys: &System) -> Result<String> {
-    let n1 = 0.75 * sys.params.k_sb * 0.05 * 10.0;
-    let mut table = String::from(
-        "Static µ against load (same config, `load.g` set; N1 = 37.5, N2 = 142.5):\n\n| N | N/N1 | static µ | rigid slider | Δ |\n|---|---|---|---|---|\n",
+    // The linearised steps of docs/VALIDATION.md §2: 10 junctions closed
+    // by A, then 20 by 2A and 18 by A, each carrying (3/4) k_sb per unit.
+    let n1 = 0.75 * sys.params.k_sb * SINE_A * 10.0;
+    let n2 = 0.75 * sys.params.k_sb * SINE_A * 38.0;
+    let steps = format!("N1 = {n1:.1}, N2 = {n2:.1}");
+    let mut table = format!(
+        "Static µ against load (same config, `load.g` set; {steps}):\n\n| N | N/N1 | static µ | rigid slider | Δ |\n|---|---|---|---|---|\n",
     );
     let fractions = [0.5, 2.0, 3.0, 5.7, 7.6];
     let mut sim = Vec::new();
@@ -410,7 +411,7 @@ fn static_mu_against_load(r: &mut Report, sys: &System) -> Result<String> {
         &r.figure("geometric_sine_load"),
         &Labels::new(
             "Static µ against load, sine base (period 4 l0, A = 0.05 l0)",
-            "normal load N [m0 l0/t0²] (N1 = 37.5, N2 = 142.5)",
+            &format!("normal load N [m0 l0/t0²] ({steps})"),
             "static µ [-]",
         ),
         &grid,
@@ -566,13 +567,18 @@ fn bottom_row(sys: &System, shift: f64) -> Vec<Vec<(f64, f64)>> {
 /// shift) and at height `y`, contacts of stiffness k_sb along the line of
 /// centres (MODEL §2).
 pub fn rigid_force(sys: &System, shift: f64, y: f64) -> (f64, f64) {
+    row_force(&bottom_row(sys, shift), sys.params.k_sb, y)
+}
+
+/// [`rigid_force`] of a bottom row's neighbourhoods (from [`bottom_row`]).
+fn row_force(row: &[Vec<(f64, f64)>], k_sb: f64, y: f64) -> (f64, f64) {
     let (mut fx, mut fy) = (0.0, 0.0);
-    for s in bottom_row(sys, shift) {
-        for (dx, bz) in s {
+    for s in row {
+        for &(dx, bz) in s {
             let dy = y - bz;
             let d = (dx * dx + dy * dy).sqrt();
             if d < 1.0 {
-                let f = sys.params.k_sb * (1.0 - d) / d;
+                let f = k_sb * (1.0 - d) / d;
                 fx -= f * dx;
                 fy += f * dy;
             }
@@ -587,13 +593,14 @@ pub fn rigid_load(sys: &System, y: f64) -> f64 {
     rigid_force(sys, 0.0, y).1
 }
 
-/// The height at which the rigid slider's contacts, its row shifted by
-/// `shift`, carry `load` (bisection: the upward force falls with height).
-fn rigid_height(sys: &System, shift: f64, load: f64) -> f64 {
+/// The height at which the rigid slider's contacts, its row's
+/// neighbourhoods `row`, carry `load` (bisection: the upward force falls
+/// with height).
+fn rigid_height(sys: &System, row: &[Vec<(f64, f64)>], load: f64) -> f64 {
     let (mut lo, mut hi) = (sys.base.max_height(), sys.base.max_height() + 1.0);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if rigid_force(sys, shift, mid).1 > load {
+        if row_force(row, sys.params.k_sb, mid).1 > load {
             lo = mid;
         } else {
             hi = mid;
@@ -607,8 +614,9 @@ fn rigid_height(sys: &System, shift: f64, load: f64) -> f64 {
 /// (docs/VALIDATION.md §1): vertical equilibrium fixes the height, the
 /// contacts there give F_x. The slider's tilt is neglected.
 pub fn rigid_mu(sys: &System, shift: f64, load: f64) -> f64 {
-    let y = rigid_height(sys, shift, load);
-    -rigid_force(sys, shift, y).0 / load
+    let row = bottom_row(sys, shift);
+    let y = rigid_height(sys, &row, load);
+    -row_force(&row, sys.params.k_sb, y).0 / load
 }
 
 /// The static µ of the rigid slider: the peak of [`rigid_mu`] over the
@@ -623,9 +631,10 @@ pub fn rigid_static_mu(sys: &System, load: f64) -> f64 {
 /// by `load` (docs/VALIDATION.md §2), at the height where its contacts
 /// carry the load.
 pub fn rigid_contacts(sys: &System, load: f64) -> (f64, f64) {
-    let y = rigid_height(sys, 0.0, load);
+    let row = bottom_row(sys, 0.0);
+    let y = rigid_height(sys, &row, load);
     let (mut junctions, mut touching) = (0.0, 0.0);
-    for s in bottom_row(sys, 0.0) {
+    for s in row {
         let n = s
             .iter()
             .filter(|&&(dx, bz)| (dx * dx + (y - bz).powi(2)).sqrt() < 1.0)
@@ -642,7 +651,7 @@ fn contact_area(r: &mut Report, quick: bool) -> Result<()> {
     let sys = System::new(base.clone())?;
     // The steps: the rigid row sunk by A and by 2A below touching the
     // spheres at A (docs/VALIDATION.md §2).
-    let a = 0.05;
+    let a = SINE_A;
     let touch = a + 0.75f64.sqrt();
     let (n1, n2) = (
         rigid_load(&sys, touch - a),
