@@ -68,11 +68,11 @@ impl Carry {
     }
 }
 
-/// The base table (MODEL §2): `[δx, z]` of each base sphere, and the same
-/// as two columns with `GUARD` zeros after them, for vector loads.
+/// The base table (MODEL §2): δx and z of each of its `n` spheres as two
+/// columns, with `GUARD` zeros after them for vector loads.
 #[derive(Clone, Debug)]
 pub struct Base {
-    pub pairs: Vec<[f32; 2]>,
+    pub n: usize,
     pub dx: Vec<f32>,
     pub z: Vec<f32>,
 }
@@ -81,9 +81,9 @@ impl Base {
     pub fn new(pairs: Vec<[f32; 2]>) -> Self {
         let col = |k: usize| pairs.iter().map(|p| p[k]).chain([0.0; GUARD]).collect();
         Base {
+            n: pairs.len(),
             dx: col(0),
             z: col(1),
-            pairs,
         }
     }
 }
@@ -541,7 +541,7 @@ pub unsafe fn contacts_row<L: Lanes, const S: bool>(
         let j0 = |col: usize| (col as f32 + r.ux[col]).floor() as i64 - 1;
         let (j0_0, mut affine) = (j0(cu), true);
         let b0 = j0_0 + base_origin;
-        affine &= b0 >= 0 && b0 as usize + L::N + 3 <= base.dx.len();
+        affine &= b0 >= 0 && b0 as usize + L::N + 3 <= base.n;
         for col in cu + 1..(cu + L::N).min(nx) {
             affine &= j0(col) == j0_0 + (col - cu) as i64;
         }
@@ -566,12 +566,13 @@ pub unsafe fn contacts_row<L: Lanes, const S: bool>(
                 for (m, t) in cand.iter_mut().enumerate() {
                     let j_rel = j0 + m as i64;
                     let b = j_rel + base_origin;
-                    (t[0][l], t[1][l], t[2][l], t[3][l]) = match base.pairs.get(b as usize) {
-                        Some(&[bdx, bz]) if col < nx && b >= 0 => {
-                            (j_rel as f32, bdx, bz, super::lanes::ONES)
-                        }
-                        _ => (0.0, 0.0, 0.0, 0.0),
-                    };
+                    (t[0][l], t[1][l], t[2][l], t[3][l]) =
+                        if col < nx && b >= 0 && (b as usize) < base.n {
+                            let b = b as usize;
+                            (j_rel as f32, base.dx[b], base.z[b], super::lanes::ONES)
+                        } else {
+                            (0.0, 0.0, 0.0, 0.0)
+                        };
                 }
             }
             for (v, t) in cv.iter_mut().zip(&cand) {
