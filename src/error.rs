@@ -49,6 +49,10 @@ pub enum Error {
     /// Writing a CSV/JSON output failed, or an output folder cannot be used.
     #[error("output {path}: {message}")]
     Output { path: PathBuf, message: String },
+    /// A run's checkpoint cannot be read, does not belong to the run asked
+    /// for, or does not fit the stepper.
+    #[error("checkpoint {path}: {message}")]
+    Checkpoint { path: PathBuf, message: String },
     /// A validation check could not be evaluated (not: it failed).
     #[error("validate: {0}")]
     Validation(String),
@@ -79,6 +83,14 @@ pub fn shorten(s: &str, max: usize) -> String {
 }
 
 impl Error {
+    /// Shorthand for an [`Error::Checkpoint`].
+    pub fn checkpoint(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        Error::Checkpoint {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+
     /// Shorthand for a [`Error::Config`]; the value is quoted to 240
     /// characters.
     pub fn config(

@@ -243,10 +243,8 @@ enum Cmd {
         out: Option<PathBuf>,
         #[command(flatten)]
         cfg: ConfigArgs,
-        /// Replace the run already in the output folder (only its own files;
-        /// a folder with other files is refused).
-        #[arg(long)]
-        overwrite: bool,
+        #[command(flatten)]
+        keep: Keep,
         /// Threads for this slider with --backend cpu-fast (default: all
         /// cores for sliders of 4096 spheres or more, else 1).
         #[arg(long)]
@@ -486,14 +484,44 @@ fn default_out(config: &Path, fallback: &str) -> PathBuf {
     )
 }
 
+/// What `run` does with the files of its folder: replace a run there, go
+/// on with it, and how often it keeps a checkpoint.
+#[derive(clap::Args)]
+struct Keep {
+    /// Replace the run already in the output folder (only its own files;
+    /// a folder with other files is refused).
+    #[arg(long)]
+    overwrite: bool,
+    /// Go on with the interrupted or killed run in the output folder from
+    /// its checkpoint: same config, --set and backend; the files come out
+    /// as those of a run that never stopped.
+    #[arg(long, conflicts_with = "overwrite")]
+    resume: bool,
+    /// Seconds of wall time between checkpoints (checkpoint.cbor, for
+    /// --resume); 0: only when interrupted (Ctrl-C).
+    #[arg(
+        long,
+        default_value_t = 600.0,
+        value_name = "SECONDS",
+        allow_negative_numbers = true
+    )]
+    checkpoint_every: f64,
+}
+
 fn run_cmd(
     config: Option<PathBuf>,
     device: &DeviceArgs,
     out: Option<PathBuf>,
     set: &[String],
-    (overwrite, threads): (bool, Option<usize>),
+    (keep, threads): (Keep, Option<usize>),
     quiet: bool,
 ) -> anyhow::Result<ExitCode> {
+    if !(keep.checkpoint_every.is_finite() && keep.checkpoint_every >= 0.0) {
+        bail!(
+            "--checkpoint-every {}: seconds between checkpoints are a finite number ≥ 0 (e.g. 600; 0 keeps one only when interrupted)",
+            keep.checkpoint_every
+        );
+    }
     let path = config.unwrap_or_else(|| PathBuf::from(DEFAULT_CONFIG));
     if !path.exists() {
         bail!(
@@ -529,7 +557,8 @@ fn run_cmd(
     let progress = progress_mode(quiet);
     if !quiet {
         eprintln!(
-            "running {} ({} × {}, {} steps, {:.3e} particle-steps) on {} → {}",
+            "{} {} ({} × {}, {} steps, {:.3e} particle-steps) on {} → {}",
+            if keep.resume { "resuming" } else { "running" },
             path.display(),
             p.nx,
             p.ny,
@@ -545,7 +574,9 @@ fn run_cmd(
         interrupt: Some(interrupt),
         config: Some(cfg),
         keep_rows: false,
-        overwrite,
+        overwrite: keep.overwrite,
+        checkpoint_every: Some(keep.checkpoint_every),
+        resume: keep.resume,
     };
     let o = study::run(&system, stepper.as_mut(), &opts)?;
     let plotted = plot_run(&out);
@@ -558,7 +589,7 @@ fn run_cmd(
     }
     if o.status == Status::Interrupted {
         eprintln!(
-            "interrupted: the files hold everything up to t = {:.4}",
+            "interrupted: the files hold everything up to t = {:.4}; the same command with --resume goes on from there",
             o.steps_done as f64 * p.dt
         );
         return Ok(ExitCode::from(EXIT_INTERRUPTED));
@@ -1133,10 +1164,10 @@ fn dispatch(cmd: Cmd) -> anyhow::Result<ExitCode> {
             device,
             out,
             cfg,
-            overwrite,
+            keep,
             threads,
             quiet,
-        } => run_cmd(config, &device, out, &cfg.set, (overwrite, threads), quiet),
+        } => run_cmd(config, &device, out, &cfg.set, (keep, threads), quiet),
         Cmd::Adapters => {
             let list = list_adapters();
             if list.is_empty() {

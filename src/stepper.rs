@@ -1,8 +1,10 @@
 //! The interface between the run driver and a backend (CPU reference or GPU).
 //! Everything above it (measurements, outputs, studies) is backend-agnostic.
 
-use crate::error::Result;
+use crate::cpu::Slot;
+use crate::error::{Error, Result};
 use crate::model::ParticleState;
+use serde::{Deserialize, Serialize};
 
 /// Instantaneous observables of one step (the first step of a sampling
 /// advance), summed over the slider (MODEL §8). Reduced units.
@@ -53,7 +55,7 @@ pub const LIFETIME_BINS: usize = 32;
 
 /// Junctions formed and broken since the last observation, and the
 /// lifetimes of those that broke (MODEL §7).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct JunctionCounts {
     pub formed: u64,
     pub broken: u64,
@@ -227,6 +229,46 @@ impl Observation {
     }
 }
 
+/// A stepper's whole state between two batches, right after an
+/// observation (the accumulators then hold nothing): what a checkpoint
+/// keeps so that a run continues bit for bit (MODEL §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// The frame the state is relative to (x = frame + col + ux).
+    pub frame: i64,
+    /// `[ux, y, vx, vy]` per sphere, rows bottom first, in the stepper's
+    /// precision (an f32 state is exact in f64).
+    pub state: Vec<ParticleState>,
+    /// With adhesion: the junction slots and their clock (MODEL §7).
+    pub junctions: Option<(Vec<Slot>, u32)>,
+}
+
+impl Snapshot {
+    /// Refuses a snapshot that is not of a slider of `n` spheres with
+    /// `slots` junction slots (0 without adhesion).
+    pub fn check_fits(&self, n: usize, slots: usize) -> Result<()> {
+        let have = self.junctions.as_ref().map_or(0, |j| j.0.len());
+        if self.state.len() != n || have != slots {
+            return Err(Error::checkpoint(
+                "",
+                format!(
+                    "holds {} spheres and {have} junction slots, the stepper {n} and {slots}",
+                    self.state.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The error of a backend that cannot take or restore a [`Snapshot`].
+pub fn no_snapshot(backend: &str) -> Error {
+    Error::checkpoint(
+        "",
+        format!("{backend} cannot save or restore its state; use --backend cpu, cpu-fast or a GPU"),
+    )
+}
+
 /// A backend that advances the slider.
 pub trait Stepper {
     /// Human-readable backend and device, e.g. "cpu (f64 reference)".
@@ -255,5 +297,21 @@ pub trait Stepper {
     /// the digits that round-trip it.
     fn f64_state(&self) -> bool {
         false
+    }
+
+    /// The state a checkpoint keeps, taken between batches (after
+    /// [`Self::observe`]).
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        Err(no_snapshot(&self.describe()))
+    }
+
+    /// Continues from `s`, taken by [`Self::snapshot`] of a stepper of the
+    /// same backend and system after `steps` steps. The stepper must be new
+    /// (built at the system's start state): what it holds besides the
+    /// state, such as cpu-fast's padding columns, is then that of the run
+    /// `s` came from.
+    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
+        let _ = (s, steps);
+        Err(no_snapshot(&self.describe()))
     }
 }

@@ -21,7 +21,7 @@ pub use step::{
 
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
-use crate::stepper::{AccTerms, Observation, SampleTerms, Stepper};
+use crate::stepper::{AccTerms, Observation, SampleTerms, Snapshot, Stepper};
 
 /// The reference stepper, single-threaded.
 pub struct CpuStepper<T: Real> {
@@ -363,5 +363,29 @@ impl<T: Real> Stepper for CpuStepper<T> {
 
     fn frame(&self) -> i64 {
         self.frame
+    }
+
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        let state = self.read_state()?;
+        let j = &self.junctions;
+        Ok(Snapshot {
+            frame: self.frame,
+            state,
+            junctions: (j.slots_per_sphere > 0).then(|| (j.slots.clone(), j.step)),
+        })
+    }
+
+    fn restore(&mut self, s: &Snapshot, _steps: u64) -> Result<()> {
+        s.check_fits(self.cur.len(), self.junctions.slots.len())?;
+        for (c, v) in self.cur.iter_mut().zip(&s.state) {
+            *c = v.map(T::of);
+        }
+        self.base_origin += s.frame - self.frame;
+        self.frame = s.frame;
+        if let Some((slots, step)) = &s.junctions {
+            self.junctions.slots.clone_from(slots);
+            self.junctions.step = *step;
+        }
+        Ok(())
     }
 }

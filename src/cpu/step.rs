@@ -202,7 +202,7 @@ pub struct Contacts<T> {
 /// One junction slot of a sphere (MODEL §7): the base sphere's index in the
 /// base table (−1: empty) and the step the junction formed. Mirrors the
 /// slots of shaders/junctions.wgsl.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Slot {
     pub b: i32,
     pub formed: u32,

@@ -22,7 +22,7 @@ pub use simd::Level;
 use crate::cpu::Coeffs;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
-use crate::stepper::{AccTerms, Observation, SampleTerms, Stepper};
+use crate::stepper::{AccTerms, Observation, SampleTerms, Snapshot, Stepper};
 use band::{Band, Env, Soa};
 
 /// How the fast stepper runs.
@@ -225,5 +225,33 @@ impl Stepper for FastStepper {
 
     fn frame(&self) -> i64 {
         self.frame
+    }
+
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        Ok(Snapshot {
+            frame: self.frame,
+            state: self.read_state()?,
+            junctions: None,
+        })
+    }
+
+    /// Every band's rows, its ghost rows included (which hold the
+    /// neighbours' rows between steps), from the snapshot; the padding
+    /// columns keep the start state's, as in the run it came from.
+    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
+        let nx = self.env.c.nx;
+        s.check_fits(nx * self.env.c.ny, 0)?;
+        for b in &mut self.bands {
+            for r in 0..b.rows {
+                for c in 0..nx {
+                    b.cur
+                        .set(r, c, s.state[(b.lo + r) * nx + c].map(|v| v as f32));
+                }
+            }
+        }
+        self.env.base_origin += s.frame - self.frame;
+        self.frame = s.frame;
+        self.steps = steps;
+        Ok(())
     }
 }

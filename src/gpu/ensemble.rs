@@ -409,6 +409,25 @@ impl Ensemble {
         self.frames[s]
     }
 
+    /// The systems' size (X, Y).
+    pub fn size(&self) -> (u32, u32) {
+        (self.nx, self.ny)
+    }
+
+    /// Replaces system `s`'s state by `state` in frame `frame` (a restart);
+    /// a shift not yet applied on the device is dropped with the old state.
+    pub fn set_state(&mut self, s: usize, state: &[[f32; 4]], frame: i64) {
+        let n = (self.nx * self.ny) as u64;
+        self.ctx.queue.write_buffer(
+            &self.bufs.state,
+            s as u64 * n * 16,
+            bytemuck::cast_slice(state),
+        );
+        self.params[s].base_origin += (frame - self.frames[s]) as i32;
+        self.frames[s] = frame;
+        self.shifts[s] = 0;
+    }
+
     /// Moves system `s`'s frame by `shift` columns, applied on the device at
     /// the start of the next round (the same ux −= shift as rebase.wgsl).
     pub fn rebase(&mut self, s: usize, shift: i64) {

@@ -16,7 +16,7 @@ use super::{check, init_buffer, staging_buffer, Needs, BATCH_CAP};
 use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
-use crate::stepper::{AccTerms, Observation, SampleTerms, Stepper};
+use crate::stepper::{AccTerms, Observation, SampleTerms, Snapshot, Stepper};
 use std::sync::Arc;
 
 /// How the step loop runs on the device.
@@ -279,6 +279,33 @@ impl Stepper for GpuStepper {
             Inner::Small { ens, .. } => ens.frame(0),
             Inner::PerStep(ps) => ps.frame,
         }
+    }
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        let (slots, step) = self.junctions()?;
+        Ok(Snapshot {
+            frame: self.frame(),
+            state: self.read_state()?,
+            junctions: (!slots.is_empty()).then_some((slots, step)),
+        })
+    }
+
+    fn restore(&mut self, s: &Snapshot, _steps: u64) -> Result<()> {
+        self.flush()?;
+        let (slots, _) = self.junctions()?;
+        let (nx, ny) = match &self.inner {
+            Inner::Small { ens, .. } => ens.size(),
+            Inner::PerStep(ps) => (ps.p.nx, ps.p.ny),
+        };
+        s.check_fits(nx as usize * ny as usize, slots.len())?;
+        let state = super::to_f32(&s.state);
+        match &mut self.inner {
+            Inner::Small { ens, .. } => ens.set_state(0, &state, s.frame),
+            Inner::PerStep(ps) => ps.set_state(&self.ctx, &state, s.frame),
+        }
+        if let Some((slots, step)) = &s.junctions {
+            self.set_junctions(slots, *step)?;
+        }
+        Ok(())
     }
 }
 
@@ -545,6 +572,16 @@ impl PerStep {
         });
         let bytes = ctx.read_buffer(&self.bufs.state_staging, size)?;
         Ok(bytemuck::cast_slice(&bytes).to_vec())
+    }
+
+    /// Replaces the state by `state` in frame `frame` (a restart).
+    fn set_state(&mut self, ctx: &GpuContext, state: &[[f32; 4]], frame: i64) {
+        ctx.queue
+            .write_buffer(&self.bufs.state[self.cur], 0, bytemuck::cast_slice(state));
+        self.p.base_origin += (frame - self.frame) as i32;
+        self.frame = frame;
+        ctx.queue
+            .write_buffer(&self.bufs.params, 0, bytemuck::bytes_of(&self.p));
     }
 
     fn rebase(&mut self, ctx: &GpuContext, shift: i64) {

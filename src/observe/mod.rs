@@ -47,8 +47,8 @@ pub struct Row {
     pub collecting: bool,
 }
 
-/// Accumulates the measurements of one run.
-#[derive(Debug, Clone)]
+/// Accumulates the measurements of one run (serde: for a checkpoint).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Measurements {
     nx: usize,
     n: f64,

@@ -26,7 +26,7 @@ use crate::config::{Hold, Protocol, VelocityStep};
 use serde::{Deserialize, Serialize};
 
 /// The sampled series a protocol is measured on.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Trace {
     pub t: Vec<f64>,
     /// Centre-of-mass position (its differences are the slip).

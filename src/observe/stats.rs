@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Running statistics of a stream of values.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Stats {
     n: u64,
     mean: f64,

@@ -11,6 +11,7 @@ pub const RUN_FILES: &[&str] = &[
     "summary.json",
     "timeseries.csv",
     "trajectory.xyz",
+    "checkpoint.cbor",
     "mu_t.png",
     "mu_t.svg",
 ];
@@ -125,6 +126,28 @@ pub fn prepare_run(dir: &Path, overwrite: bool) -> Result<()> {
     }
     for n in present {
         remove(&dir.join(n))?;
+    }
+    Ok(())
+}
+
+/// Checks the folder of a run to be resumed (`run --resume`): it exists
+/// and holds only what one run writes.
+pub fn resume_run(dir: &Path) -> Result<()> {
+    let present = names(dir)?;
+    if present.is_empty() {
+        return Err(Error::output(
+            dir,
+            "holds no run to resume; run without --resume",
+        ));
+    }
+    if !is_run_folder(dir)? {
+        return Err(Error::output(
+            dir,
+            format!(
+                "holds {}, not only a run's files: --resume continues the run of a run folder; choose its --out",
+                listing(&present)
+            ),
+        ));
     }
     Ok(())
 }

@@ -38,12 +38,54 @@ impl TimeseriesWriter {
         })
     }
 
+    /// Goes on with the file of a run that stopped when it was `len`
+    /// bytes long (header and rows): what came after is cut off.
+    pub fn resume(path: &Path, len: u64) -> Result<Self> {
+        let f = reopen(path, len)?;
+        Ok(TimeseriesWriter {
+            path: path.to_path_buf(),
+            w: csv::WriterBuilder::new().has_headers(false).from_writer(f),
+        })
+    }
+
     pub fn write(&mut self, row: &Row) -> Result<()> {
         self.w
             .serialize(row)
             .map_err(|e| csv_error(&self.path, e))?;
         self.w.flush().map_err(|e| Error::write(&self.path, e))
     }
+
+    /// The file's length so far (every row is flushed).
+    pub fn bytes(&self) -> Result<u64> {
+        file_len(&self.path, self.w.get_ref())
+    }
+}
+
+fn file_len(path: &Path, f: &File) -> Result<u64> {
+    Ok(f.metadata().map_err(|e| Error::read(path, e))?.len())
+}
+
+/// `path` opened for writing at its end after cutting it to `len` bytes;
+/// refused when it is shorter (it was changed after the checkpoint).
+fn reopen(path: &Path, len: u64) -> Result<File> {
+    use std::io::{Seek, SeekFrom};
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| Error::read(path, e))?;
+    let have = file_len(path, &f)?;
+    if have < len {
+        return Err(Error::checkpoint(
+            path,
+            format!(
+                "is {have} bytes long and the checkpoint recorded {len}: it was cut or replaced after the run stopped, so the run cannot go on; pass --overwrite instead of --resume to start again"
+            ),
+        ));
+    }
+    f.set_len(len)
+        .and_then(|()| f.seek(SeekFrom::End(0)).map(|_| ()))
+        .map_err(|e| Error::write(path, e))?;
+    Ok(f)
 }
 
 /// Writes a trajectory in extended XYZ: one frame per call, the slider's
@@ -80,15 +122,30 @@ impl XyzWriter {
     /// A trajectory of a slider `nx` wide over `base` (the spheres j_min …).
     pub fn create(path: &Path, nx: usize, base: &crate::model::Base) -> Result<Self> {
         let f = File::create(path).map_err(|e| Error::write(path, e))?;
+        Ok(Self::over(path, f, nx, base))
+    }
+
+    /// Goes on with the trajectory of a run that stopped when it was `len`
+    /// bytes long, as [`TimeseriesWriter::resume`].
+    pub fn resume(path: &Path, len: u64, nx: usize, base: &crate::model::Base) -> Result<Self> {
+        Ok(Self::over(path, reopen(path, len)?, nx, base))
+    }
+
+    /// The file's length so far (every frame is flushed).
+    pub fn bytes(&self) -> Result<u64> {
+        file_len(&self.path, self.w.get_ref())
+    }
+
+    fn over(path: &Path, f: File, nx: usize, base: &crate::model::Base) -> Self {
         let base = (0..base.len())
             .map(|b| ((base.j_min + b as i64) as f64 + base.dx[b], base.z[b]))
             .collect();
-        Ok(XyzWriter {
+        XyzWriter {
             path: path.to_path_buf(),
             w: BufWriter::new(f),
             nx,
             base,
-        })
+        }
     }
 
     /// Frame at time `t`: `state` in frame `frame`, its velocities at t,

@@ -2,6 +2,7 @@
 
 pub mod aggregate;
 pub mod bench;
+pub mod checkpoint;
 pub mod estimate;
 pub mod merge;
 mod run;

@@ -1,6 +1,8 @@
 //! The run driver: advances a stepper in batches between samples, feeds the
-//! measurements, writes the outputs as it goes, and stops cleanly on Ctrl-C.
+//! measurements, writes the outputs as it goes, and stops cleanly on Ctrl-C,
+//! keeping a checkpoint from which `run --resume` goes on (checkpoint.rs).
 
+use super::checkpoint::{self, Checkpoint};
 use super::summary::{RunState, Summary};
 use crate::config::{Config, Params, Scheme};
 use crate::cpu::{step_particle, Coeffs};
@@ -41,6 +43,13 @@ pub struct RunOptions {
     /// see [`crate::output::folder::prepare_run`]). Without it a folder that
     /// holds anything is refused.
     pub overwrite: bool,
+    /// Write a checkpoint into `out_dir` every this many seconds of wall
+    /// time, and when interrupted; `Some(0.0)`: only when interrupted;
+    /// `None`: never (a sweep reruns a run instead).
+    pub checkpoint_every: Option<f64>,
+    /// Go on with the run in `out_dir` from its checkpoint
+    /// ([`RunMachine::resume`]).
+    pub resume: bool,
 }
 
 impl Default for RunOptions {
@@ -52,6 +61,8 @@ impl Default for RunOptions {
             config: None,
             keep_rows: true,
             overwrite: false,
+            checkpoint_every: None,
+            resume: false,
         }
     }
 }
@@ -72,6 +83,7 @@ pub enum Status {
 pub struct RunOutcome {
     pub status: Status,
     pub results: Results,
+    /// The rows sampled (with `keep_rows`; after a resume, those since it).
     pub rows: Vec<Row>,
     pub steps_done: u64,
     pub wall_time: f64,
@@ -160,11 +172,13 @@ struct Reporter {
     bar: Option<indicatif::ProgressBar>,
     next_log: u64,
     total: u64,
+    /// The step it started at (a resumed run's), for the ETA.
+    from: u64,
     started: Instant,
 }
 
 impl Reporter {
-    fn new(mode: Progress, total: u64) -> Self {
+    fn new(mode: Progress, total: u64, from: u64) -> Self {
         let bar = (mode == Progress::Bar).then(|| {
             let b = indicatif::ProgressBar::new(total);
             if let Ok(style) = indicatif::ProgressStyle::with_template(
@@ -174,11 +188,15 @@ impl Reporter {
             }
             b
         });
+        if let Some(b) = &bar {
+            b.set_position(from);
+        }
         Reporter {
             mode,
             bar,
-            next_log: total / 10,
+            next_log: from + total / 10,
             total,
+            from,
             started: Instant::now(),
         }
     }
@@ -192,12 +210,13 @@ impl Reporter {
         } else if self.mode == Progress::Log && k >= self.next_log && k < self.total {
             let el = self.started.elapsed().as_secs_f64();
             let frac = k as f64 / self.total as f64;
+            let done = (k - self.from) as f64 / (self.total - self.from).max(1) as f64;
             eprintln!(
                 "  {:5.1} %  step {k}/{}  elapsed {:.1} s  ETA {:.1} s",
                 100.0 * frac,
                 self.total,
                 el,
-                el * (1.0 - frac) / frac.max(1e-12)
+                el * (1.0 - done) / done.max(1e-12)
             );
             self.next_log = k + self.total / 10;
         }
@@ -269,6 +288,9 @@ pub struct RunMachine<'a> {
     opts: &'a RunOptions,
     backend: String,
     started: Instant,
+    /// Wall time before a resume [s].
+    wall_before: f64,
+    last_checkpoint: Instant,
     meas: Measurements,
     rows: Vec<Row>,
     ts: Option<TimeseriesWriter>,
@@ -279,6 +301,15 @@ pub struct RunMachine<'a> {
     pending: Option<(u64, bool)>,
     status: Status,
     done: bool,
+}
+
+/// Where a [`RunMachine`] starts: at step 0, or at a checkpoint.
+struct Start {
+    meas: Measurements,
+    k: u64,
+    wall_before: f64,
+    ts: Option<TimeseriesWriter>,
+    xyz: Option<XyzWriter>,
 }
 
 impl<'a> RunMachine<'a> {
@@ -299,17 +330,72 @@ impl<'a> RunMachine<'a> {
             )?),
             _ => None,
         };
+        let start = Start {
+            meas: Measurements::new(p),
+            k: 0,
+            wall_before: 0.0,
+            ts,
+            xyz,
+        };
+        Self::start(system, opts, backend, start)
+    }
+
+    /// Goes on with the run in `opts.out_dir` from its checkpoint: refused
+    /// for another config or another backend than `stepper`'s (a new
+    /// stepper at the system's start state, which this restores), and
+    /// the output files cut back to where the checkpoint was taken.
+    pub fn resume(
+        system: &'a System,
+        opts: &'a RunOptions,
+        stepper: &mut dyn Stepper,
+    ) -> Result<Self> {
+        let p = &system.params;
+        let Some(d) = &opts.out_dir else {
+            return Err(Error::output("", "--resume needs the run's folder (--out)"));
+        };
+        folder::resume_run(d)?;
+        let cp = Checkpoint::read(d)?;
+        let backend = stepper.describe();
+        cp.check_matches(d, p, &backend)?;
+        stepper.restore(&cp.snapshot, cp.steps_done)?;
+        let ts = Some(TimeseriesWriter::resume(
+            &d.join("timeseries.csv"),
+            cp.timeseries_bytes,
+        )?);
+        let xyz = match cp.trajectory_bytes {
+            Some(len) => Some(XyzWriter::resume(
+                &d.join("trajectory.xyz"),
+                len,
+                p.nx as usize,
+                &system.base,
+            )?),
+            None => None,
+        };
+        let start = Start {
+            meas: cp.measurements,
+            k: cp.steps_done,
+            wall_before: cp.wall_time,
+            ts,
+            xyz,
+        };
+        Self::start(system, opts, backend, start)
+    }
+
+    fn start(system: &'a System, opts: &'a RunOptions, backend: String, s: Start) -> Result<Self> {
+        let p = &system.params;
         let m = RunMachine {
             system,
             opts,
             backend,
             started: Instant::now(),
-            meas: Measurements::new(p),
+            wall_before: s.wall_before,
+            last_checkpoint: Instant::now(),
+            meas: s.meas,
             rows: Vec::new(),
-            ts,
-            xyz,
-            reporter: Reporter::new(opts.progress, p.steps),
-            k: 0,
+            ts: s.ts,
+            xyz: s.xyz,
+            reporter: Reporter::new(opts.progress, p.steps, s.k),
+            k: s.k,
             pending: None,
             status: Status::Completed,
             done: false,
@@ -324,12 +410,46 @@ impl<'a> RunMachine<'a> {
                 failure: None,
                 results: &r,
                 run_warnings: &[],
-                steps_done: 0,
-                wall_time: 0.0,
+                steps_done: m.k,
+                wall_time: m.wall_before,
             };
             Summary::of_run(system, opts.config.as_ref(), &state).write(&d.join("summary.json"))?;
         }
         Ok(m)
+    }
+
+    /// Writes a checkpoint when one is due: every `checkpoint_every`
+    /// seconds, and once when interrupted. Call it between batches, after
+    /// [`Self::complete`] and the stepper's rebase.
+    pub fn checkpoint(&mut self, stepper: &mut dyn Stepper) -> Result<()> {
+        let (Some(d), Some(every)) = (&self.opts.out_dir, self.opts.checkpoint_every) else {
+            return Ok(());
+        };
+        let due = if self.done {
+            self.status == Status::Interrupted
+        } else {
+            every > 0.0 && self.last_checkpoint.elapsed().as_secs_f64() >= every
+        };
+        if !due {
+            return Ok(());
+        }
+        let lens = (
+            self.ts.as_ref().map_or(Ok(0), |w| w.bytes())?,
+            self.xyz.as_ref().map(|w| w.bytes()).transpose()?,
+        );
+        let wall = self.wall_before + self.started.elapsed().as_secs_f64();
+        let cp = Checkpoint::new(
+            &self.system.params,
+            self.backend.clone(),
+            self.k,
+            wall,
+            lens,
+            stepper.snapshot()?,
+            self.meas.clone(),
+        );
+        cp.write(d)?;
+        self.last_checkpoint = Instant::now();
+        Ok(())
     }
 
     /// The next batch, or None when the run is over.
@@ -438,7 +558,7 @@ impl<'a> RunMachine<'a> {
         if failure.is_some() {
             self.status = Status::Failed;
         }
-        let wall_time = self.started.elapsed().as_secs_f64();
+        let wall_time = self.wall_before + self.started.elapsed().as_secs_f64();
         let results = self.meas.results(self.system.params.v);
         let warnings = run_warnings(&self.system.params, &results);
         let state = RunState {
@@ -452,7 +572,19 @@ impl<'a> RunMachine<'a> {
         };
         let summary = Summary::of_run(self.system, self.opts.config.as_ref(), &state);
         let written = match &self.opts.out_dir {
-            Some(d) => summary.write(&d.join("summary.json")),
+            Some(d) => summary.write(&d.join("summary.json")).and_then(|()| {
+                // A completed run has nothing to resume.
+                let cp = checkpoint::path(d);
+                match self.status {
+                    Status::Completed => match std::fs::remove_file(&cp) {
+                        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                            Err(Error::remove(&cp, e))
+                        }
+                        _ => Ok(()),
+                    },
+                    _ => Ok(()),
+                }
+            }),
             None => Ok(()),
         };
         match (failure, written) {
@@ -480,8 +612,14 @@ impl<'a> RunMachine<'a> {
 
 /// Runs the whole schedule of `system` on `stepper`, which must start at
 /// [`start_state`] in frame 0.
+/// With `opts.resume`, goes on from the checkpoint in `opts.out_dir`
+/// instead ([`RunMachine::resume`]).
 pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Result<RunOutcome> {
-    let mut m = RunMachine::new(system, opts, stepper.describe())?;
+    let mut m = if opts.resume {
+        RunMachine::resume(system, opts, stepper)?
+    } else {
+        RunMachine::new(system, opts, stepper.describe())?
+    };
     let verlet = system.params.scheme == Scheme::VelocityVerlet;
     let result: Result<()> = (|| {
         while let Some(b) = m.next(stepper.frame()) {
@@ -512,6 +650,7 @@ pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
             if let Some(shift) = m.complete(&obs, stepper.frame())? {
                 stepper.rebase(shift)?;
             }
+            m.checkpoint(stepper)?;
         }
         Ok(())
     })();

@@ -363,6 +363,9 @@ fn run_options(spec: &RunSpec, opts: &SweepOptions) -> Option<RunOptions> {
         keep_rows: false,
         // The sweep decided to (re)run this run: its old files go.
         overwrite: true,
+        // A sweep resumes by rerunning its unfinished runs.
+        checkpoint_every: None,
+        resume: false,
     })
 }
 

@@ -1,0 +1,180 @@
+//! Checkpoints of one run (`run --resume`): between two batches, right
+//! after an observation, the stepper's [`Snapshot`], the measurements so
+//! far and how long the output files were, in `checkpoint.cbor` (CBOR,
+//! so that every f64 — infinities included — reads back to the bit). A
+//! resumed run truncates its files to those lengths and goes on, so its
+//! outputs are byte for byte those of a run that was never stopped
+//! (tests/checkpoint.rs), on the backend it ran on.
+
+use crate::config::Params;
+use crate::error::{Error, Result};
+use crate::observe::Measurements;
+use crate::output::write_atomic;
+use crate::stepper::Snapshot;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The checkpoint's file in a run folder.
+pub const CHECKPOINT_FILE: &str = "checkpoint.cbor";
+
+/// The layout version; a checkpoint of another is refused.
+const FORMAT: u32 = 1;
+
+/// Everything a run needs to go on where it stopped.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: u32,
+    /// [`Params::fingerprint`] of the run, and its parameters (to name
+    /// what differs when another config asks to resume it).
+    pub fingerprint: String,
+    pub params: serde_json::Value,
+    /// The stepper's [`crate::Stepper::describe`]: a run goes on on the
+    /// backend, precision and thread count it started on.
+    pub backend: String,
+    pub steps_done: u64,
+    /// Wall time of the run before this checkpoint [s].
+    pub wall_time: f64,
+    /// Lengths of timeseries.csv and trajectory.xyz when it was taken.
+    pub timeseries_bytes: u64,
+    pub trajectory_bytes: Option<u64>,
+    pub snapshot: Snapshot,
+    pub measurements: Measurements,
+}
+
+/// The checkpoint file of the run folder `dir`.
+pub fn path(dir: &Path) -> PathBuf {
+    dir.join(CHECKPOINT_FILE)
+}
+
+impl Checkpoint {
+    /// A checkpoint of the run of `p`; the caller fills in the rest.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        p: &Params,
+        backend: String,
+        steps_done: u64,
+        wall_time: f64,
+        (timeseries_bytes, trajectory_bytes): (u64, Option<u64>),
+        snapshot: Snapshot,
+        measurements: Measurements,
+    ) -> Self {
+        Checkpoint {
+            format: FORMAT,
+            fingerprint: p.fingerprint(),
+            params: serde_json::to_value(p).unwrap_or_default(),
+            backend,
+            steps_done,
+            wall_time,
+            timeseries_bytes,
+            trajectory_bytes,
+            snapshot,
+            measurements,
+        }
+    }
+
+    /// Writes it into `dir`, atomically (the previous checkpoint stays
+    /// valid until the new one is complete).
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        let path = path(dir);
+        let mut bytes = Vec::new();
+        ciborium::into_writer(self, &mut bytes)
+            .map_err(|e| Error::output(&path, format!("cannot encode the checkpoint: {e}")))?;
+        write_atomic(&path, &bytes)
+    }
+
+    /// Reads the checkpoint of the run folder `dir`.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = path(dir);
+        let bytes = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(Error::checkpoint(
+                    &path,
+                    "not found: the run left no checkpoint (it completed, or was killed before its first), so there is nothing to resume; run without --resume and with --overwrite to start it again",
+                ))
+            }
+            Err(e) => return Err(Error::read(&path, e)),
+        };
+        let c: Checkpoint = ciborium::from_reader(bytes.as_slice()).map_err(|e| {
+            Error::checkpoint(
+                &path,
+                format!("cannot be read ({e}): it is damaged or not a checkpoint of slidefric-gpu; pass --overwrite instead of --resume to start the run again"),
+            )
+        })?;
+        if c.format != FORMAT {
+            return Err(Error::checkpoint(
+                &path,
+                format!(
+                    "has layout {} and this program reads {FORMAT}; finish the run with the version that started it, or pass --overwrite instead of --resume to start again",
+                    c.format
+                ),
+            ));
+        }
+        Ok(c)
+    }
+
+    /// Refuses to continue the run of another config or on another
+    /// backend: a folder's files come from one run.
+    pub fn check_matches(&self, dir: &Path, p: &Params, backend: &str) -> Result<()> {
+        let path = path(dir);
+        if self.fingerprint != p.fingerprint() {
+            let now = serde_json::to_value(p).unwrap_or_default();
+            return Err(Error::checkpoint(
+                &path,
+                format!(
+                    "belongs to a run of another config ({}); a resumed run must be the same run: give the config and --set it ran with, or pass --overwrite instead of --resume to start this one",
+                    differences(&self.params, &now)
+                ),
+            ));
+        }
+        if self.backend != backend {
+            return Err(Error::checkpoint(
+                &path,
+                format!(
+                    "was written on {}, and this run is on {backend}: one run's numbers come from one backend; resume with the --backend, --precision and --threads it ran with, or pass --overwrite instead of --resume to start again",
+                    self.backend
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The resolved parameters that differ, "key: then → now", a few of them.
+fn differences(then: &serde_json::Value, now: &serde_json::Value) -> String {
+    let mut out = Vec::new();
+    diff_into("", then, now, &mut out);
+    let shown: Vec<String> = out.iter().take(6).cloned().collect();
+    match out.len() {
+        0 => "the same parameters, another base or file digest".into(),
+        n if n > shown.len() => format!("{} and {} more", shown.join(", "), n - shown.len()),
+        _ => shown.join(", "),
+    }
+}
+
+fn diff_into(key: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+            keys.sort();
+            keys.dedup();
+            for k in keys {
+                let sub = if key.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{key}.{k}")
+                };
+                let null = Value::Null;
+                diff_into(
+                    &sub,
+                    x.get(k).unwrap_or(&null),
+                    y.get(k).unwrap_or(&null),
+                    out,
+                );
+            }
+        }
+        _ if a != b => out.push(format!("{key}: {a} → {b}")),
+        _ => {}
+    }
+}

@@ -1,0 +1,386 @@
+//! Checkpoint and resume of one run (`run --resume`): a run stopped part
+//! way, its files then damaged as a kill between two checkpoints leaves
+//! them, and resumed with a new stepper, writes the same bytes as a run
+//! that never stopped — on the CPU reference in f64 and f32, cpu-fast on
+//! one and two threads, and both GPU kernels — with junction adhesion,
+//! a slide–hold–slide, velocity Verlet, a trajectory and a frame that has
+//! moved. A checkpoint of another config or backend is refused by name.
+
+mod common;
+mod gpu_common;
+
+use slidefric_gpu::config::Params;
+use slidefric_gpu::cpu::CpuStepper;
+use slidefric_gpu::fast::{FastOptions, FastStepper};
+use slidefric_gpu::gpu::{GpuOptions, GpuStepper};
+use slidefric_gpu::model::ParticleState;
+use slidefric_gpu::stepper::{Observation, Snapshot};
+use slidefric_gpu::study::checkpoint::{self, Checkpoint};
+use slidefric_gpu::study::{self, RunOptions, Status};
+use slidefric_gpu::{Result, Stepper, System};
+use std::io::Write;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// SMALL with a trajectory frame every 400 steps, then `extra` tables.
+fn params(extra: &str) -> Params {
+    common::params(&format!("{}trajectory_every = 400\n{extra}", common::SMALL))
+}
+
+/// Adhesion with ageing, a slide–hold–slide (the piston stops and goes
+/// again) and velocity Verlet.
+const EVERYTHING: &str = "[adhesion]\nbreak_length = 0.004\nbeta = 0.5\ntau_c = 0.05\n\
+[piston.slide_hold_slide]\nholds = [2.0, 5.0]\nslide = 1.5\n\
+[integrator]\nscheme = \"velocity-verlet\"\n";
+
+type Make = dyn Fn(&System, &[ParticleState]) -> Box<dyn Stepper>;
+
+/// A stepper that raises the interrupt flag at its `left`-th observation,
+/// as Ctrl-C would.
+struct StopAt {
+    inner: Box<dyn Stepper>,
+    flag: Arc<AtomicBool>,
+    left: usize,
+}
+
+impl Stepper for StopAt {
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
+        self.inner.advance(walls, sample)
+    }
+    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
+        self.left = self.left.saturating_sub(1);
+        if self.left == 0 {
+            self.flag.store(true, Ordering::Relaxed);
+        }
+        self.inner.observe(with_sample)
+    }
+    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
+        self.inner.read_state()
+    }
+    fn rebase(&mut self, shift: i64) -> Result<()> {
+        self.inner.rebase(shift)
+    }
+    fn frame(&self) -> i64 {
+        self.inner.frame()
+    }
+    fn f64_state(&self) -> bool {
+        self.inner.f64_state()
+    }
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        self.inner.snapshot()
+    }
+    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
+        self.inner.restore(s, steps)
+    }
+}
+
+fn opts(dir: &Path) -> RunOptions {
+    RunOptions {
+        out_dir: Some(dir.to_path_buf()),
+        keep_rows: false,
+        checkpoint_every: Some(0.0),
+        ..RunOptions::default()
+    }
+}
+
+/// summary.json without its wall times.
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v.as_object_mut().unwrap().remove("timing");
+    v
+}
+
+/// Appends what a run killed after its checkpoint would have written.
+fn append(path: &Path, junk: &str) {
+    let mut f = std::fs::OpenOptions::new().append(true).open(path).unwrap();
+    f.write_all(junk.as_bytes()).unwrap();
+}
+
+/// Runs `p` on `make`'s steppers whole, and in three parts: stopped at
+/// 40 % of its observations, resumed and stopped again 30 % later, and
+/// resumed to the end; asserts the same files, and returns the checkpoint
+/// of the second stop.
+fn stop_and_resume(p: &Params, make: &Make) -> Checkpoint {
+    let sys = System::new(p.clone()).unwrap();
+    let st = study::start_state(&sys);
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    let o = study::run(&sys, make(&sys, &st).as_mut(), &opts(&whole)).unwrap();
+    assert_eq!(o.status, Status::Completed);
+    assert!(
+        !checkpoint::path(&whole).exists(),
+        "a completed run keeps no checkpoint"
+    );
+
+    let batches = (p.steps / p.sample_every as u64) as usize;
+    let mut last = None;
+    for (k, tenths) in [4, 3].into_iter().enumerate() {
+        let flag = Arc::new(AtomicBool::new(false));
+        let mut stop = StopAt {
+            inner: make(&sys, &st),
+            flag: flag.clone(),
+            left: batches * tenths / 10,
+        };
+        let o = RunOptions {
+            interrupt: Some(flag),
+            resume: k > 0,
+            ..opts(&parts)
+        };
+        let o = study::run(&sys, &mut stop, &o).unwrap();
+        assert_eq!(o.status, Status::Interrupted);
+        let cp = Checkpoint::read(&parts).unwrap();
+        assert_eq!(cp.steps_done, o.steps_done);
+        assert!(cp.steps_done < p.steps);
+        // A kill after the checkpoint: rows and a frame it does not know of.
+        append(&parts.join("timeseries.csv"), "1,2,3\n");
+        append(&parts.join("trajectory.xyz"), "7\nhalf a frame\n");
+        last = Some(cp);
+    }
+
+    let resumed = RunOptions {
+        resume: true,
+        ..opts(&parts)
+    };
+    let o = study::run(&sys, make(&sys, &st).as_mut(), &resumed).unwrap();
+    assert_eq!(o.status, Status::Completed);
+    assert_eq!(o.steps_done, p.steps);
+    for f in ["timeseries.csv", "trajectory.xyz"] {
+        let (a, b) = (whole.join(f), parts.join(f));
+        assert!(
+            std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+            "{f} of the resumed run differs from the whole run's"
+        );
+    }
+    assert_eq!(summary(&whole), summary(&parts));
+    assert!(!checkpoint::path(&parts).exists());
+    last.unwrap()
+}
+
+fn cpu64(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
+    Box::new(CpuStepper::<f64>::new(sys, st))
+}
+
+fn cpu32(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
+    Box::new(CpuStepper::<f32>::new(sys, st))
+}
+
+#[test]
+fn the_reference_resumes_bit_for_bit() {
+    let p = params(EVERYTHING);
+    let cp = stop_and_resume(&p, &cpu64);
+    // The stop came after the frame moved and junctions formed, so that
+    // both were restored, not rebuilt from nothing.
+    assert_ne!(cp.snapshot.frame, 0);
+    let (slots, _) = cp.snapshot.junctions.as_ref().unwrap();
+    assert!(slots.iter().any(|s| s.b >= 0), "no junction at the stop");
+    assert!(
+        cp.measurements.mu_d.len() >= 2,
+        "µ_d windows were closed before the stop"
+    );
+    stop_and_resume(&p, &cpu32);
+    // The thesis stepper, no adhesion.
+    stop_and_resume(&params(""), &cpu64);
+}
+
+#[test]
+fn cpu_fast_resumes_bit_for_bit_on_one_and_two_threads() {
+    for threads in [1, 2] {
+        let make = move |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
+            let o = FastOptions {
+                threads: Some(threads),
+                level: None,
+            };
+            Box::new(FastStepper::new(sys, st, o).unwrap())
+        };
+        let verlet = "[integrator]\nscheme = \"velocity-verlet\"\n";
+        let cp = stop_and_resume(&params(verlet), &make);
+        assert_ne!(cp.snapshot.frame, 0);
+    }
+}
+
+#[test]
+fn both_gpu_kernels_resume_bit_for_bit() {
+    let Some(ctx) = gpu_common::gpu() else {
+        return;
+    };
+    for force_per_step in [false, true] {
+        let ctx = ctx.clone();
+        let make = move |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
+            let o = GpuOptions {
+                force_per_step,
+                ..Default::default()
+            };
+            Box::new(GpuStepper::new(ctx.clone(), sys, st, o).unwrap())
+        };
+        let cp = stop_and_resume(&params(EVERYTHING), &make);
+        assert_ne!(cp.snapshot.frame, 0);
+    }
+}
+
+/// Stops the run of `p` on the f64 reference at its first observation
+/// and returns the folder.
+fn stopped(p: &Params) -> tempfile::TempDir {
+    let sys = System::new(p.clone()).unwrap();
+    let st = study::start_state(&sys);
+    let dir = tempfile::tempdir().unwrap();
+    let flag = Arc::new(AtomicBool::new(true));
+    let o = RunOptions {
+        interrupt: Some(flag),
+        ..opts(dir.path())
+    };
+    let r = study::run(&sys, cpu64(&sys, &st).as_mut(), &o).unwrap();
+    assert_eq!(r.status, Status::Interrupted);
+    dir
+}
+
+fn resume_error(p: &Params, dir: &Path, make: &Make) -> String {
+    let sys = System::new(p.clone()).unwrap();
+    let st = study::start_state(&sys);
+    let o = RunOptions {
+        resume: true,
+        ..opts(dir)
+    };
+    match study::run(&sys, make(&sys, &st).as_mut(), &o) {
+        Ok(_) => panic!("resumed what it should have refused"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn a_checkpoint_of_another_config_or_backend_is_refused() {
+    let p = params("");
+    let dir = stopped(&p);
+    let before = std::fs::read(dir.path().join("timeseries.csv")).unwrap();
+
+    let mut faster = p.clone();
+    faster.v = 0.3;
+    let e = resume_error(&faster, dir.path(), &cpu64);
+    assert!(
+        e.contains("another config") && e.contains("v: 0.2 → 0.3"),
+        "{e}"
+    );
+    assert!(e.contains("--overwrite"), "{e}");
+
+    let e = resume_error(&p, dir.path(), &cpu32);
+    assert!(
+        e.contains("was written on cpu (f64 reference)") && e.contains("cpu (f32 reference)"),
+        "{e}"
+    );
+    // Refusals leave the run as it was: it still resumes.
+    assert_eq!(
+        std::fs::read(dir.path().join("timeseries.csv")).unwrap(),
+        before
+    );
+    let sys = System::new(p.clone()).unwrap();
+    let st = study::start_state(&sys);
+    let o = RunOptions {
+        resume: true,
+        ..opts(dir.path())
+    };
+    let r = study::run(&sys, cpu64(&sys, &st).as_mut(), &o).unwrap();
+    assert_eq!(r.status, Status::Completed);
+}
+
+#[test]
+fn a_damaged_or_missing_checkpoint_or_a_cut_file_is_named() {
+    let p = params("");
+    let dir = stopped(&p);
+    let cut = dir.path().join("timeseries.csv");
+    let text = std::fs::read(&cut).unwrap();
+    std::fs::write(&cut, &text[..text.len() / 2]).unwrap();
+    let e = resume_error(&p, dir.path(), &cpu64);
+    assert!(
+        e.contains("timeseries.csv") && e.contains("bytes long"),
+        "{e}"
+    );
+
+    std::fs::write(checkpoint::path(dir.path()), b"not cbor").unwrap();
+    let e = resume_error(&p, dir.path(), &cpu64);
+    assert!(
+        e.contains("checkpoint.cbor") && e.contains("cannot be read"),
+        "{e}"
+    );
+
+    std::fs::remove_file(checkpoint::path(dir.path())).unwrap();
+    let e = resume_error(&p, dir.path(), &cpu64);
+    assert!(e.contains("nothing to resume"), "{e}");
+
+    let empty = tempfile::tempdir().unwrap();
+    let e = resume_error(&p, empty.path(), &cpu64);
+    assert!(e.contains("holds no run to resume"), "{e}");
+}
+
+/// `run` killed (SIGKILL, no chance to clean up) after a checkpoint, then
+/// the same command with `--resume`: the files of a run never stopped.
+#[test]
+fn the_command_resumes_a_killed_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    let run = |out: &Path, more: &[&str]| {
+        let mut c = common::bin();
+        c.args(["run", "configs/default.toml", "--backend", "cpu", "-q"])
+            .args(["--set", "run.distance=60", "--out", out.to_str().unwrap()])
+            .args(more);
+        c
+    };
+    let o = run(&whole, &[]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let mut child = run(&parts, &["--checkpoint-every", "0.2"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let cp = checkpoint::path(&parts);
+    let t0 = std::time::Instant::now();
+    while !cp.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before its first checkpoint"
+        );
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "no checkpoint after 2 minutes"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(summary(&parts)["status"], "running");
+
+    let o = run(&parts, &["--resume"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let same =
+        |f: &str| std::fs::read(whole.join(f)).unwrap() == std::fs::read(parts.join(f)).unwrap();
+    assert!(
+        same("timeseries.csv"),
+        "timeseries.csv differs after the resume"
+    );
+    assert_eq!(summary(&whole), summary(&parts));
+    assert!(!cp.exists());
+
+    // Nothing left to resume, and settings that make no sense, by name.
+    let o = run(&parts, &["--resume"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("nothing to resume"),
+        "{e}"
+    );
+    let o = run(&parts, &["--checkpoint-every", "-1"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("--checkpoint-every -1"),
+        "{e}"
+    );
+    let o = run(&parts, &["--resume", "--overwrite"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("cannot be used with"),
+        "{e}"
+    );
+}
