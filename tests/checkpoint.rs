@@ -384,3 +384,85 @@ fn the_command_resumes_a_killed_run() {
         "{e}"
     );
 }
+
+/// A sweep whose run_0002 was stopped half way (and whose run_0003 was
+/// stopped on another backend): `sweep --resume` goes on from run_0002's
+/// checkpoint — a row from before the stop, marked, is still there —
+/// and starts run_0003 again.
+#[test]
+fn a_resumed_sweep_goes_on_from_a_runs_checkpoint() {
+    use slidefric_gpu::study::sweep::SweepPlan;
+    use slidefric_gpu::study::sweep_exec::{run_sweep, Executor, SweepOptions};
+    let plan = SweepPlan::from_text(common::TINY_SWEEP, "test", &[], None).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    let so = |out: &Path, resume: bool| SweepOptions {
+        out: out.to_path_buf(),
+        executor: Executor::Cpu { threads: 1 },
+        batch: true,
+        resume,
+        overwrite: false,
+        shard: (1, 1),
+        interrupt: None,
+        progress: study::Progress::Quiet,
+    };
+    run_sweep(&plan, &so(&whole, false)).unwrap();
+    run_sweep(&plan, &so(&parts, false)).unwrap();
+    let stop = |k: usize, make: &Make| {
+        let spec = &plan.runs[k];
+        let (cfg, p) = spec.config.as_ref().unwrap();
+        let sys = System::new(p.clone()).unwrap();
+        let st = study::start_state(&sys);
+        let flag = Arc::new(AtomicBool::new(false));
+        let mut s = StopAt {
+            inner: make(&sys, &st),
+            flag: flag.clone(),
+            left: (p.steps / p.sample_every as u64) as usize / 2,
+        };
+        let dir = parts.join("runs").join(&spec.id);
+        let o = RunOptions {
+            config: Some(cfg.clone()),
+            overwrite: true,
+            interrupt: Some(flag),
+            ..opts(&dir)
+        };
+        assert_eq!(
+            study::run(&sys, &mut s, &o).unwrap().status,
+            Status::Interrupted
+        );
+        // Mark the second sample row (t → 9…), which a resume keeps and a
+        // run started again writes anew.
+        let ts = dir.join("timeseries.csv");
+        let text = std::fs::read_to_string(&ts).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        assert!(lines[2].starts_with('0'), "{}", lines[2]);
+        lines[2].replace_range(0..1, "9");
+        std::fs::write(&ts, lines.join("\n") + "\n").unwrap();
+        lines
+    };
+    let marked = stop(2, &cpu64);
+    stop(3, &cpu32);
+    let o = run_sweep(&plan, &so(&parts, true)).unwrap();
+    assert_eq!((o.completed, o.skipped, o.failed), (2, 4, 0));
+
+    let ts = |d: &Path, id: &str| {
+        std::fs::read_to_string(d.join("runs").join(id).join("timeseries.csv")).unwrap()
+    };
+    let (a, b) = (ts(&whole, "run_0002"), ts(&parts, "run_0002"));
+    let (a, b): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
+    assert_eq!(b[2], marked[2], "run_0002 was run again instead of resumed");
+    assert_eq!(a.len(), b.len());
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(
+            i == 2 || x == y,
+            "row {i} of run_0002 differs after the resume"
+        );
+    }
+    assert_eq!(ts(&whole, "run_0003"), ts(&parts, "run_0003"));
+    for id in ["run_0002", "run_0003"] {
+        let (x, y) = (whole.join("runs").join(id), parts.join("runs").join(id));
+        assert_eq!(summary(&x)["results"], summary(&y)["results"]);
+        assert!(!checkpoint::path(&y).exists());
+    }
+    assert_eq!(common::sweep_results(&whole), common::sweep_results(&parts));
+}

@@ -353,7 +353,14 @@ pub fn run_sweep(plan: &SweepPlan, opts: &SweepOptions) -> Result<SweepOutcome> 
 /// Systems per ensemble dispatch.
 const ENSEMBLE_CHUNK: usize = 256;
 
-fn run_options(spec: &RunSpec, opts: &SweepOptions) -> Option<RunOptions> {
+/// Seconds of wall time between the checkpoints of a sweep's run on its
+/// own stepper (it keeps one when interrupted too): `sweep --resume` goes
+/// on from it. Runs of an ensemble are small and start again instead.
+pub const RUN_CHECKPOINT_EVERY: f64 = 600.0;
+
+/// The options of a run of the sweep: going on from its checkpoint
+/// (`resume`), or started again, its old files removed.
+fn run_options(spec: &RunSpec, opts: &SweepOptions, resume: bool) -> Option<RunOptions> {
     let (cfg, _) = spec.config.as_ref().ok()?;
     Some(RunOptions {
         out_dir: Some(run_dir(&opts.out, &spec.id)),
@@ -361,18 +368,19 @@ fn run_options(spec: &RunSpec, opts: &SweepOptions) -> Option<RunOptions> {
         interrupt: opts.interrupt.clone(),
         config: Some(cfg.clone()),
         keep_rows: false,
-        // The sweep decided to (re)run this run: its old files go.
-        overwrite: true,
-        // A sweep resumes by rerunning its unfinished runs.
-        checkpoint_every: None,
-        resume: false,
+        overwrite: !resume,
+        checkpoint_every: Some(RUN_CHECKPOINT_EVERY),
+        resume,
     })
 }
 
-/// One run on its own stepper; true when it completed.
+/// One run on its own stepper; true when it completed. A resumed sweep
+/// goes on from the run's checkpoint, if it kept one, and starts the run
+/// again when the checkpoint cannot be used (another backend, damaged).
 fn run_one(spec: &RunSpec, how: Make, opts: &SweepOptions) -> bool {
     let dir = run_dir(&opts.out, &spec.id);
-    let (Ok((_, params)), Some(ro)) = (&spec.config, run_options(spec, opts)) else {
+    let resume = opts.resume && super::checkpoint::path(&dir).exists();
+    let (Ok((_, params)), Some(ro)) = (&spec.config, run_options(spec, opts, resume)) else {
         let e = spec.config.as_ref().err().cloned().unwrap_or_default();
         write_failed(&dir, spec, &e);
         return false;
@@ -392,7 +400,20 @@ fn run_one(spec: &RunSpec, how: Make, opts: &SweepOptions) -> bool {
             return false;
         }
     };
-    let Ok(o) = run(&sys, stepper.as_mut(), &ro) else {
+    let outcome = match run(&sys, stepper.as_mut(), &ro) {
+        Err(e @ Error::Checkpoint { .. }) if resume => {
+            eprintln!("{}: {e}; the sweep runs it again from its start", spec.id);
+            let again = RunOptions {
+                resume: false,
+                overwrite: true,
+                ..ro.clone()
+            };
+            how.stepper(&sys, &start_state(&sys))
+                .and_then(|mut s| run(&sys, s.as_mut(), &again))
+        }
+        o => o,
+    };
+    let Ok(o) = outcome else {
         return false;
     };
     let _ = plot_run(&dir);
@@ -425,7 +446,10 @@ fn run_ensemble(
             Err(e) => Err(Error::Gpu(e.clone())),
         })
         .collect::<Result<_>>()?;
-    let ropts: Vec<RunOptions> = specs.iter().filter_map(|r| run_options(r, opts)).collect();
+    let ropts: Vec<RunOptions> = specs
+        .iter()
+        .filter_map(|r| run_options(r, opts, false))
+        .collect();
     let states: Vec<_> = systems.iter().map(start_state).collect();
     let refs: Vec<&System> = systems.iter().collect();
     let mut ens = Ensemble::new(ctx.clone(), &refs, &states)?;
