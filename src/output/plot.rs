@@ -287,51 +287,34 @@ pub fn plot_mu_v(
 ) -> Result<()> {
     check_points(stem, "µ(v)", points, true)?;
     let x_range = log_range(points.iter().map(|p| p.x));
-    let line = fit.map(|f| {
-        let curve = log_samples(x_range)
-            .map(|v| (v, f.mu0 + f.a_minus_b * (v / f.v0).ln()))
-            .collect::<Vec<_>>();
-        let legend = format!(
-            "fit ± se band: µ0 + (a − b) ln(v/v0), a − b = {} ± {} (se), µ0 = {}, v0 = {}",
-            fmt_num(f.a_minus_b),
-            fmt_num(f.a_minus_b_se),
-            fmt_num(f.mu0),
-            fmt_num(f.v0)
-        );
-        (curve, legend)
-    });
-    let band = fit.map(|f| {
-        log_samples(x_range)
-            .map(|v| {
+    let (line, band) = fit
+        .map(|f| {
+            let (mut curve, mut band) = (vec![], vec![]);
+            for v in log_samples(x_range) {
                 let x = (v / f.v0).ln();
                 let (y, e) = (f.mu0 + f.a_minus_b * x, f.fit.se_at(x));
-                (v, y - e, y + e)
-            })
-            .collect::<Vec<_>>()
-    });
-    let y_range = lin_range(
-        err_extent(points).chain(
-            line.iter()
-                .flat_map(|(c, _)| c.iter().map(|p| p.1))
-                .chain(band.iter().flatten().flat_map(|b| [b.1, b.2]))
-                .filter(|y| y.is_finite()),
-        ),
+                curve.push((v, y));
+                band.push((v, y - e, y + e));
+            }
+            let legend = format!(
+                "fit ± se band: µ0 + (a − b) ln(v/v0), a − b = {} ± {} (se), µ0 = {}, v0 = {}",
+                fmt_num(f.a_minus_b),
+                fmt_num(f.a_minus_b_se),
+                fmt_num(f.mu0),
+                fmt_num(f.v0)
+            );
+            ((curve, legend), band)
+        })
+        .unzip();
+    let panel = Panel::new(
+        labels.y,
+        points,
+        "mean ± standard error",
+        line,
+        band,
+        x_range,
     );
-    let fig = ErrFigure {
-        labels,
-        panels: vec![Panel {
-            caption: None,
-            y_label: labels.y,
-            points,
-            points_label: "mean ± standard error",
-            line,
-            band,
-            x_range,
-            y_range,
-        }],
-        log_x: true,
-    };
-    save(stem, SIZE, &fig)
+    save_panel(stem, labels, panel, true)
 }
 
 /// Friction force against normal load with the Amontons fit `F = µ N + F0`,
@@ -355,52 +338,36 @@ pub fn plot_load(
         check_points(stem, "A_r(N)", area, false)?;
     }
     let x_range = lin_range(friction.iter().chain(area).map(|p| p.x));
-    let fit_line = |f: &LinearFit, legend: String| {
+    // The fitted line across the axis, its legend `what: slope = … ± …,
+    // intercept = … ± … (se)` under the names given.
+    let fit_line = |f: &LinearFit, what: &str, slope: &str, intercept: &str| {
         let curve: Vec<(f64, f64)> = [x_range.0, x_range.1]
             .iter()
             .map(|&n| (n, f.intercept + f.slope * n))
             .collect();
+        let legend = format!(
+            "{what}: {slope} = {} ± {}, {intercept} = {} ± {} (se)",
+            fmt_num(f.slope),
+            fmt_num(f.slope_se),
+            fmt_num(f.intercept),
+            fmt_num(f.intercept_se)
+        );
         (curve, legend)
     };
-    let f_line = fit.map(|a| {
-        let f = &a.friction;
-        fit_line(
-            f,
-            format!(
-                "fit F = µN + F0: µ = {} ± {}, F0 = {} ± {} (se)",
-                fmt_num(f.slope),
-                fmt_num(f.slope_se),
-                fmt_num(f.intercept),
-                fmt_num(f.intercept_se)
-            ),
-        )
-    });
-    let a_line = fit.and_then(|a| a.area.as_ref()).map(|f| {
-        fit_line(
-            f,
-            format!(
-                "linear fit: slope = {} ± {}, intercept = {} ± {} (se)",
-                fmt_num(f.slope),
-                fmt_num(f.slope_se),
-                fmt_num(f.intercept),
-                fmt_num(f.intercept_se)
-            ),
-        )
-    });
-    let panel = |caption, y_label, points, line: Option<(Vec<(f64, f64)>, String)>| {
-        let y_range = lin_range(
-            err_extent(points).chain(line.iter().flat_map(|(c, _)| c.iter().map(|p| p.1))),
-        );
-        Panel {
-            band: None,
-            caption: Some(caption),
+    let f_line = fit.map(|a| fit_line(&a.friction, "fit F = µN + F0", "µ", "F0"));
+    let a_line = fit
+        .and_then(|a| a.area.as_ref())
+        .map(|f| fit_line(f, "linear fit", "slope", "intercept"));
+    let panel = |caption, y_label, points, line| Panel {
+        caption: Some(caption),
+        ..Panel::new(
             y_label,
             points,
-            points_label: "mean ± standard error",
+            "mean ± standard error",
             line,
+            None,
             x_range,
-            y_range,
-        }
+        )
     };
     let mut panels = vec![panel("friction force", labels.y, friction, f_line)];
     let size = if area.is_empty() {
@@ -440,21 +407,20 @@ pub fn plot_mu_l0(
             ),
         )
     });
-    let fig = ErrFigure {
-        labels,
-        panels: vec![Panel {
-            caption: None,
-            y_label: labels.y,
+    let x_range = log_range(points.iter().map(|p| p.x));
+    // The y axis from the points alone: the line joins two of them.
+    let panel = Panel {
+        y_range: lin_range(err_extent(points)),
+        ..Panel::new(
+            labels.y,
             points,
-            points_label: "mean ± standard error",
+            "mean ± standard error",
             line,
-            band: None,
-            x_range: log_range(points.iter().map(|p| p.x)),
-            y_range: lin_range(err_extent(points)),
-        }],
-        log_x: true,
+            None,
+            x_range,
+        )
     };
-    save(stem, SIZE, &fig)
+    save_panel(stem, labels, panel, true)
 }
 
 /// The peak static µ after each hold of a slide–hold–slide against the hold
@@ -482,23 +448,9 @@ pub fn plot_healing(
         );
         (curve, legend)
     });
-    let y_range =
-        lin_range(err_extent(points).chain(line.iter().flat_map(|(c, _)| c.iter().map(|p| p.1))));
-    let fig = ErrFigure {
-        labels,
-        panels: vec![Panel {
-            caption: None,
-            y_label: labels.y,
-            points,
-            points_label: "peak µ of the reload after the hold",
-            line,
-            band: None,
-            x_range,
-            y_range,
-        }],
-        log_x: true,
-    };
-    save(stem, SIZE, &fig)
+    let label = "peak µ of the reload after the hold";
+    let panel = Panel::new(labels.y, points, label, line, None, x_range);
+    save_panel(stem, labels, panel, true)
 }
 
 /// A histogram of the junctions' lifetimes: `bins` of (from, to, count),
@@ -546,31 +498,22 @@ impl Figure for Histogram<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         root.fill(&WHITE).map_err(msg)?;
         let (x0, x1) = self.x_range;
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.labels.title, caption_font())
-            .margin(20)
-            .margin_right(40)
-            .x_label_area_size(60)
-            .y_label_area_size(90)
+        let mut chart = chart_builder(root, self.labels.title)
             .build_cartesian_2d((x0..x1).log_scale(), 0.0..self.y_max)
             .map_err(msg)?;
         draw_mesh(&mut chart, self.labels.x, self.labels.y, true)?;
         draw_log_ticks(root, &mut chart, &LogTicks::new(self.x_range))?;
         let color = PALETTE[0];
-        chart
-            .draw_series(
-                self.bars
-                    .iter()
-                    .map(|&(a, b, n)| Rectangle::new([(a, 0.0), (b, n)], color.mix(0.6).filled())),
-            )
-            .map_err(msg)?;
-        chart
-            .draw_series(
-                self.bars
-                    .iter()
-                    .map(|&(a, b, n)| Rectangle::new([(a, 0.0), (b, n)], color.stroke_width(1))),
-            )
-            .map_err(msg)?;
+        // The bars filled, then their outlines.
+        for style in [color.mix(0.6).filled(), color.stroke_width(1)] {
+            chart
+                .draw_series(
+                    self.bars
+                        .iter()
+                        .map(|&(a, b, n)| Rectangle::new([(a, 0.0), (b, n)], style)),
+                )
+                .map_err(msg)?;
+        }
         Ok(())
     }
 }
@@ -951,6 +894,75 @@ where
         .map_err(msg)
 }
 
+/// A chart on `area` with the plots' caption font, margins and label areas.
+fn chart_builder<'a, 'b, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+) -> ChartBuilder<'a, 'b, DB> {
+    let mut b = ChartBuilder::on(area);
+    b.caption(caption, caption_font())
+        .margin(20)
+        .margin_right(40)
+        .x_label_area_size(60)
+        .y_label_area_size(90);
+    b
+}
+
+/// A legend key: a short line in `style`.
+fn line_key(style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style)
+}
+
+type LinChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The stretches of one series as lines in `style`, with one legend entry
+/// (`label`, its key in `key`) however many there are; a lone sample as a
+/// dot filled with `dot`, if given.
+fn draw_runs<'a, DB: DrawingBackend + 'a>(
+    chart: &mut LinChart<'a, DB>,
+    runs: &[Polyline],
+    style: ShapeStyle,
+    key: ShapeStyle,
+    label: &str,
+    dot: Option<ShapeStyle>,
+) -> Result<(), String> {
+    let mut labelled = false;
+    for run in runs {
+        let anno = match dot.filter(|_| run.len() == 1) {
+            Some(fill) => chart
+                .draw_series(run.iter().map(|&p| Circle::new(p, 3, fill)))
+                .map_err(msg)?,
+            None => chart
+                .draw_series(LineSeries::new(run.iter().copied(), style))
+                .map_err(msg)?,
+        };
+        if !labelled {
+            anno.label(label).legend(line_key(key));
+            labelled = true;
+        }
+    }
+    Ok(())
+}
+
+/// The dashed line at `tc`, where data collection starts, across `y`; in
+/// the legend when `labelled`.
+fn draw_marker<'a, DB: DrawingBackend + 'a>(
+    chart: &mut LinChart<'a, DB>,
+    tc: f64,
+    (y0, y1): (f64, f64),
+    labelled: bool,
+) -> Result<(), String> {
+    let style = ShapeStyle::from(&BLACK).stroke_width(2);
+    let anno = chart
+        .draw_series(DashedLineSeries::new([(tc, y0), (tc, y1)], 10, 6, style))
+        .map_err(msg)?;
+    if labelled {
+        anno.label(format!("data collection from t = {}", fmt_num(tc)))
+            .legend(line_key(style));
+    }
+    Ok(())
+}
+
 struct MuT<'a> {
     labels: &'a Labels<'a>,
     lines: Vec<(&'a str, Vec<Polyline>)>,
@@ -962,12 +974,7 @@ struct MuT<'a> {
 impl Figure for MuT<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         root.fill(&WHITE).map_err(msg)?;
-        let mut chart = ChartBuilder::on(root)
-            .caption(self.labels.title, caption_font())
-            .margin(20)
-            .margin_right(40)
-            .x_label_area_size(60)
-            .y_label_area_size(90)
+        let mut chart = chart_builder(root, self.labels.title)
             .build_cartesian_2d(
                 self.x_range.0..self.x_range.1,
                 self.y_range.0..self.y_range.1,
@@ -976,40 +983,12 @@ impl Figure for MuT<'_> {
         draw_mesh(&mut chart, self.labels.x, self.labels.y, false)?;
         for (k, (name, runs)) in self.lines.iter().enumerate() {
             let color = PALETTE[k % PALETTE.len()];
-            let style = color.stroke_width(2);
-            // One legend entry per series, however many stretches it has.
-            let mut labelled = false;
-            for run in runs {
-                // A lone finite sample has no line to draw: mark it.
-                let anno = if run.len() == 1 {
-                    chart
-                        .draw_series(run.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                        .map_err(msg)?
-                } else {
-                    chart
-                        .draw_series(LineSeries::new(run.iter().copied(), style))
-                        .map_err(msg)?
-                };
-                if !labelled {
-                    anno.label(*name).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-                    });
-                    labelled = true;
-                }
-            }
+            let (style, key) = (color.stroke_width(2), color.stroke_width(3));
+            // A lone finite sample has no line to draw: mark it.
+            draw_runs(&mut chart, runs, style, key, name, Some(color.filled()))?;
         }
         if let Some(tc) = self.marker {
-            let style = ShapeStyle::from(&BLACK).stroke_width(2);
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(tc, self.y_range.0), (tc, self.y_range.1)],
-                    10,
-                    6,
-                    style,
-                ))
-                .map_err(msg)?
-                .label(format!("data collection from t = {}", fmt_num(tc)))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            draw_marker(&mut chart, tc, self.y_range, true)?;
         }
         draw_legend(&mut chart)
     }
@@ -1088,55 +1067,17 @@ impl Figure for MuTPanels<'_> {
                             .draw_series(LineSeries::new(steps, BLACK.stroke_width(3)))
                             .map_err(msg)?
                             .label("µ_d of each window (work per distance)")
-                            .legend(|(x, y)| {
-                                PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(3))
-                            });
+                            .legend(line_key(BLACK.stroke_width(3)));
                     }
                 }
             }
-            let mut labelled = false;
-            for run in raw {
-                let a = chart
-                    .draw_series(LineSeries::new(
-                        run.iter().copied(),
-                        raw_color.stroke_width(1),
-                    ))
-                    .map_err(msg)?;
-                if !labelled {
-                    a.label("samples").legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], raw_color.stroke_width(2))
-                    });
-                    labelled = true;
-                }
-            }
-            let dark = PALETTE[0];
-            let mut labelled = false;
-            for run in smooth {
-                let a = chart
-                    .draw_series(LineSeries::new(run.iter().copied(), dark.stroke_width(2)))
-                    .map_err(msg)?;
-                if !labelled {
-                    a.label(format!("running mean of {} samples", self.smooth))
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 24, y)], dark.stroke_width(3))
-                        });
-                    labelled = true;
-                }
-            }
+            let (thin, key) = (raw_color.stroke_width(1), raw_color.stroke_width(2));
+            draw_runs(&mut chart, raw, thin, key, "samples", None)?;
+            let (dark, key) = (PALETTE[0].stroke_width(2), PALETTE[0].stroke_width(3));
+            let label = format!("running mean of {} samples", self.smooth);
+            draw_runs(&mut chart, smooth, dark, key, &label, None)?;
             if let Some(tc) = self.marker {
-                let style = ShapeStyle::from(&BLACK).stroke_width(2);
-                let a = chart
-                    .draw_series(DashedLineSeries::new(
-                        [(tc, y_range.0), (tc, y_range.1)],
-                        10,
-                        6,
-                        style,
-                    ))
-                    .map_err(msg)?;
-                if k == 0 {
-                    a.label(format!("data collection from t = {}", fmt_num(tc)))
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
-                }
+                draw_marker(&mut chart, tc, *y_range, k == 0)?;
             }
             draw_legend(&mut chart)?;
         }
@@ -1158,11 +1099,56 @@ struct Panel<'a> {
     y_range: (f64, f64),
 }
 
+impl<'a> Panel<'a> {
+    /// A panel without a caption whose y range holds the points with their
+    /// error bars, the curve and the band.
+    fn new(
+        y_label: &'a str,
+        points: &'a [ErrPoint],
+        points_label: &'a str,
+        line: Option<(Vec<(f64, f64)>, String)>,
+        band: Option<Vec<(f64, f64, f64)>>,
+        x_range: (f64, f64),
+    ) -> Self {
+        let y_range = lin_range(
+            err_extent(points).chain(
+                line.iter()
+                    .flat_map(|(c, _)| c.iter().map(|p| p.1))
+                    .chain(band.iter().flatten().flat_map(|b| [b.1, b.2])),
+            ),
+        );
+        Panel {
+            caption: None,
+            y_label,
+            points,
+            points_label,
+            line,
+            band,
+            x_range,
+            y_range,
+        }
+    }
+}
+
 /// Panels side by side under one title, on a linear or log x axis.
 struct ErrFigure<'a> {
     labels: &'a Labels<'a>,
     panels: Vec<Panel<'a>>,
     log_x: bool,
+}
+
+/// Draws one panel under the plot's title, at [`SIZE`].
+fn save_panel(stem: &Path, labels: &Labels, panel: Panel, log_x: bool) -> Result<()> {
+    let panels = vec![panel];
+    save(
+        stem,
+        SIZE,
+        &ErrFigure {
+            labels,
+            panels,
+            log_x,
+        },
+    )
 }
 
 impl Figure for ErrFigure<'_> {
@@ -1189,24 +1175,17 @@ impl Figure for ErrFigure<'_> {
             let (y0, y1) = with_legend_room(panel.y_range, entries);
             let y = y0..y1;
             let (x0, x1) = panel.x_range;
-            let builder = || {
-                let mut b = ChartBuilder::on(area);
-                b.caption(caption, caption_font())
-                    .margin(20)
-                    .margin_right(40)
-                    .x_label_area_size(60)
-                    .y_label_area_size(90);
-                b
-            };
             if self.log_x {
-                let mut chart = builder()
+                let mut chart = chart_builder(area, caption)
                     .build_cartesian_2d((x0..x1).log_scale(), y)
                     .map_err(msg)?;
                 draw_mesh(&mut chart, self.labels.x, panel.y_label, true)?;
                 draw_log_ticks(area, &mut chart, &LogTicks::new(panel.x_range))?;
                 draw_panel_data(&mut chart, panel)?;
             } else {
-                let mut chart = builder().build_cartesian_2d(x0..x1, y).map_err(msg)?;
+                let mut chart = chart_builder(area, caption)
+                    .build_cartesian_2d(x0..x1, y)
+                    .map_err(msg)?;
                 draw_mesh(&mut chart, self.labels.x, panel.y_label, false)?;
                 draw_panel_data(&mut chart, panel)?;
             }
@@ -1242,7 +1221,7 @@ where
             .draw_series(LineSeries::new(curve.iter().copied(), style))
             .map_err(msg)?
             .label(legend.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            .legend(line_key(style));
     }
     let color = PALETTE[0];
     let bar = color.stroke_width(2);
