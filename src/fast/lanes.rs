@@ -198,6 +198,38 @@ mod x86 {
         };
     }
 
+    /// The `Lanes` operations that differ between the instruction sets only
+    /// by the intrinsic's name, in each type's `impl Lanes`.
+    macro_rules! named_ops {
+        ($t:ident, $set1:ident, $loadu:ident, $storeu:ident, $sqrt:ident, $max:ident, $and:ident) => {
+            #[inline(always)]
+            unsafe fn splat(x: f32) -> Self {
+                $t(unsafe { $set1(x) })
+            }
+            #[inline(always)]
+            unsafe fn load(p: *const f32) -> Self {
+                $t(unsafe { $loadu(p) })
+            }
+            #[inline(always)]
+            unsafe fn store(self, p: *mut f32) {
+                unsafe { $storeu(p, self.0) }
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                $t(unsafe { $sqrt(self.0) })
+            }
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                // maxps gives its second operand when either is NaN.
+                $t(unsafe { $max(self.0, o.0) })
+            }
+            #[inline(always)]
+            fn and(self, mask: Self) -> Self {
+                $t(unsafe { $and(self.0, mask.0) })
+            }
+        };
+    }
+
     /// SSE2, 4 lanes: what every x86-64 CPU has.
     #[derive(Clone, Copy)]
     pub struct Sse2(__m128);
@@ -208,31 +240,15 @@ mod x86 {
     // pointer ranges are the caller's to keep valid (trait doc).
     impl Lanes for Sse2 {
         const N: usize = 4;
-        #[inline(always)]
-        unsafe fn splat(x: f32) -> Self {
-            Sse2(unsafe { _mm_set1_ps(x) })
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f32) -> Self {
-            Sse2(unsafe { _mm_loadu_ps(p) })
-        }
-        #[inline(always)]
-        unsafe fn store(self, p: *mut f32) {
-            unsafe { _mm_storeu_ps(p, self.0) }
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            Sse2(unsafe { _mm_sqrt_ps(self.0) })
-        }
-        #[inline(always)]
-        fn max(self, o: Self) -> Self {
-            // maxps gives its second operand when either is NaN.
-            Sse2(unsafe { _mm_max_ps(self.0, o.0) })
-        }
-        #[inline(always)]
-        fn and(self, mask: Self) -> Self {
-            Sse2(unsafe { _mm_and_ps(self.0, mask.0) })
-        }
+        named_ops!(
+            Sse2,
+            _mm_set1_ps,
+            _mm_loadu_ps,
+            _mm_storeu_ps,
+            _mm_sqrt_ps,
+            _mm_max_ps,
+            _mm_and_ps
+        );
         #[inline(always)]
         fn select(self, new: Self, mask: Self) -> Self {
             Sse2(unsafe { _mm_or_ps(_mm_and_ps(mask.0, new.0), _mm_andnot_ps(mask.0, self.0)) })
@@ -278,30 +294,15 @@ mod x86 {
     // SAFETY: as for Sse2.
     impl Lanes for Avx2 {
         const N: usize = 8;
-        #[inline(always)]
-        unsafe fn splat(x: f32) -> Self {
-            Avx2(unsafe { _mm256_set1_ps(x) })
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f32) -> Self {
-            Avx2(unsafe { _mm256_loadu_ps(p) })
-        }
-        #[inline(always)]
-        unsafe fn store(self, p: *mut f32) {
-            unsafe { _mm256_storeu_ps(p, self.0) }
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            Avx2(unsafe { _mm256_sqrt_ps(self.0) })
-        }
-        #[inline(always)]
-        fn max(self, o: Self) -> Self {
-            Avx2(unsafe { _mm256_max_ps(self.0, o.0) })
-        }
-        #[inline(always)]
-        fn and(self, mask: Self) -> Self {
-            Avx2(unsafe { _mm256_and_ps(self.0, mask.0) })
-        }
+        named_ops!(
+            Avx2,
+            _mm256_set1_ps,
+            _mm256_loadu_ps,
+            _mm256_storeu_ps,
+            _mm256_sqrt_ps,
+            _mm256_max_ps,
+            _mm256_and_ps
+        );
         #[inline(always)]
         fn select(self, new: Self, mask: Self) -> Self {
             Avx2(unsafe { _mm256_blendv_ps(self.0, new.0, mask.0) })
@@ -353,30 +354,15 @@ mod x86 {
     // SAFETY: as for Sse2.
     impl Lanes for Avx512 {
         const N: usize = 16;
-        #[inline(always)]
-        unsafe fn splat(x: f32) -> Self {
-            Avx512(unsafe { _mm512_set1_ps(x) })
-        }
-        #[inline(always)]
-        unsafe fn load(p: *const f32) -> Self {
-            Avx512(unsafe { _mm512_loadu_ps(p) })
-        }
-        #[inline(always)]
-        unsafe fn store(self, p: *mut f32) {
-            unsafe { _mm512_storeu_ps(p, self.0) }
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            Avx512(unsafe { _mm512_sqrt_ps(self.0) })
-        }
-        #[inline(always)]
-        fn max(self, o: Self) -> Self {
-            Avx512(unsafe { _mm512_max_ps(self.0, o.0) })
-        }
-        #[inline(always)]
-        fn and(self, mask: Self) -> Self {
-            Avx512(unsafe { _mm512_and_ps(self.0, mask.0) })
-        }
+        named_ops!(
+            Avx512,
+            _mm512_set1_ps,
+            _mm512_loadu_ps,
+            _mm512_storeu_ps,
+            _mm512_sqrt_ps,
+            _mm512_max_ps,
+            _mm512_and_ps
+        );
         #[inline(always)]
         fn select(self, new: Self, mask: Self) -> Self {
             Avx512(unsafe {
