@@ -250,15 +250,21 @@ fn base_contacts(x: f32, y: f32, sample: bool) -> Contacts {
         if (bi < i32(P.base_start) || bi >= i32(P.base_start + P.base_len)) {
             continue;
         }
-        let bs = base[bi];
-        let dx = (f32(j_rel) + bs.x) - x;
-        let dy = bs.y - y;
-        let c = contact_force(dx, dy, P.k_sb);
+        let d = base_offset(j_rel, bi, x, y);
+        let c = contact_force(d.x, d.y, P.k_sb);
         if (c.on) {
             ct = add_contact(ct, c.f, c.ext, sample);
         }
     }
     return ct;
+}
+
+// The offset (dx, dy) from a sphere at (x, y) to base sphere bi, j_rel
+// from the frame's origin (MODEL §2). Mirrors base_offset in
+// src/cpu/step.rs.
+fn base_offset(j_rel: i32, bi: i32, x: f32, y: f32) -> vec2<f32> {
+    let bs = base[bi];
+    return vec2<f32>((f32(j_rel) + bs.x) - x, bs.y - y);
 }
 
 // Piston, gravity, integration and measurement terms of sphere (col, row)

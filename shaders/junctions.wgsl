@@ -66,10 +66,8 @@ fn junction_contacts(slot0: u32, sphere: u32, x: f32, y: f32, step: u32, sample:
             continue;
         }
         let j_rel = j.x - P.base_origin;
-        let bs = base[j.x];
-        let dx = (f32(j_rel) + bs.x) - x;
-        let dy = bs.y - y;
-        let sp = spring_force(dx, dy, P.k_sb, 1.0);
+        let d = base_offset(j_rel, j.x, x, y);
+        let sp = spring_force(d.x, d.y, P.k_sb, 1.0);
         let age = step - u32(j.y);
         var limit = P.break_length;
         if (P.beta > 0.0) {
@@ -96,10 +94,8 @@ fn junction_contacts(slot0: u32, sphere: u32, x: f32, y: f32, step: u32, sample:
         if (((held >> u32(m)) & 1u) != 0u || bi < i32(P.base_start) || bi >= i32(P.base_start + P.base_len)) {
             continue;
         }
-        let bs = base[bi];
-        let dx = (f32(j_rel) + bs.x) - x;
-        let dy = bs.y - y;
-        let c = contact_force(dx, dy, P.k_sb);
+        let d = base_offset(j_rel, bi, x, y);
+        let c = contact_force(d.x, d.y, P.k_sb);
         if (c.on) {
             ct = add_contact(ct, c.f, c.ext, sample);
             if (free != 0u) {

@@ -235,14 +235,21 @@ pub fn base_contacts<T: Real>(
         if b < 0 || b >= base.len() as i64 {
             continue;
         }
-        let [bdx, bz] = base[b as usize];
-        let dx = (T::of(j_rel as f64) + bdx) - x;
-        let dy = bz - y;
+        let (dx, dy) = base_offset(base, j_rel, b, x, y);
         if let Some(s) = contact_force(dx, dy, c.k_sb) {
             add_contact(&mut ct, s, c.k_sb, sample);
         }
     }
     ct
+}
+
+/// The offset (dx, dy) from a sphere at (x, y) to base sphere `b` of the
+/// table, `j_rel` from the frame's origin (MODEL §2). Mirrors base_offset
+/// in common.wgsl.
+#[inline(always)]
+fn base_offset<T: Real>(base: &[[T; 2]], j_rel: i64, b: i64, x: T, y: T) -> (T, T) {
+    let [bdx, bz] = base[b as usize];
+    ((T::of(j_rel as f64) + bdx) - x, bz - y)
 }
 
 #[inline(always)]
@@ -278,9 +285,7 @@ pub fn junction_contacts<T: Real>(
     let half = T::of(0.5);
     for slot in slots.iter_mut().filter(|s| s.b >= 0) {
         let j_rel = slot.b as i64 - base_origin;
-        let [bdx, bz] = base[slot.b as usize];
-        let dx = (T::of(j_rel as f64) + bdx) - x;
-        let dy = bz - y;
+        let (dx, dy) = base_offset(base, j_rel, slot.b as i64, x, y);
         let s = spring_force(dx, dy, c.k_sb, T::one());
         let age = step.wrapping_sub(slot.formed);
         let limit = if a.beta > T::zero() {
@@ -305,9 +310,7 @@ pub fn junction_contacts<T: Real>(
         if b < 0 || b >= base.len() as i64 || slots.iter().any(|s| s.b as i64 == b) {
             continue;
         }
-        let [bdx, bz] = base[b as usize];
-        let dx = (T::of(j_rel as f64) + bdx) - x;
-        let dy = bz - y;
+        let (dx, dy) = base_offset(base, j_rel, b, x, y);
         if let Some(s) = contact_force(dx, dy, c.k_sb) {
             add_contact(&mut ct, s, c.k_sb, sample);
             match slots.iter_mut().find(|s| s.b < 0) {
