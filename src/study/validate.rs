@@ -116,6 +116,11 @@ impl Report {
     fn figure(&self, name: &str) -> PathBuf {
         self.figures.join(name)
     }
+
+    /// Draws `series` against `x` as figures/`name`.png and .svg.
+    fn plot(&self, name: &str, labels: Labels, x: &[f64], series: &[(&str, &[f64])]) -> Result<()> {
+        plot::plot_mu_t(&self.figure(name), &labels, x, series, None)
+    }
 }
 
 /// Runs every check; writes `out/report.md` and `out/figures/*`. Returns
@@ -322,9 +327,9 @@ fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
         .iter()
         .map(|&s| climb_mu((0.5 - s).clamp(0.0, 0.5)))
         .collect();
-    plot::plot_mu_t(
-        &r.figure("geometric_sine_heavy"),
-        &Labels::new(
+    r.plot(
+        "geometric_sine_heavy",
+        Labels::new(
             "Geometric friction, sine base (period 4 l0, A = 0.05 l0), N = 2 N1",
             "shift of the bottom row s [l0] (its start in the gaps)",
             "µ = −F_x^base / N [-]",
@@ -335,7 +340,6 @@ fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
             ("derived, rigid slider at N = 2 N1", &rigid),
             ("light load: (½ − s)/√(1 − (½ − s)²)", &light),
         ],
-        None,
     )?;
     let table = if quick {
         String::new()
@@ -407,9 +411,9 @@ fn static_mu_against_load(r: &mut Report, sys: &System) -> Result<String> {
         .iter()
         .map(|&n| sim.iter().find(|p| p.0 == n).map_or(f64::NAN, |p| p.1))
         .collect();
-    plot::plot_mu_t(
-        &r.figure("geometric_sine_load"),
-        &Labels::new(
+    r.plot(
+        "geometric_sine_load",
+        Labels::new(
             "Static µ against load, sine base (period 4 l0, A = 0.05 l0)",
             &format!("normal load N [m0 l0/t0²] ({steps})"),
             "static µ [-]",
@@ -419,7 +423,6 @@ fn static_mu_against_load(r: &mut Report, sys: &System) -> Result<String> {
             ("derived (rigid slider)", &derived),
             ("simulated (first climb's peak)", &simulated),
         ],
-        None,
     )?;
     table.push_str("\n![static µ against load](figures/geometric_sine_load.png)\n\n");
     Ok(table)
@@ -478,9 +481,9 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
     let sim: Vec<f64> = o.rows.iter().map(|w| w.mu_load).collect();
     // The drop into each gap is an impact (µ up to ~10); clip the plot.
     let clipped: Vec<f64> = sim.iter().map(|m| m.clamp(-1.0, 1.0)).collect();
-    plot::plot_mu_t(
-        &r.figure("geometric_flat"),
-        &Labels::new(
+    r.plot(
+        "geometric_flat",
+        Labels::new(
             "Geometric friction, aligned flat base",
             "bottom row position ux [l0] (base spheres at integers)",
             "µ = −F_x^base / N [-]",
@@ -490,7 +493,6 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
             ("simulated (clipped to ±1)", &clipped),
             ("derived u/√(1 − u²) while climbing", &derived),
         ],
-        None,
     )?;
     // Jitter: an incommensurate base, the static µ (peak over the run).
     let jitters: &[f64] = if quick {
@@ -728,16 +730,15 @@ fn contact_area(r: &mut Report, quick: bool) -> Result<()> {
                 .map_or(f64::NAN, |p| p.1)
         })
         .collect();
-    plot::plot_mu_t(
-        &r.figure("contact_area"),
-        &Labels::new(
+    r.plot(
+        "contact_area",
+        Labels::new(
             "Junctions against load, sine base (period 4 l0, A = 0.05 l0)",
             "normal load N [m0 l0/t0²]",
             "junctions",
         ),
         &grid,
         &[("derived (rigid slider)", &derived), ("simulated", &sim)],
-        None,
     )?;
     let _ = write!(
         r.md,
@@ -758,6 +759,11 @@ fn energy(r: &mut Report, quick: bool) -> Result<()> {
         (Scheme::VelocityVerlet, "velocity-verlet", 1e-3),
         (Scheme::EulerTrapezoid, "euler-trapezoid", 0.1),
     ] {
+        let [balance_id, steady_id] = if scheme == Scheme::VelocityVerlet {
+            ["energy.balance.verlet", "energy.steady.verlet"]
+        } else {
+            ["energy.balance.thesis", "energy.steady.thesis"]
+        };
         let p = params(
             DEFAULT,
             "default",
@@ -768,11 +774,7 @@ fn energy(r: &mut Report, quick: bool) -> Result<()> {
         let o = r.run(p)?;
         let e = o.results.energy.balance_error.unwrap_or(f64::NAN);
         r.check(
-            if scheme == Scheme::VelocityVerlet {
-                "energy.balance.verlet"
-            } else {
-                "energy.balance.thesis"
-            },
+            balance_id,
             &format!("|ΔE − W_piston + D| / W_piston over a sliding run, {name}"),
             format!("{e:.2e}"),
             &format!("{tol:e}"),
@@ -800,11 +802,7 @@ fn energy(r: &mut Report, quick: bool) -> Result<()> {
         // The dissipation is booked to the scheme's order: allow its error.
         let steady_tol = 0.05 + e;
         r.check(
-            if scheme == Scheme::VelocityVerlet {
-                "energy.steady.verlet"
-            } else {
-                "energy.steady.thesis"
-            },
+            steady_id,
             &format!("steady sliding: ⟨F_piston⟩ × piston travel vs dissipated energy, {name}"),
             format!(
                 "{friction_work:.4} vs {dissipated:.4} ({:+.1} %)",
@@ -886,9 +884,9 @@ fn drift(r: &mut Report, quick: bool) -> Result<()> {
     let et_curve: Vec<f64> = (0..n)
         .map(|k| curves[1].get(k).copied().unwrap_or(f64::NAN))
         .collect();
-    plot::plot_mu_t(
-        &r.figure("drift"),
-        &Labels::new(
+    r.plot(
+        "drift",
+        Labels::new(
             "Undamped slider: energy error",
             "t [t0]",
             "(E(t) − E(0)) / max E_kin [-]",
@@ -898,7 +896,6 @@ fn drift(r: &mut Report, quick: bool) -> Result<()> {
             ("velocity Verlet", &curves[0][..n]),
             ("euler-trapezoid (thesis)", &et_curve),
         ],
-        None,
     )?;
     let _ = write!(
         r.md,
@@ -915,7 +912,10 @@ fn dt_convergence(r: &mut Report, quick: bool) -> Result<()> {
         ("run.distance=40", &[0.4, 0.2, 0.1, 0.05, 0.025])
     };
     let mut table = String::new();
-    for name in ["velocity-verlet", "euler-trapezoid"] {
+    for (name, id) in [
+        ("velocity-verlet", "convergence.dt.verlet"),
+        ("euler-trapezoid", "convergence.dt.thesis"),
+    ] {
         let mut prev: Option<(f64, f64)> = None;
         let mut converged_at = None;
         let mut pts = Vec::new();
@@ -951,11 +951,7 @@ fn dt_convergence(r: &mut Report, quick: bool) -> Result<()> {
         }
         let default_ok = converged_at.is_some_and(|s| s >= 0.1);
         r.check(
-            if name == "velocity-verlet" {
-                "convergence.dt.verlet"
-            } else {
-                "convergence.dt.thesis"
-            },
+            id,
             &format!("µ_d against dt ({name}): halving dt changes µ_d by < 1 % or < 2 combined se"),
             format!(
                 "converged at dt_safety {}",
@@ -1022,6 +1018,23 @@ fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// The table rows of a sweep.json's points: the swept value's cell and the
+/// last one from `cells(value, ε)`, µ_d ± se and ε between them.
+fn point_rows(j: &serde_json::Value, cells: impl Fn(f64, f64) -> (String, String)) -> String {
+    let mut table = String::new();
+    for p in j["points"].as_array().into_iter().flatten() {
+        let eps = num(p, &["epsilon", "mean"]);
+        let (first, last) = cells(p["values"][0].as_f64().unwrap_or(f64::NAN), eps);
+        let _ = writeln!(
+            table,
+            "| {first} | {:.4} ± {:.4} | {eps:.3} | {last} |",
+            num(p, &["mu_d", "mean"]),
+            num(p, &["mu_d", "sem"]),
+        );
+    }
+    table
+}
+
 /// §6: the thesis's studies from the shipped sweeps: µ(v) of geometric
 /// friction over three decades with ε/v, µ against load, µ_d against l0.
 fn studies(r: &mut Report) -> Result<()> {
@@ -1030,19 +1043,7 @@ fn studies(r: &mut Report) -> Result<()> {
         "sweep.replicas=3",
     ]);
     let j = sweep(r, SWEEP_VELOCITY, "sweep_mu_v", &sv, "mu_v")?;
-    let mut table = String::new();
-    let pts = j["points"].as_array().cloned().unwrap_or_default();
-    for p in &pts {
-        let v = p["values"][0].as_f64().unwrap_or(f64::NAN);
-        let eps = num(p, &["epsilon", "mean"]);
-        let _ = writeln!(
-            table,
-            "| {v:.4} | {:.4} ± {:.4} | {eps:.3} | {:.1} |",
-            num(p, &["mu_d", "mean"]),
-            num(p, &["mu_d", "sem"]),
-            eps / v
-        );
-    }
+    let table = point_rows(&j, |v, eps| (format!("{v:.4}"), format!("{:.1}", eps / v)));
     let complete = j["complete"].as_bool().unwrap_or(false);
     let ab = num(&j, &["fits", "rate_state", "a_minus_b"]);
     let ab_se = num(&j, &["fits", "rate_state", "a_minus_b_se"]);
@@ -1093,19 +1094,11 @@ fn studies(r: &mut Report) -> Result<()> {
         "every run completes (the change is reported, not bounded)",
         complete && change.is_finite(),
     );
-    let mut table = String::new();
-    for p in j["points"].as_array().into_iter().flatten() {
+    let table = point_rows(&j, |l0, eps| {
         // resolution.l0 is in metres; ε in each point's own l0.
-        let l0_mm = 1e3 * p["values"][0].as_f64().unwrap_or(f64::NAN);
-        let eps = num(p, &["epsilon", "mean"]);
-        let _ = writeln!(
-            table,
-            "| {l0_mm} | {:.4} ± {:.4} | {eps:.3} | {:.3} |",
-            num(p, &["mu_d", "mean"]),
-            num(p, &["mu_d", "sem"]),
-            eps * l0_mm
-        );
-    }
+        let l0_mm = 1e3 * l0;
+        (format!("{l0_mm}"), format!("{:.3}", eps * l0_mm))
+    });
     let _ = write!(
         r.md,
         "### µ_d against l0\n\n`configs/sweep-resolution.toml` (a 16 mm × 4 mm slider at l0 = 1, 0.5 and 0.25 mm, 2 seeds): µ_d changes by {:.1} % between the two finest l0. A finer l0 (and more seeds) needs a GPU or a night.\n\n| l0 [mm] | µ_d ± se | ε [l0] | ε [mm] |\n|---|---|---|---|\n{table}\n![µ_d against l0](figures/sweep_mu_l0.png)\n\n",
