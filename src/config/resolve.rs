@@ -269,6 +269,18 @@ impl Conv {
             None => Ok(default),
         }
     }
+
+    /// [`Conv::get`] of a value a run cannot do without: `v`, or `default`
+    /// in reduced units; missing in SI units is an error.
+    fn need(
+        &self,
+        key: &str,
+        v: Option<f64>,
+        default: f64,
+        scale: fn(&Scales) -> f64,
+    ) -> Result<f64> {
+        require(key, self.get(key, v, Some(default), scale)?, self)
+    }
 }
 
 fn require(key: &str, v: Option<f64>, conv: &Conv) -> Result<f64> {
@@ -284,6 +296,17 @@ fn require(key: &str, v: Option<f64>, conv: &Conv) -> Result<f64> {
             },
         )
     })
+}
+
+/// Neither of two keys given in SI units, where the reduced-unit default
+/// does not apply: the error names `key`, the one the message prefers.
+fn si_needs(key: &str, other: &str, allowed: &str) -> Error {
+    Error::config(
+        key,
+        "(missing)",
+        allowed,
+        format!("units = \"si\" needs {key} or {other}"),
+    )
 }
 
 fn check_range(key: &str, v: f64, lo: f64, hi: f64, lo_open: bool, why: &str) -> Result<()> {
@@ -346,14 +369,7 @@ fn material(m: &MaterialCfg, units: UnitSystem) -> Result<(f64, Option<Scales>)>
                     "reduced units need the stiffness k1 (or set units = \"si\" and give e, rho, l0, t0)",
                 )
             })?;
-            check_range(
-                "material.k1",
-                k1,
-                0.0,
-                f64::INFINITY,
-                true,
-                "the lattice stiffness must be positive",
-            )?;
+            positive("material.k1", k1, "the lattice stiffness must be positive")?;
             Ok((k1, None))
         }
         UnitSystem::Si => {
@@ -374,7 +390,7 @@ fn material(m: &MaterialCfg, units: UnitSystem) -> Result<(f64, Option<Scales>)>
                         "units = \"si\" needs e [Pa], rho [kg/m³], l0 [m] and t0 [s]",
                     )
                 })?;
-                check_range(key, v, 0.0, f64::INFINITY, true, "must be positive")?;
+                positive(key, v, "must be positive")?;
                 Ok(v)
             };
             let e = get("material.e", m.e)?;
@@ -639,11 +655,7 @@ fn springs(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Re
 /// `[piston]`: v, t_a (or a_p) (MODEL §4), against the sound speed.
 fn piston(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Result<()> {
     let pc = &cfg.piston;
-    let v = require(
-        "piston.v",
-        conv.get("piston.v", pc.v, Some(defaults::V), Scales::velocity)?,
-        conv,
-    )?;
+    let v = conv.need("piston.v", pc.v, defaults::V, Scales::velocity)?;
     positive("piston.v", v, "the piston must move forward")?;
     let (t_a_cfg, a_p_cfg) = one_of("piston.t_a", pc.t_a, "piston.a_p", pc.a_p)?;
     let t_a = match (
@@ -658,14 +670,7 @@ fn piston(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Res
             positive("piston.a_p", a, "the piston must accelerate forward")?;
             v / a
         }
-        (None, None) if conv.si() => {
-            return Err(Error::config(
-                "piston.t_a",
-                "(missing)",
-                "[0, ∞) s",
-                "units = \"si\" needs piston.t_a or piston.a_p",
-            ))
-        }
+        (None, None) if conv.si() => return Err(si_needs("piston.t_a", "piston.a_p", "[0, ∞) s")),
         (None, None) => defaults::T_A,
     };
     (p.v, p.t_a) = (v, t_a);
@@ -708,14 +713,7 @@ fn load(cfg: &Config, conv: &Conv, p: &mut Params) -> Result<()> {
             positive("load.n", n, "a normal load must press the slider down")?;
             -n / n_spheres
         }
-        (None, None) if conv.si() => {
-            return Err(Error::config(
-                "load.g",
-                "(missing)",
-                "(−∞, 0] m/s²",
-                "units = \"si\" needs load.g or load.n",
-            ))
-        }
+        (None, None) if conv.si() => return Err(si_needs("load.g", "load.n", "(−∞, 0] m/s²")),
         (None, None) => defaults::G,
     };
     let top_force = conv
@@ -1125,18 +1123,10 @@ fn slide_hold_slide(shs: &SlideHoldSlideCfg, conv: &Conv, p: &Params) -> Result<
         Scales::time,
         "a hold lasts a positive time",
     )?;
-    let slide = require(
-        "piston.slide_hold_slide.slide",
-        conv.get(
-            "piston.slide_hold_slide.slide",
-            shs.slide,
-            Some(defaults::SHS_SLIDE),
-            Scales::length,
-        )?,
-        conv,
-    )?;
+    let key = "piston.slide_hold_slide.slide";
+    let slide = conv.need(key, shs.slide, defaults::SHS_SLIDE, Scales::length)?;
     positive(
-        "piston.slide_hold_slide.slide",
+        key,
         slide,
         "the piston slides a positive distance between holds",
     )?;
@@ -1251,12 +1241,7 @@ fn run_time(cfg: &Config, conv: &Conv, p: &Params) -> Result<(f64, &'static str,
             };
             Ok((t, "run.distance", d))
         }
-        (None, None) => Err(Error::config(
-            "run.distance",
-            "(missing)",
-            "(0, ∞) m",
-            "units = \"si\" needs run.distance or run.duration",
-        )),
+        (None, None) => Err(si_needs("run.distance", "run.duration", "(0, ∞) m")),
     }
 }
 
@@ -1305,16 +1290,7 @@ fn run_length(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) ->
         Some(_) => schedule.time_at_travel(schedule.travel(t_a) + settle),
         None => t_a + settle / v,
     };
-    let window = require(
-        "run.window",
-        conv.get(
-            "run.window",
-            r.window,
-            Some(defaults::WINDOW),
-            Scales::length,
-        )?,
-        conv,
-    )?;
+    let window = conv.need("run.window", r.window, defaults::WINDOW, Scales::length)?;
     positive(
         "run.window",
         window,
