@@ -37,6 +37,14 @@ fn the_quick_report_holds_and_is_written() {
     let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
     for c in &checks {
         assert!(report.contains(c.id), "{} missing from the report", c.id);
+        // Its row of the table has the table's five cells: a | in a value
+        // (max |Δµ|) is escaped.
+        let row = report
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{}` |", c.id)))
+            .unwrap_or_else(|| panic!("no table row for {}", c.id));
+        let bars = row.replace("\\|", "").matches('|').count();
+        assert_eq!(bars, 6, "{} has {} cells: {row}", c.id, bars - 1);
     }
     for f in ["geometric_flat", "contact_area", "drift"] {
         for ext in ["png", "svg"] {

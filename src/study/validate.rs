@@ -165,14 +165,16 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
         r.checks.len(),
         if failed > 0 { "; the others FAIL" } else { "" }
     );
+    // A | inside a cell (|Δµ|) would end it: escaped.
+    let cell = |s: &str| s.replace('|', "\\|");
     for c in &r.checks {
         let _ = writeln!(
             text,
             "| `{}` | {} | {} | {} | {} |",
             c.id,
-            c.what,
-            c.obtained,
-            c.tolerance,
+            cell(&c.what),
+            cell(&c.obtained),
+            cell(&c.tolerance),
             if c.pass { "ok" } else { "**FAIL**" }
         );
     }
@@ -217,19 +219,8 @@ struct Climb {
 fn climb(o: &RunOutcome, nx: f64, v: f64) -> Climb {
     let ux: Vec<f64> = o.rows.iter().map(|w| w.x_cm - 0.5 * (nx - 1.0)).collect();
     let u: Vec<f64> = ux.iter().map(|x| x.ceil() - x).collect();
-    // At the piston's speed for three samples running: a bounce after the
-    // fall into a gap passes through v for a sample too (µ ~ 3 there).
-    let steady: Vec<bool> = o
-        .rows
-        .iter()
-        .map(|w| (w.v_cm - v).abs() < 0.1 * v)
-        .collect();
     let climbing: Vec<bool> = (0..u.len())
-        .map(|k| {
-            (0.02..0.48).contains(&u[k])
-                && k > 0
-                && steady[k - 1..(k + 2).min(u.len())].iter().all(|&s| s)
-        })
+        .map(|k| (0.02..0.48).contains(&u[k]) && at_speed(&o.rows, k, v))
         .collect();
     let mut worst: f64 = 0.0;
     let mut n = 0;
@@ -246,6 +237,17 @@ fn climb(o: &RunOutcome, nx: f64, v: f64) -> Climb {
         worst,
         n,
     }
+}
+
+/// Whether the slider moves at the piston's speed v (±10 %) at sample `k`
+/// and at both its neighbours: a bounce after the fall into a gap passes
+/// through v for a sample too (µ ~ 3 there), so one sample is not enough.
+/// The climbing checks' one test of a quasi-static climb.
+fn at_speed(rows: &[crate::observe::Row], k: usize, v: f64) -> bool {
+    k > 0
+        && rows[k - 1..(k + 2).min(rows.len())]
+            .iter()
+            .all(|w| (w.v_cm - v).abs() < 0.1 * v)
 }
 
 /// The sine base of period 4 l0 under a light load (docs/VALIDATION.md §1):
@@ -292,26 +294,17 @@ fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
     // The speed it is pushed at after settling: the piston's at the end.
     let v = schedule.velocity(o.rows.last().map_or(0.0, |w| w.t));
     let (s, mu) = first_climb(&o);
-    let mut dev: Vec<f64> = o.rows[..s.len()]
-        .iter()
-        .zip(&s)
-        .zip(&mu)
-        .filter(|((w, s), _)| (0.02..0.48).contains(*s) && (w.v_cm - v).abs() < 0.1 * v)
-        .map(|((_, &s), &m)| (m - rigid_mu(&sys, s, load)).abs())
+    let dev: Vec<f64> = (0..s.len())
+        .filter(|&k| (0.02..0.48).contains(&s[k]) && at_speed(&o.rows, k, v))
+        .map(|k| (mu[k] - rigid_mu(&sys, s[k], load)).abs())
         .collect();
-    dev.sort_by(f64::total_cmp);
-    let n = dev.len();
-    let p98 = dev
-        .get((0.98 * n as f64) as usize)
-        .copied()
-        .unwrap_or(f64::NAN);
-    let worst = dev.last().copied().unwrap_or(f64::NAN);
+    let (n, worst) = (dev.len(), dev.iter().copied().fold(0.0, f64::max));
     r.check(
         "geometric.sine_heavy.curve",
         "sine base, N = 2 N1 (the spheres at 0 carry too): µ(s) while climbing vs the rigid slider's",
-        format!("98 % of {n} samples within {p98:.2e} (max {worst:.2e})"),
-        "98 % within 5e-3",
-        n > 100 && p98 < 5e-3,
+        format!("max |Δµ| = {worst:.2e} over {n} samples"),
+        "5e-3",
+        n > 100 && worst < 5e-3,
     );
     let peak = mu.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let derived = rigid_static_mu(&sys, load);
