@@ -241,6 +241,10 @@ pub struct Snapshot {
     pub state: Vec<ParticleState>,
     /// With adhesion: the junction slots and their clock (MODEL §7).
     pub junctions: Option<(Vec<Slot>, u32)>,
+    /// cpu-fast's threads: the order of its sums, hence the last bits of
+    /// its measurements, depends on them, so a resumed run keeps them.
+    #[serde(default)]
+    pub threads: Option<usize>,
 }
 
 impl Snapshot {
@@ -273,6 +277,13 @@ pub fn no_snapshot(backend: &str) -> Error {
 pub trait Stepper {
     /// Human-readable backend and device, e.g. "cpu (f64 reference)".
     fn describe(&self) -> String;
+
+    /// What a run's numbers depend on, of [`Self::describe`]: a checkpoint
+    /// goes on only on a stepper of the same identity. cpu-fast leaves out
+    /// its instruction set, which changes no bit (tests/cpu_fast.rs).
+    fn identity(&self) -> String {
+        self.describe()
+    }
 
     /// Advances `walls.len()` steps. `walls[k]` is the piston wall position
     /// x_p(t) + x_p0 at the k-th step, relative to the current frame. With

@@ -41,6 +41,9 @@ struct Case {
     /// Commands run first to set up the folder (arguments as above,
     /// separated by spaces).
     setup: &'static [&'static str],
+    /// Files (name, text) written into the case's folder after the setup,
+    /// as a damaged file would be.
+    damage: &'static [(&'static str, &'static str)],
     /// Exit status.
     code: i32,
     /// What stderr must say.
@@ -57,6 +60,7 @@ const fn case(
         args,
         files: &[],
         setup: &[],
+        damage: &[],
         code: 1,
         says,
     }
@@ -178,6 +182,13 @@ const CASES: &[Case] = &[
     case("sweep into a folder of other files", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--out", "{dir}"], &["does not write", "another --out"]),
     Case { setup: &["sweep {dir}/sweep.toml --backend cpu -q --out {dir}/s"], ..case("resume after a config change", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--out", "{dir}/s", "--resume", "--set", "material.q=0.3"], &["--resume", "runs/run_0000 ran another config", "material.q: 0.2 → 0.3", "--overwrite"]) },
     Case { code: 2, ..case("resume and overwrite at once", &["sweep", "{dir}/sweep.toml", "--resume", "--overwrite"], &["--resume", "--overwrite", "cannot be used with"]) },
+    // Checkpoints (tests/checkpoint.rs refuses a changed config, another
+    // backend and a cut file, which need a killed run).
+    case("negative checkpoint interval", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--checkpoint-every", "-1"], &["--checkpoint-every -1", "≥ 0"]),
+    case("resume of a folder that does not exist", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["{dir}/r", "holds no run to resume", "without --resume"]),
+    Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], ..case("resume of a finished run", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["checkpoint.cbor", "nothing to resume", "--overwrite"]) },
+    Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], damage: &[("r/checkpoint.cbor", "not a checkpoint\n")], ..case("resume from a damaged checkpoint", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["checkpoint.cbor", "damaged", "--overwrite instead of --resume"]) },
+    Case { code: 2, ..case("run resumed and overwritten at once", &["run", "{dir}/small.toml", "--out", "{dir}/r", "--resume", "--overwrite"], &["--resume", "--overwrite", "cannot be used with"]) },
     Case { setup: SHARDS, ..case("merge into one of its shards", &["merge", "--out", "{dir}/a", "{dir}/a", "{dir}/b"], &["{dir}/a", "never writes into its inputs"]) },
     Case { setup: SHARDS, ..case("merge into a shard's subfolder", &["merge", "--out", "{dir}/a/runs/x", "{dir}/a", "{dir}/b"], &["never writes into its inputs"]) },
     Case { setup: SHARDS, ..case("merge of one shard of two", &["merge", "--out", "{dir}/m", "{dir}/a"], &["incomplete", "2/2 not given", "--partial"]) },
@@ -263,6 +274,9 @@ fn every_kind_of_bad_input_is_refused_clearly_and_changes_nothing() {
                 c.what,
                 String::from_utf8_lossy(&o.stderr)
             );
+        }
+        for (name, text) in c.damage {
+            std::fs::write(dir.join(name), text).unwrap();
         }
         let before = snapshot(dir);
         let o = command(c.args, dir).output().unwrap();

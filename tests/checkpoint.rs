@@ -2,7 +2,7 @@
 //! way, its files then damaged as a kill between two checkpoints leaves
 //! them, and resumed with a new stepper, writes the same bytes as a run
 //! that never stopped — on the CPU reference in f64 and f32, cpu-fast on
-//! one and two threads, and both GPU kernels — with junction adhesion,
+//! one and two threads, and the GPU's three kernels — with junction adhesion,
 //! a slide–hold–slide, velocity Verlet, a trajectory and a frame that has
 //! moved. A checkpoint of another config or backend is refused by name.
 
@@ -47,6 +47,9 @@ struct StopAt {
 impl Stepper for StopAt {
     fn describe(&self) -> String {
         self.inner.describe()
+    }
+    fn identity(&self) -> String {
+        self.inner.identity()
     }
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         self.inner.advance(walls, sample)
@@ -204,21 +207,26 @@ fn cpu_fast_resumes_bit_for_bit_on_one_and_two_threads() {
 }
 
 #[test]
-fn both_gpu_kernels_resume_bit_for_bit() {
+fn every_gpu_kernel_resumes_bit_for_bit() {
     let Some(ctx) = gpu_common::gpu() else {
         return;
     };
-    for force_per_step in [false, true] {
-        let ctx = ctx.clone();
-        let make = move |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
-            let o = GpuOptions {
-                force_per_step,
-                ..Default::default()
+    // The column kernel lavapipe takes, the invocation per sphere, the
+    // dispatch per step; the plain model and everything at once.
+    for (per_sphere_loop, force_per_step) in [(false, false), (true, false), (false, true)] {
+        for extra in ["", EVERYTHING] {
+            let ctx = ctx.clone();
+            let make = move |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
+                let o = GpuOptions {
+                    force_per_step,
+                    per_sphere_loop,
+                    ..Default::default()
+                };
+                Box::new(GpuStepper::new(ctx.clone(), sys, st, o).unwrap())
             };
-            Box::new(GpuStepper::new(ctx.clone(), sys, st, o).unwrap())
-        };
-        let cp = stop_and_resume(&params(EVERYTHING), &make);
-        assert_ne!(cp.snapshot.frame, 0);
+            let cp = stop_and_resume(&params(extra), &make);
+            assert_ne!(cp.snapshot.frame, 0);
+        }
     }
 }
 
@@ -315,6 +323,137 @@ fn a_damaged_or_missing_checkpoint_or_a_cut_file_is_named() {
     assert!(e.contains("holds no run to resume"), "{e}");
 }
 
+/// A resume checks every file before it cuts any: with trajectory.xyz
+/// gone, timeseries.csv keeps the rows written after the checkpoint.
+#[test]
+fn a_missing_file_is_named_before_any_is_cut() {
+    let p = params("");
+    let dir = stopped(&p);
+    let ts = dir.path().join("timeseries.csv");
+    append(&ts, "1,2,3\n");
+    let before = std::fs::read(&ts).unwrap();
+    std::fs::remove_file(dir.path().join("trajectory.xyz")).unwrap();
+    let e = resume_error(&p, dir.path(), &cpu64);
+    assert!(
+        e.contains("trajectory.xyz") && e.contains("is missing") && e.contains("--overwrite"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(&ts).unwrap(), before);
+    // Run again without --resume: refused, naming both ways on.
+    let sys = System::new(p.clone()).unwrap();
+    let st = study::start_state(&sys);
+    let e = study::run(&sys, cpu64(&sys, &st).as_mut(), &opts(dir.path()))
+        .map(|o| o.status)
+        .expect_err("ran into a stopped run's folder")
+        .to_string();
+    assert!(e.contains("--resume") && e.contains("--overwrite"), "{e}");
+}
+
+/// A stepper whose snapshots fail (`snap`) or whose `fail_at`-th
+/// observation fails.
+struct Faulty {
+    inner: Box<dyn Stepper>,
+    snap: bool,
+    fail_at: usize,
+}
+
+impl Stepper for Faulty {
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+    fn identity(&self) -> String {
+        self.inner.identity()
+    }
+    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
+        self.inner.advance(walls, sample)
+    }
+    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
+        self.fail_at = self.fail_at.saturating_sub(1);
+        if self.fail_at == 0 {
+            return Err(slidefric_gpu::Error::Gpu("device lost (a test)".into()));
+        }
+        self.inner.observe(with_sample)
+    }
+    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
+        self.inner.read_state()
+    }
+    fn rebase(&mut self, shift: i64) -> Result<()> {
+        self.inner.rebase(shift)
+    }
+    fn frame(&self) -> i64 {
+        self.inner.frame()
+    }
+    fn f64_state(&self) -> bool {
+        self.inner.f64_state()
+    }
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        if self.snap {
+            return Err(slidefric_gpu::Error::Gpu("no room (a test)".into()));
+        }
+        self.inner.snapshot()
+    }
+    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
+        self.inner.restore(s, steps)
+    }
+}
+
+/// A checkpoint that cannot be written is a warning and the run goes on
+/// to the same results; a run that fails keeps no checkpoint (it would
+/// fail again), nor its temporary.
+#[test]
+fn a_failed_checkpoint_warns_and_a_failed_run_keeps_none() {
+    let p = params("");
+    let sys = System::new(p.clone()).unwrap();
+    let st = study::start_state(&sys);
+    let tmp = tempfile::tempdir().unwrap();
+    let (good, bad) = (tmp.path().join("good"), tmp.path().join("bad"));
+    let o = study::run(&sys, cpu64(&sys, &st).as_mut(), &opts(&good)).unwrap();
+    let mut f = Faulty {
+        inner: cpu64(&sys, &st),
+        snap: true,
+        fail_at: usize::MAX,
+    };
+    // A checkpoint after every batch.
+    let often = |d: &Path| RunOptions {
+        checkpoint_every: Some(1e-9),
+        overwrite: true,
+        ..opts(d)
+    };
+    let w = study::run(&sys, &mut f, &often(&bad)).unwrap();
+    assert_eq!(w.status, Status::Completed);
+    assert_eq!(w.results.mu_d, o.results.mu_d);
+    assert!(
+        w.warnings
+            .iter()
+            .any(|m| m.contains("checkpoint") && m.contains("no room")),
+        "{:?}",
+        w.warnings
+    );
+    assert!(
+        summary(&bad)["warnings"].to_string().contains("no room"),
+        "{}",
+        summary(&bad)
+    );
+
+    let batches = (p.steps / p.sample_every as u64) as usize;
+    let failing = tmp.path().join("failing");
+    std::fs::create_dir(&failing).unwrap();
+    std::fs::write(failing.join("checkpoint.cbor.tmp"), b"cut off").unwrap();
+    let mut f = Faulty {
+        inner: cpu64(&sys, &st),
+        snap: false,
+        fail_at: batches / 2,
+    };
+    let e = study::run(&sys, &mut f, &often(&failing));
+    assert!(e.is_err());
+    assert_eq!(summary(&failing)["status"], "failed");
+    assert!(
+        !checkpoint::path(&failing).exists(),
+        "a failed run kept its checkpoint"
+    );
+    assert!(!failing.join("checkpoint.cbor.tmp").exists());
+}
+
 /// `run` killed (SIGKILL, no chance to clean up) after a checkpoint, then
 /// the same command with `--resume`: the files of a run never stopped.
 #[test]
@@ -385,6 +524,82 @@ fn the_command_resumes_a_killed_run() {
     );
 }
 
+/// Stops the run `k` of `plan` in the sweep folder `parts` half way on
+/// `make`'s stepper, as a killed sweep would leave it, and marks its
+/// second sample row (t → 9…), which a resume keeps and a run started
+/// again writes anew; returns the rows, marked.
+fn stop_in_sweep(
+    plan: &slidefric_gpu::study::sweep::SweepPlan,
+    parts: &Path,
+    k: usize,
+    make: &Make,
+) -> Vec<String> {
+    let spec = &plan.runs[k];
+    let (cfg, p) = spec.config.as_ref().unwrap();
+    let sys = System::new(p.clone()).unwrap();
+    let st = study::start_state(&sys);
+    let flag = Arc::new(AtomicBool::new(false));
+    let mut s = StopAt {
+        inner: make(&sys, &st),
+        flag: flag.clone(),
+        left: (p.steps / p.sample_every as u64) as usize / 2,
+    };
+    let dir = parts.join("runs").join(&spec.id);
+    let o = RunOptions {
+        config: Some(cfg.clone()),
+        overwrite: true,
+        interrupt: Some(flag),
+        ..opts(&dir)
+    };
+    assert_eq!(
+        study::run(&sys, &mut s, &o).unwrap().status,
+        Status::Interrupted
+    );
+    let ts = dir.join("timeseries.csv");
+    let text = std::fs::read_to_string(&ts).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    assert!(lines[2].starts_with('0'), "{}", lines[2]);
+    lines[2].replace_range(0..1, "9");
+    std::fs::write(&ts, lines.join("\n") + "\n").unwrap();
+    lines
+}
+
+fn timeseries(sweep: &Path, id: &str) -> String {
+    std::fs::read_to_string(sweep.join("runs").join(id).join("timeseries.csv")).unwrap()
+}
+
+/// The resumed run `id` of `parts` has the rows of `whole`'s, but for the
+/// `marked` one of before its stop.
+fn assert_resumed(whole: &Path, parts: &Path, id: &str, marked: &[String]) {
+    let (a, b) = (timeseries(whole, id), timeseries(parts, id));
+    let (a, b): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
+    assert_eq!(b[2], marked[2], "{id} was run again instead of resumed");
+    assert_eq!(a.len(), b.len());
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(i == 2 || x == y, "row {i} of {id} differs after the resume");
+    }
+    let (x, y) = (whole.join("runs").join(id), parts.join("runs").join(id));
+    assert_eq!(summary(&x)["results"], summary(&y)["results"]);
+    assert!(!checkpoint::path(&y).exists());
+}
+
+fn sweep_options(
+    out: &Path,
+    executor: slidefric_gpu::study::sweep_exec::Executor,
+    resume: bool,
+) -> slidefric_gpu::study::sweep_exec::SweepOptions {
+    slidefric_gpu::study::sweep_exec::SweepOptions {
+        out: out.to_path_buf(),
+        executor,
+        batch: true,
+        resume,
+        overwrite: false,
+        shard: (1, 1),
+        interrupt: None,
+        progress: study::Progress::Quiet,
+    }
+}
+
 /// A sweep whose run_0002 was stopped half way (and whose run_0003 was
 /// stopped on another backend): `sweep --resume` goes on from run_0002's
 /// checkpoint — a row from before the stop, marked, is still there —
@@ -392,77 +607,63 @@ fn the_command_resumes_a_killed_run() {
 #[test]
 fn a_resumed_sweep_goes_on_from_a_runs_checkpoint() {
     use slidefric_gpu::study::sweep::SweepPlan;
-    use slidefric_gpu::study::sweep_exec::{run_sweep, Executor, SweepOptions};
+    use slidefric_gpu::study::sweep_exec::{run_sweep, Executor};
     let plan = SweepPlan::from_text(common::TINY_SWEEP, "test", &[], None).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
-    let so = |out: &Path, resume: bool| SweepOptions {
-        out: out.to_path_buf(),
-        executor: Executor::Cpu { threads: 1 },
-        batch: true,
-        resume,
-        overwrite: false,
-        shard: (1, 1),
-        interrupt: None,
-        progress: study::Progress::Quiet,
-    };
+    let so = |out: &Path, resume| sweep_options(out, Executor::Cpu { threads: 1 }, resume);
     run_sweep(&plan, &so(&whole, false)).unwrap();
     run_sweep(&plan, &so(&parts, false)).unwrap();
-    let stop = |k: usize, make: &Make| {
-        let spec = &plan.runs[k];
-        let (cfg, p) = spec.config.as_ref().unwrap();
-        let sys = System::new(p.clone()).unwrap();
-        let st = study::start_state(&sys);
-        let flag = Arc::new(AtomicBool::new(false));
-        let mut s = StopAt {
-            inner: make(&sys, &st),
-            flag: flag.clone(),
-            left: (p.steps / p.sample_every as u64) as usize / 2,
-        };
-        let dir = parts.join("runs").join(&spec.id);
-        let o = RunOptions {
-            config: Some(cfg.clone()),
-            overwrite: true,
-            interrupt: Some(flag),
-            ..opts(&dir)
-        };
-        assert_eq!(
-            study::run(&sys, &mut s, &o).unwrap().status,
-            Status::Interrupted
-        );
-        // Mark the second sample row (t → 9…), which a resume keeps and a
-        // run started again writes anew.
-        let ts = dir.join("timeseries.csv");
-        let text = std::fs::read_to_string(&ts).unwrap();
-        let mut lines: Vec<String> = text.lines().map(String::from).collect();
-        assert!(lines[2].starts_with('0'), "{}", lines[2]);
-        lines[2].replace_range(0..1, "9");
-        std::fs::write(&ts, lines.join("\n") + "\n").unwrap();
-        lines
-    };
-    let marked = stop(2, &cpu64);
-    stop(3, &cpu32);
+    let marked = stop_in_sweep(&plan, &parts, 2, &cpu64);
+    stop_in_sweep(&plan, &parts, 3, &cpu32);
     let o = run_sweep(&plan, &so(&parts, true)).unwrap();
     assert_eq!((o.completed, o.skipped, o.failed), (2, 4, 0));
-
-    let ts = |d: &Path, id: &str| {
-        std::fs::read_to_string(d.join("runs").join(id).join("timeseries.csv")).unwrap()
-    };
-    let (a, b) = (ts(&whole, "run_0002"), ts(&parts, "run_0002"));
-    let (a, b): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
-    assert_eq!(b[2], marked[2], "run_0002 was run again instead of resumed");
-    assert_eq!(a.len(), b.len());
-    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-        assert!(
-            i == 2 || x == y,
-            "row {i} of run_0002 differs after the resume"
-        );
-    }
-    assert_eq!(ts(&whole, "run_0003"), ts(&parts, "run_0003"));
-    for id in ["run_0002", "run_0003"] {
-        let (x, y) = (whole.join("runs").join(id), parts.join("runs").join(id));
-        assert_eq!(summary(&x)["results"], summary(&y)["results"]);
-        assert!(!checkpoint::path(&y).exists());
-    }
+    assert_resumed(&whole, &parts, "run_0002", &marked);
+    assert_eq!(
+        timeseries(&whole, "run_0003"),
+        timeseries(&parts, "run_0003")
+    );
+    let y = parts.join("runs").join("run_0003");
+    assert_eq!(
+        summary(&whole.join("runs").join("run_0003"))["results"],
+        summary(&y)["results"]
+    );
+    assert!(!checkpoint::path(&y).exists());
     assert_eq!(common::sweep_results(&whole), common::sweep_results(&parts));
+}
+
+/// A cpu-fast sweep of two runs on two cores gives each run one thread;
+/// the one run left when it resumes would get both, and so its sums
+/// another order: it goes on with the one thread it started with.
+#[test]
+fn a_resumed_cpu_fast_sweep_keeps_a_runs_threads() {
+    use slidefric_gpu::study::sweep::SweepPlan;
+    use slidefric_gpu::study::sweep_exec::{run_sweep, Executor};
+    // 1024 × 4 spheres: large enough for cpu-fast to use both cores.
+    let text = "[slider]\nx = 1024\ny = 4\n[material]\nk1 = 500.0\nq = 0.2\n\
+        [piston]\nt_a = 1.0\n[run]\ndistance = 1.5\nsettle_distance = 0.2\nwindow = 0.5\n\
+        [[sweep.param]]\nkey = \"piston.v\"\nvalues = [0.2, 0.4]\n";
+    let plan = SweepPlan::from_text(text, "test", &[], None).unwrap();
+    let fast = Executor::CpuFast {
+        runs: 2,
+        cores: 2,
+        auto: false,
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    run_sweep(&plan, &sweep_options(&whole, fast.clone(), false)).unwrap();
+    run_sweep(&plan, &sweep_options(&parts, fast.clone(), false)).unwrap();
+    let one = |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
+        let o = FastOptions {
+            threads: Some(1),
+            level: None,
+        };
+        Box::new(FastStepper::new(sys, st, o).unwrap())
+    };
+    let marked = stop_in_sweep(&plan, &parts, 1, &one);
+    let cp = Checkpoint::read(&parts.join("runs").join("run_0001")).unwrap();
+    assert_eq!(cp.snapshot.threads, Some(1));
+    let o = run_sweep(&plan, &sweep_options(&parts, fast, true)).unwrap();
+    assert_eq!((o.completed, o.skipped, o.failed), (1, 1, 0));
+    assert_resumed(&whole, &parts, "run_0001", &marked);
 }

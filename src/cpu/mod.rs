@@ -372,6 +372,7 @@ impl<T: Real> Stepper for CpuStepper<T> {
             frame: self.frame,
             state,
             junctions: (j.slots_per_sphere > 0).then(|| (j.slots.clone(), j.step)),
+            threads: None,
         })
     }
 

@@ -141,6 +141,14 @@ impl Stepper for FastStepper {
         )
     }
 
+    fn identity(&self) -> String {
+        let n = self.bands.len();
+        format!(
+            "cpu-fast (f32, {n} thread{})",
+            if n == 1 { "" } else { "s" }
+        )
+    }
+
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         let walls: Vec<f32> = walls.iter().map(|&w| w as f32).collect();
         exchange::advance(
@@ -232,6 +240,7 @@ impl Stepper for FastStepper {
             frame: self.frame,
             state: self.read_state()?,
             junctions: None,
+            threads: Some(self.bands.len()),
         })
     }
 

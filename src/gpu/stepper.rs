@@ -286,6 +286,7 @@ impl Stepper for GpuStepper {
             frame: self.frame(),
             state: self.read_state()?,
             junctions: (!slots.is_empty()).then_some((slots, step)),
+            threads: None,
         })
     }
 

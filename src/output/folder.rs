@@ -6,12 +6,15 @@
 use crate::error::{Error, Result};
 use std::path::{Component, Path, PathBuf};
 
+/// The checkpoint of a run that was stopped (study/checkpoint.rs).
+pub const CHECKPOINT_FILE: &str = "checkpoint.cbor";
+
 /// The files a run writes into its folder.
 pub const RUN_FILES: &[&str] = &[
     "summary.json",
     "timeseries.csv",
     "trajectory.xyz",
-    "checkpoint.cbor",
+    CHECKPOINT_FILE,
     "mu_t.png",
     "mu_t.svg",
 ];
@@ -102,10 +105,15 @@ pub fn prepare_run(dir: &Path, overwrite: bool) -> Result<()> {
         return create(dir);
     }
     if !overwrite {
+        let fix = if present.iter().any(|n| n == CHECKPOINT_FILE) {
+            "its run was stopped before the end: pass --resume to go on from its checkpoint, or --overwrite to start it again"
+        } else {
+            "choose another --out, or pass --overwrite to replace that run"
+        };
         return Err(Error::output(
             dir,
             format!(
-                "already holds {}: a folder's files must come from one run; choose another --out, or pass --overwrite to replace that run",
+                "already holds {}: a folder's files must come from one run; {fix}",
                 listing(&present)
             ),
         ));

@@ -55,25 +55,32 @@ impl TimeseriesWriter {
         self.w.flush().map_err(|e| Error::write(&self.path, e))
     }
 
-    /// The file's length so far (every row is flushed).
-    pub fn bytes(&self) -> Result<u64> {
-        file_len(&self.path, self.w.get_ref())
+    /// The file's length so far, its rows on the disk (each is flushed;
+    /// this syncs them, for a checkpoint that records the length).
+    pub fn synced_len(&self) -> Result<u64> {
+        synced_len(&self.path, self.w.get_ref())
     }
 }
 
-fn file_len(path: &Path, f: &File) -> Result<u64> {
+fn synced_len(path: &Path, f: &File) -> Result<u64> {
+    f.sync_data().map_err(|e| Error::write(path, e))?;
     Ok(f.metadata().map_err(|e| Error::read(path, e))?.len())
 }
 
-/// `path` opened for writing at its end after cutting it to `len` bytes;
-/// refused when it is shorter (it was changed after the checkpoint).
-fn reopen(path: &Path, len: u64) -> Result<File> {
-    use std::io::{Seek, SeekFrom};
-    let mut f = std::fs::OpenOptions::new()
-        .write(true)
-        .open(path)
-        .map_err(|e| Error::read(path, e))?;
-    let have = file_len(path, &f)?;
+/// Refuses to go on with `path` from a checkpoint that recorded it `len`
+/// bytes long when it is missing or shorter (it was changed after the
+/// run stopped). A resumed run checks every file before it cuts any.
+pub fn check_resumable(path: &Path, len: u64) -> Result<()> {
+    let have = match std::fs::metadata(path) {
+        Ok(m) => m.len(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(Error::checkpoint(
+                path,
+                "is missing, and the checkpoint goes on from it: the run cannot go on; pass --overwrite instead of --resume to start it again",
+            ))
+        }
+        Err(e) => return Err(Error::read(path, e)),
+    };
     if have < len {
         return Err(Error::checkpoint(
             path,
@@ -82,6 +89,18 @@ fn reopen(path: &Path, len: u64) -> Result<File> {
             ),
         ));
     }
+    Ok(())
+}
+
+/// `path` opened for writing at its end after cutting it to `len` bytes
+/// (checked first by [`check_resumable`]).
+fn reopen(path: &Path, len: u64) -> Result<File> {
+    use std::io::{Seek, SeekFrom};
+    check_resumable(path, len)?;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(path)
+        .map_err(|e| Error::read(path, e))?;
     f.set_len(len)
         .and_then(|()| f.seek(SeekFrom::End(0)).map(|_| ()))
         .map_err(|e| Error::write(path, e))?;
@@ -131,9 +150,10 @@ impl XyzWriter {
         Ok(Self::over(path, reopen(path, len)?, nx, base))
     }
 
-    /// The file's length so far (every frame is flushed).
-    pub fn bytes(&self) -> Result<u64> {
-        file_len(&self.path, self.w.get_ref())
+    /// The file's length so far, its frames on the disk, as
+    /// [`TimeseriesWriter::synced_len`].
+    pub fn synced_len(&self) -> Result<u64> {
+        synced_len(&self.path, self.w.get_ref())
     }
 
     fn over(path: &Path, f: File, nx: usize, base: &crate::model::Base) -> Self {
@@ -198,14 +218,56 @@ impl XyzWriter {
 /// place only when complete: the old file stays valid until then, and a
 /// failed write (disk full) leaves neither a partial file nor the temporary.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".tmp");
-    let tmp = path.with_file_name(name);
-    let written = File::create(&tmp).and_then(|mut f| f.write_all(bytes));
+    write_through_tmp(path, bytes, false)
+}
+
+/// [`write_atomic`], and on the disk when it returns: the temporary is
+/// synced before the rename and the folder after it, so that a power cut
+/// leaves the old file or the new one (a checkpoint must survive the
+/// machine that wrote it).
+pub fn write_durable(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_through_tmp(path, bytes, true)
+}
+
+fn write_through_tmp(path: &Path, bytes: &[u8], sync: bool) -> Result<()> {
+    let tmp = tmp_path(path);
+    let written = File::create(&tmp).and_then(|mut f| {
+        f.write_all(bytes)?;
+        if sync {
+            f.sync_all()?;
+        }
+        Ok(())
+    });
     if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
         let _ = std::fs::remove_file(&tmp);
         return Err(Error::write(path, e));
     }
+    if sync {
+        sync_folder(path).map_err(|e| Error::write(path, e))?;
+    }
+    Ok(())
+}
+
+/// The temporary beside `path` that [`write_atomic`] renames into place.
+pub fn tmp_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// Syncs the folder holding `path`, which makes a rename into it durable
+/// (a no-op where folders cannot be opened, as on Windows).
+fn sync_folder(path: &Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        File::open(dir)?.sync_all()?;
+    }
+    #[cfg(not(unix))]
+    let _ = path;
     Ok(())
 }
 

@@ -9,13 +9,12 @@
 use crate::config::Params;
 use crate::error::{Error, Result};
 use crate::observe::Measurements;
-use crate::output::write_atomic;
+use crate::output::write_durable;
 use crate::stepper::Snapshot;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The checkpoint's file in a run folder.
-pub const CHECKPOINT_FILE: &str = "checkpoint.cbor";
+pub use crate::output::folder::CHECKPOINT_FILE;
 
 /// The layout version; a checkpoint of another is refused.
 const FORMAT: u32 = 1;
@@ -28,8 +27,8 @@ pub struct Checkpoint {
     /// what differs when another config asks to resume it).
     pub fingerprint: String,
     pub params: serde_json::Value,
-    /// The stepper's [`crate::Stepper::describe`]: a run goes on on the
-    /// backend, precision and thread count it started on.
+    /// The stepper's [`crate::Stepper::identity`]: a run goes on on the
+    /// backend, device, precision and thread count it started on.
     pub backend: String,
     pub steps_done: u64,
     /// Wall time of the run before this checkpoint [s].
@@ -72,14 +71,14 @@ impl Checkpoint {
         }
     }
 
-    /// Writes it into `dir`, atomically (the previous checkpoint stays
-    /// valid until the new one is complete).
+    /// Writes it into `dir`, atomically and durably (the previous
+    /// checkpoint stays valid until the new one is on the disk).
     pub fn write(&self, dir: &Path) -> Result<()> {
         let path = path(dir);
         let mut bytes = Vec::new();
         ciborium::into_writer(self, &mut bytes)
             .map_err(|e| Error::output(&path, format!("cannot encode the checkpoint: {e}")))?;
-        write_atomic(&path, &bytes)
+        write_durable(&path, &bytes)
     }
 
     /// Reads the checkpoint of the run folder `dir`.
@@ -131,7 +130,7 @@ impl Checkpoint {
             return Err(Error::checkpoint(
                 &path,
                 format!(
-                    "was written on {}, and this run is on {backend}: one run's numbers come from one backend; resume with the --backend, --precision and --threads it ran with, or pass --overwrite instead of --resume to start again",
+                    "was written on {}, and this run is on {backend}: one run's numbers come from one backend; resume with the --backend, --adapter, --precision and --threads it ran with, or pass --overwrite instead of --resume to start again",
                     self.backend
                 ),
             ));

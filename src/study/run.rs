@@ -9,10 +9,10 @@ use crate::cpu::{step_particle, Coeffs};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::observe::{Measurements, Results, Row};
-use crate::output::{folder, TimeseriesWriter, XyzWriter};
+use crate::output::{self, folder, TimeseriesWriter, XyzWriter};
 use crate::stepper::{Observation, Stepper};
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
@@ -301,6 +301,8 @@ pub struct RunMachine<'a> {
     pending: Option<(u64, bool)>,
     status: Status,
     done: bool,
+    /// The run's own warnings (a checkpoint not written).
+    warnings: Vec<String>,
 }
 
 /// Where a [`RunMachine`] starts: at step 0, or at a checkpoint.
@@ -355,16 +357,42 @@ impl<'a> RunMachine<'a> {
         };
         folder::resume_run(d)?;
         let cp = Checkpoint::read(d)?;
-        let backend = stepper.describe();
-        cp.check_matches(d, p, &backend)?;
+        cp.check_matches(d, p, &stepper.identity())?;
+        // Every file is checked before any is cut.
+        let (ts_path, xyz_path) = (d.join("timeseries.csv"), d.join("trajectory.xyz"));
+        output::check_resumable(&ts_path, cp.timeseries_bytes)?;
+        if let Some(len) = cp.trajectory_bytes {
+            output::check_resumable(&xyz_path, len)?;
+        }
+        // What stops the run from here on is the checkpoint's error, so
+        // that a sweep starts the run again instead (sweep_exec::run_one).
+        Self::restored(system, opts, stepper, cp).map_err(|e| match e {
+            Error::Checkpoint { .. } => e,
+            other => Error::checkpoint(
+                checkpoint::path(d),
+                format!("the run cannot go on from it: {other}"),
+            ),
+        })
+    }
+
+    /// [`Self::resume`] once the checkpoint is known to fit: the stepper
+    /// restored and the files cut back.
+    fn restored(
+        system: &'a System,
+        opts: &'a RunOptions,
+        stepper: &mut dyn Stepper,
+        cp: Checkpoint,
+    ) -> Result<Self> {
+        let (p, d) = (
+            &system.params,
+            opts.out_dir.as_deref().unwrap_or(Path::new("")),
+        );
+        let (ts_path, xyz_path) = (d.join("timeseries.csv"), d.join("trajectory.xyz"));
         stepper.restore(&cp.snapshot, cp.steps_done)?;
-        let ts = Some(TimeseriesWriter::resume(
-            &d.join("timeseries.csv"),
-            cp.timeseries_bytes,
-        )?);
+        let ts = Some(TimeseriesWriter::resume(&ts_path, cp.timeseries_bytes)?);
         let xyz = match cp.trajectory_bytes {
             Some(len) => Some(XyzWriter::resume(
-                &d.join("trajectory.xyz"),
+                &xyz_path,
                 len,
                 p.nx as usize,
                 &system.base,
@@ -378,7 +406,7 @@ impl<'a> RunMachine<'a> {
             ts,
             xyz,
         };
-        Self::start(system, opts, backend, start)
+        Self::start(system, opts, stepper.describe(), start)
     }
 
     fn start(system: &'a System, opts: &'a RunOptions, backend: String, s: Start) -> Result<Self> {
@@ -399,6 +427,7 @@ impl<'a> RunMachine<'a> {
             pending: None,
             status: Status::Completed,
             done: false,
+            warnings: Vec::new(),
         };
         // A summary from the start: a run killed later leaves a folder that
         // says "running", with the config it ran.
@@ -420,8 +449,19 @@ impl<'a> RunMachine<'a> {
 
     /// Writes a checkpoint when one is due: every `checkpoint_every`
     /// seconds, and once when interrupted. Call it between batches, after
-    /// [`Self::complete`] and the stepper's rebase.
-    pub fn checkpoint(&mut self, stepper: &mut dyn Stepper) -> Result<()> {
+    /// [`Self::complete`] and the stepper's rebase. A checkpoint that
+    /// cannot be written (disk full) is a warning of the run, which goes
+    /// on: the previous one, if any, stays valid.
+    pub fn checkpoint(&mut self, stepper: &mut dyn Stepper) {
+        if let Err(e) = self.try_checkpoint(stepper) {
+            self.warnings.push(format!(
+                "the checkpoint at step {} was not written ({e}); the run went on, and --resume goes on from the one before, if any",
+                self.k
+            ));
+        }
+    }
+
+    fn try_checkpoint(&mut self, stepper: &mut dyn Stepper) -> Result<()> {
         let (Some(d), Some(every)) = (&self.opts.out_dir, self.opts.checkpoint_every) else {
             return Ok(());
         };
@@ -434,13 +474,13 @@ impl<'a> RunMachine<'a> {
             return Ok(());
         }
         let lens = (
-            self.ts.as_ref().map_or(Ok(0), |w| w.bytes())?,
-            self.xyz.as_ref().map(|w| w.bytes()).transpose()?,
+            self.ts.as_ref().map_or(Ok(0), |w| w.synced_len())?,
+            self.xyz.as_ref().map(|w| w.synced_len()).transpose()?,
         );
         let wall = self.wall_before + self.started.elapsed().as_secs_f64();
         let cp = Checkpoint::new(
             &self.system.params,
-            self.backend.clone(),
+            stepper.identity(),
             self.k,
             wall,
             lens,
@@ -550,6 +590,25 @@ impl<'a> RunMachine<'a> {
         Ok(shift)
     }
 
+    /// Removes the checkpoint unless the run was interrupted, and the
+    /// temporary of one whose writing was cut off.
+    fn remove_checkpoint(&self, d: &std::path::Path) -> Result<()> {
+        let cp = checkpoint::path(d);
+        let mut gone = vec![output::tmp_path(&cp)];
+        if self.status != Status::Interrupted {
+            gone.push(cp);
+        }
+        for f in gone {
+            match std::fs::remove_file(&f) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::remove(&f, e))
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
     /// Writes summary.json (also for a failed run) and returns the outcome;
     /// `failure` is the error that stopped the run, returned again (and kept
     /// over a failure to write the summary, which is then appended to it).
@@ -560,7 +619,15 @@ impl<'a> RunMachine<'a> {
         }
         let wall_time = self.wall_before + self.started.elapsed().as_secs_f64();
         let results = self.meas.results(self.system.params.v);
-        let warnings = run_warnings(&self.system.params, &results);
+        let mut warnings = run_warnings(&self.system.params, &results);
+        warnings.append(&mut self.warnings);
+        // Only an interrupted run keeps its checkpoint: a completed one has
+        // nothing to resume, a failed one would fail again (sweep --resume
+        // runs it from the start). Removed before the summary says so.
+        let removed = match &self.opts.out_dir {
+            Some(d) => self.remove_checkpoint(d),
+            None => Ok(()),
+        };
         let state = RunState {
             backend: &self.backend,
             status: self.status,
@@ -572,19 +639,7 @@ impl<'a> RunMachine<'a> {
         };
         let summary = Summary::of_run(self.system, self.opts.config.as_ref(), &state);
         let written = match &self.opts.out_dir {
-            Some(d) => summary.write(&d.join("summary.json")).and_then(|()| {
-                // A completed run has nothing to resume.
-                let cp = checkpoint::path(d);
-                match self.status {
-                    Status::Completed => match std::fs::remove_file(&cp) {
-                        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                            Err(Error::remove(&cp, e))
-                        }
-                        _ => Ok(()),
-                    },
-                    _ => Ok(()),
-                }
-            }),
+            Some(d) => removed.and_then(|()| summary.write(&d.join("summary.json"))),
             None => Ok(()),
         };
         match (failure, written) {
@@ -650,7 +705,7 @@ pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
             if let Some(shift) = m.complete(&obs, stepper.frame())? {
                 stepper.rebase(shift)?;
             }
-            m.checkpoint(stepper)?;
+            m.checkpoint(stepper);
         }
         Ok(())
     })();

@@ -9,6 +9,7 @@
 //! run only when the two match.
 
 pub use super::aggregate::{aggregate, plot_run};
+use super::checkpoint::Checkpoint;
 pub use super::merge::{merge, MergeOptions, MergeOutcome};
 use super::summary::Summary;
 use super::sweep::{PlanFile, RunSpec, SweepPlan};
@@ -305,6 +306,21 @@ enum Make<'a> {
 }
 
 impl Make<'_> {
+    /// How the run of `dir` goes on from its checkpoint: cpu-fast on the
+    /// threads it started with (its sums, hence the last bits of its
+    /// measurements, depend on them), though this sweep's share of the
+    /// cores may differ (fewer runs left).
+    fn resumed(self, dir: &Path) -> Self {
+        let threads = || Checkpoint::read(dir).ok().and_then(|c| c.snapshot.threads);
+        match self {
+            Make::Fast { auto, .. } => match threads() {
+                Some(cores) => Make::Fast { cores, auto },
+                None => self,
+            },
+            _ => self,
+        }
+    }
+
     fn stepper(self, sys: &System, st: &[crate::model::ParticleState]) -> Result<Box<dyn Stepper>> {
         Ok(match self {
             Make::Gpu(c) => Box::new(GpuStepper::new(c.clone(), sys, st, GpuOptions::default())?),
@@ -380,6 +396,7 @@ fn run_options(spec: &RunSpec, opts: &SweepOptions, resume: bool) -> Option<RunO
 fn run_one(spec: &RunSpec, how: Make, opts: &SweepOptions) -> bool {
     let dir = run_dir(&opts.out, &spec.id);
     let resume = opts.resume && super::checkpoint::path(&dir).exists();
+    let how = if resume { how.resumed(&dir) } else { how };
     let (Ok((_, params)), Some(ro)) = (&spec.config, run_options(spec, opts, resume)) else {
         let e = spec.config.as_ref().err().cloned().unwrap_or_default();
         write_failed(&dir, spec, &e);
