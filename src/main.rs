@@ -2,21 +2,22 @@
 //! loads the config and calls the library.
 
 use anyhow::{bail, Context};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Parser, Subcommand};
 use slidefric_gpu::config::{
     human_duration, resolve, Config, Params, PistonSchedule, REFERENCE_RATE,
 };
 use slidefric_gpu::cpu::CpuStepper;
-use slidefric_gpu::fast::{self, FastOptions, FastStepper, Level};
-use slidefric_gpu::gpu::{list_adapters, Api, GpuContext, GpuOptions, GpuStepper, NO_ADAPTER_HINT};
+use slidefric_gpu::fast::{FastStepper, Level};
+use slidefric_gpu::gpu::{list_adapters, GpuOptions, NO_ADAPTER_HINT};
 use slidefric_gpu::model::ParticleState;
+use slidefric_gpu::study::device::{cores, Backend, Device, Precision};
 use slidefric_gpu::study::estimate::{self, Engine};
 use slidefric_gpu::study::sweep::SweepPlan;
 use slidefric_gpu::study::sweep_exec::{
     aggregate, merge, plot_run, run_sweep, Executor, MergeOptions, SweepOptions,
 };
 use slidefric_gpu::study::{self, Progress, RunOptions, Status};
-use slidefric_gpu::{Stepper, System};
+use slidefric_gpu::System;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -41,35 +42,6 @@ const DEFAULT_CONFIG: &str = "configs/default.toml";
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
-}
-
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum, Debug)]
-enum Backend {
-    /// A hardware GPU, else the fast CPU stepper (ahead of software GPU
-    /// adapters, which it outruns); says which it took and why.
-    Auto,
-    /// The CPU reference stepper.
-    Cpu,
-    /// The fast CPU stepper (f32, SIMD, --threads), checked against the
-    /// reference; no junction adhesion.
-    CpuFast,
-    Vulkan,
-    Metal,
-    Dx12,
-    Gl,
-}
-
-impl Backend {
-    fn api(self) -> Option<Api> {
-        match self {
-            Backend::Auto => Some(Api::Any),
-            Backend::Cpu | Backend::CpuFast => None,
-            Backend::Vulkan => Some(Api::Vulkan),
-            Backend::Metal => Some(Api::Metal),
-            Backend::Dx12 => Some(Api::Dx12),
-            Backend::Gl => Some(Api::Gl),
-        }
-    }
 }
 
 #[derive(clap::Args)]
@@ -110,117 +82,27 @@ impl DeviceArgs {
     }
 }
 
-/// The device a run uses: a GPU context, the CPU reference, or the fast
-/// CPU stepper (`auto`: chosen by `--backend auto`, which falls back to the
-/// reference for what cpu-fast lacks, junction adhesion).
-enum Device {
-    Gpu(Arc<GpuContext>),
-    Cpu(Precision),
-    Fast { auto: bool },
+/// Opens the device of `d`, refusing the flags its backend would ignore.
+fn open_device(d: &DeviceArgs) -> anyhow::Result<Device> {
+    d.check()?;
+    let precision = d.precision.unwrap_or(Precision::F64);
+    Ok(Device::open(d.backend, d.adapter.as_deref(), precision)?)
 }
 
-impl Device {
-    fn open(d: &DeviceArgs) -> anyhow::Result<Self> {
-        d.check()?;
-        let precision = d.precision.unwrap_or(Precision::F64);
-        if d.backend == Backend::CpuFast {
-            return Ok(Device::Fast { auto: false });
+/// Refuses `--threads` where it would be ignored: it is for cpu-fast
+/// (with auto on a GPU it is ignored, with a notice).
+fn check_threads(dev: &Device, backend: Backend, threads: Option<usize>) -> anyhow::Result<()> {
+    match (dev, threads) {
+        (_, Some(0)) => bail!("--threads 0: a run needs at least 1 thread (e.g. --threads 2)"),
+        (Device::Fast { .. }, _) | (_, None) => Ok(()),
+        (Device::Gpu(c), Some(n)) if backend == Backend::Auto => {
+            eprintln!("backend auto: --threads {n} is for cpu-fast; the GPU {} ignores it", c.describe());
+            Ok(())
         }
-        let Some(api) = d.backend.api() else {
-            return Ok(Device::Cpu(precision));
-        };
-        let auto = d.backend == Backend::Auto && d.adapter.is_none();
-        let fast = || FastStepper::describe_level(Level::best());
-        match GpuContext::new(api, d.adapter.as_deref()) {
-            Ok(c) if auto && c.is_software() => {
-                eprintln!(
-                    "backend auto: {} is a software adapter, which the fast CPU backend outruns at every size (BENCHMARKS.md): using cpu-fast ({})",
-                    c.describe(),
-                    fast()
-                );
-                Ok(Device::Fast { auto: true })
-            }
-            Ok(c) => {
-                if auto {
-                    eprintln!("backend auto: using the hardware GPU {}", c.describe());
-                }
-                Ok(Device::Gpu(Arc::new(c)))
-            }
-            Err(e) if auto => {
-                eprintln!(
-                    "backend auto: {e}\nbackend auto: no GPU, using cpu-fast ({})",
-                    fast()
-                );
-                Ok(Device::Fast { auto: true })
-            }
-            Err(e) => Err(e.into()),
-        }
+        (_, Some(n)) => bail!(
+            "--threads {n}: only the fast CPU backend runs one slider on several threads; use --backend cpu-fast, or drop --threads"
+        ),
     }
-
-    /// Refuses `--threads` where it would be ignored: it is for cpu-fast
-    /// (with auto on a GPU it is ignored, with a notice).
-    fn check_threads(&self, backend: Backend, threads: Option<usize>) -> anyhow::Result<()> {
-        match (self, threads) {
-            (_, Some(0)) => bail!("--threads 0: a run needs at least 1 thread (e.g. --threads 2)"),
-            (Device::Fast { .. }, _) | (_, None) => Ok(()),
-            (Device::Gpu(c), Some(n)) if backend == Backend::Auto => {
-                eprintln!("backend auto: --threads {n} is for cpu-fast; the GPU {} ignores it", c.describe());
-                Ok(())
-            }
-            (_, Some(n)) => bail!(
-                "--threads {n}: only the fast CPU backend runs one slider on several threads; use --backend cpu-fast, or drop --threads"
-            ),
-        }
-    }
-
-    /// What a memory estimate is made for.
-    fn engine(&self) -> Engine {
-        match self {
-            Device::Gpu(_) => Engine::Gpu,
-            Device::Cpu(Precision::F64) => Engine::CpuF64,
-            Device::Cpu(Precision::F32) | Device::Fast { .. } => Engine::CpuF32,
-        }
-    }
-
-    fn stepper(
-        &self,
-        system: &System,
-        state: &[ParticleState],
-        opts: GpuOptions,
-        threads: Option<usize>,
-    ) -> anyhow::Result<Box<dyn Stepper>> {
-        Ok(match self {
-            Device::Gpu(c) => Box::new(GpuStepper::new(c.clone(), system, state, opts)?),
-            Device::Cpu(Precision::F64) => Box::new(CpuStepper::<f64>::new(system, state)),
-            Device::Cpu(Precision::F32) => Box::new(CpuStepper::<f32>::new(system, state)),
-            Device::Fast { auto: true } if system.params.adhesion.is_some() => {
-                eprintln!("backend auto: cpu-fast has no junction adhesion ([adhesion]): using the CPU reference f64");
-                Box::new(CpuStepper::<f64>::new(system, state))
-            }
-            Device::Fast { .. } => {
-                let p = &system.params;
-                let threads = threads.unwrap_or_else(|| fast::default_threads(p, cores()));
-                let opts = FastOptions {
-                    threads: Some(threads),
-                    level: None,
-                };
-                Box::new(FastStepper::new(system, state, opts)?)
-            }
-        })
-    }
-}
-
-/// The cores this process may use.
-fn cores() -> usize {
-    std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1)
-}
-
-#[derive(Clone, Copy, PartialEq, Eq, ValueEnum, Debug)]
-enum Precision {
-    F32,
-    F64,
 }
 
 #[derive(clap::Args)]
@@ -546,8 +428,8 @@ fn run_cmd(
         );
     }
     let out = out.unwrap_or_else(|| default_out(&path, "run"));
-    let dev = Device::open(device)?;
-    dev.check_threads(device.backend, threads)?;
+    let dev = open_device(device)?;
+    check_threads(&dev, device.backend, threads)?;
     estimate::check_memory(&params, dev.engine(), 1)?;
     let system = System::new(params)?;
     let state = study::start_state(&system);
@@ -763,7 +645,7 @@ fn bench_cmd(b: &BenchArgs) -> anyhow::Result<()> {
             );
         }
     }
-    let dev = Device::open(&b.device)?;
+    let dev = open_device(&b.device)?;
     let threads = bench_threads(&dev, b.device.backend, &b.threads)?;
     let min = std::time::Duration::from_secs_f64(seconds);
     let label = match &dev {
@@ -866,7 +748,7 @@ fn bench_threads(
     threads: &[usize],
 ) -> anyhow::Result<Vec<Option<usize>>> {
     for &t in threads {
-        dev.check_threads(backend, Some(t))?;
+        check_threads(dev, backend, Some(t))?;
     }
     if !matches!(dev, Device::Fast { .. }) {
         return Ok(vec![None]);
@@ -962,7 +844,7 @@ fn validate_cmd(quick: bool, out: &Path, backend: Backend) -> anyhow::Result<Exi
     let stepper: Option<study::validate::StepperFactory> = if backend == Backend::Cpu {
         None
     } else {
-        let device = Device::open(&DeviceArgs {
+        let device = open_device(&DeviceArgs {
             backend,
             adapter: None,
             precision: None,
@@ -1030,22 +912,10 @@ fn sweep_executor(
     in_shard: usize,
     no_batch: bool,
 ) -> anyhow::Result<Executor> {
-    let executor = match dev {
-        Device::Gpu(c) => Executor::Gpu(c),
-        Device::Cpu(Precision::F32) => bail!(
-            "--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)"
-        ),
-        Device::Cpu(Precision::F64) => Executor::Cpu {
-            threads: threads.unwrap_or_else(cores),
-        },
-        // Runs at a time: --threads, else one per core as the runs allow;
-        // each run then takes its share of the cores.
-        Device::Fast { auto } => Executor::CpuFast {
-            runs: threads.unwrap_or_else(|| cores().min(in_shard.max(1))),
-            cores: cores(),
-            auto,
-        },
-    };
+    if matches!(dev, Device::Cpu(Precision::F32)) {
+        bail!("--precision f32: sweeps on the CPU run the f64 reference; drop the flag (f32 is for run and bench)");
+    }
+    let executor = dev.executor(threads, in_shard);
     match &executor {
         Executor::Gpu(c) if threads.is_some() => bail!(
             "--threads: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so --threads does nothing there; drop it, or use --backend cpu",
@@ -1087,7 +957,7 @@ fn sweep_cmd(
         bail!("--threads 0: a sweep runs at least 1 run at a time (e.g. --threads 2)");
     }
     let out = out.unwrap_or_else(|| default_out(config, "sweep"));
-    let dev = Device::open(device)?;
+    let dev = open_device(device)?;
     let executor = sweep_executor(dev, threads, in_shard, no_batch)?;
     // The largest run, as many at a time as the executor runs.
     let (engine, concurrent) = match &executor {

@@ -3,6 +3,7 @@
 pub mod aggregate;
 pub mod bench;
 pub mod checkpoint;
+pub mod device;
 pub mod estimate;
 pub mod merge;
 mod run;
