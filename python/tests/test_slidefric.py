@@ -1,0 +1,181 @@
+"""Checks of the Python module `slidefric` against the command line.
+
+Run by tests/python.rs (which builds the module and puts it on the path),
+or by hand:
+
+    python3 python/tests/test_slidefric.py BIN OUT
+
+with BIN the slidefric-gpu binary and OUT an empty scratch folder. The
+command line is the independent side: the module must give the numbers
+and files of the same config run by `slidefric-gpu`, bit for bit.
+"""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import threading
+import _thread
+
+import numpy as np
+import slidefric as sf
+
+BIN, OUT = sys.argv[1], sys.argv[2]
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+SMALL = {
+    "slider.x": 16,
+    "slider.y": 4,
+    "run.distance": 3.0,
+    "run.settle_distance": 0.5,
+    "run.window": 0.5,
+}
+SMALL_SET = [f"--set={k}={v}" for k, v in SMALL.items()]
+DEFAULT = os.path.join(ROOT, "configs", "default.toml")
+
+
+def cli(*args):
+    r = subprocess.run([BIN, *args], capture_output=True, text=True,
+                       env={**os.environ, "NODEVICE_SELECT": "1"})
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {k: [r[k] for r in rows] for k in rows[0]}
+
+
+def same_columns(ours, path, timing=()):
+    """Every column of the module's table equals the CSV's, parsed here
+    (those of `timing` only in kind)."""
+    theirs = read_csv(path)
+    assert list(ours) == list(theirs), (list(ours), list(theirs))
+    for k, col in theirs.items():
+        if k in timing:
+            assert len(ours[k]) == len(col), k
+            continue
+        a = ours[k]
+        if isinstance(a, np.ndarray) and a.dtype == np.float64:
+            b = np.array([float(v) for v in col])
+            assert np.array_equal(a, b), k
+        elif isinstance(a, np.ndarray) and a.dtype == np.bool_:
+            assert a.tolist() == [v == "true" for v in col], k
+        else:
+            assert a == [v if v else None for v in col], k
+
+
+def folder(name):
+    return os.path.join(OUT, name)
+
+
+def test_resolve_is_the_default_config_with_overrides():
+    p = sf.resolve(set={"piston.v": 0.3})
+    q = sf.resolve(DEFAULT)
+    assert p["v"] == 0.3 and q["v"] != 0.3
+    assert sf.resolve(DEFAULT, set={"piston.v": 0.3}) == p
+    assert sf.resolve(DEFAULT, set=["piston.v=0.3"]) == p
+
+
+def test_a_run_gives_the_command_lines_numbers_bit_for_bit():
+    cli("run", DEFAULT, "--backend", "cpu", "-q", "--out", folder("cli"), *SMALL_SET)
+    r = sf.run(DEFAULT, set=SMALL, backend="cpu", out=folder("py"))
+    assert r["status"] == "completed"
+    with open(os.path.join(folder("cli"), "summary.json")) as f:
+        theirs = json.load(f)
+    for k in ["results", "params", "config_hash", "steps_done", "status"]:
+        assert r["summary"][k] == theirs[k], k
+    same_columns(r["timeseries"], os.path.join(folder("cli"), "timeseries.csv"))
+    same_columns(r["timeseries"], os.path.join(folder("py"), "timeseries.csv"))
+    assert os.path.exists(os.path.join(folder("py"), "mu_t.png"))
+    # Without out nothing is written, and the numbers are the same.
+    s = sf.run(DEFAULT, set=SMALL, backend="cpu")
+    assert s["summary"]["results"] == r["summary"]["results"]
+    # f32 is another backend, with numbers of its own that are close.
+    f = sf.run(DEFAULT, set=SMALL, backend="cpu", precision="f32")
+    mu, mu32 = r["summary"]["results"]["mu_d"]["mean"], f["summary"]["results"]["mu_d"]["mean"]
+    assert mu32 != mu and abs(mu32 - mu) < 1e-3, (mu, mu32)
+
+
+def raises(needles, **kw):
+    try:
+        sf.run(**kw)
+    except sf.SlidefricError as e:
+        for n in needles:
+            assert n in str(e), (n, str(e))
+        return
+    raise AssertionError(f"no error for {kw}")
+
+
+def test_bad_input_names_the_key_and_writes_nothing():
+    raises(["material.k1", "-5", "positive"], set={"material.k1": -5})
+    raises(["slider.wheels", "unknown field"], set={"slider.wheels": 4})
+    raises(["material.q", "NaN"], set={"material.q": float("nan")})
+    raises(["backend=\"cuda\"", "cpu-fast"], backend="cuda")
+    raises(["set:", "dict"], set=3)
+    raises(["set[\"piston.v\"]", "not a config value"], set={"piston.v": object()})
+    raises(["threads=2", "cpu-fast"], backend="cpu", threads=2)
+    raises(["precision=\"f64\"", "backend=\"cpu\""], backend="cpu-fast", precision="f64")
+    raises(["checkpoint_every=-1"], out=folder("never"), checkpoint_every=-1.0)
+    raises(["out="], resume=True)
+    raises(["config and text"], config=DEFAULT, text="[slider]")
+    raises(["nope.toml"], config=folder("nope.toml"))
+    assert not os.path.exists(folder("never"))
+    # A folder that holds a run is refused unless overwrite.
+    raises(["already holds", "overwrite"], set=SMALL, out=folder("py"))
+    sf.run(DEFAULT, set=SMALL, out=folder("py"), overwrite=True)
+
+
+def test_ctrl_c_stops_keeps_a_checkpoint_and_resume_completes_bit_for_bit():
+    long = {**SMALL, "run.distance": 120.0, "base.length": 300}  # ~2.4 s here
+    whole = sf.run(DEFAULT, set=long, backend="cpu")
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    timer.start()
+    try:
+        sf.run(DEFAULT, set=long, backend="cpu", out=folder("stopped"))
+        raise AssertionError("the run was not interrupted")
+    except KeyboardInterrupt:
+        pass
+    timer.join()
+    with open(os.path.join(folder("stopped"), "summary.json")) as f:
+        assert json.load(f)["status"] == "interrupted"
+    assert os.path.exists(os.path.join(folder("stopped"), "checkpoint.cbor"))
+    r = sf.run(DEFAULT, set=long, backend="cpu", out=folder("stopped"), resume=True)
+    assert r["status"] == "completed"
+    assert r["summary"]["results"] == whole["summary"]["results"]
+    same_columns(whole["timeseries"], os.path.join(folder("stopped"), "timeseries.csv"))
+    assert not os.path.exists(os.path.join(folder("stopped"), "checkpoint.cbor"))
+
+
+def test_a_sweep_gives_the_command_lines_table():
+    config = os.path.join(ROOT, "configs", "sweep-velocity.toml")
+    small = {**SMALL, "sweep.replicas": 1,
+             "sweep.param": [{"key": "piston.v", "values": [0.1, 0.3]}]}
+    sets = SMALL_SET + ["--set=sweep.replicas=1",
+                        "--set=sweep.param=[{key = \"piston.v\", values = [0.1, 0.3]}]"]
+    cli("sweep", config, "--backend", "cpu", "-q", "--out", folder("sweep_cli"), *sets)
+    s = sf.sweep(config, set=small, out=folder("sweep_py"))
+    assert (s["completed"], s["failed"], s["skipped"]) == (2, 0, 0)
+    same_columns(s["runs"], os.path.join(folder("sweep_cli"), "runs.csv"), timing=["wall_time_s"])
+    assert s["runs"]["mu_d_mean"].dtype == np.float64 and len(s["runs"]["mu_d_mean"]) == 2
+    assert s["runs"]["status"] == ["completed", "completed"]
+    with open(os.path.join(folder("sweep_cli"), "sweep.json")) as f:
+        theirs = json.load(f)
+    assert s["sweep"]["points"] == theirs["points"] and len(theirs["points"]) == 2
+    again = sf.sweep(config, set=small, out=folder("sweep_py"), resume=True)
+    assert (again["completed"], again["skipped"]) == (0, 2)
+    try:
+        sf.sweep(DEFAULT, out=folder("no_sweep"))
+        raise AssertionError("a run config was swept")
+    except sf.SlidefricError as e:
+        assert "no sweep" in str(e), str(e)
+
+
+if __name__ == "__main__":
+    tests = [v for k, v in sorted(globals().items()) if k.startswith("test_")]
+    for t in tests:
+        t()
+        print("ok", t.__name__)
+    print(f"{len(tests)} passed")
