@@ -959,20 +959,7 @@ fn sweep_cmd(
     let out = out.unwrap_or_else(|| default_out(config, "sweep"));
     let dev = open_device(device)?;
     let executor = sweep_executor(dev, threads, in_shard, no_batch)?;
-    // The largest run, as many at a time as the executor runs.
-    let (engine, concurrent) = match &executor {
-        Executor::Gpu(_) => (Engine::Gpu, 1),
-        Executor::Cpu { threads } => (Engine::CpuF64, (*threads).min(in_shard.max(1))),
-        Executor::CpuFast { runs, .. } => (Engine::CpuF64, (*runs).min(in_shard.max(1))),
-    };
-    if let Some(p) = plan
-        .shard(k, n)?
-        .iter()
-        .filter_map(|r| r.config.as_ref().ok().map(|(_, p)| p))
-        .max_by_key(|p| estimate::host_bytes(p, engine))
-    {
-        estimate::check_memory(p, engine, concurrent)?;
-    }
+    executor.check_memory(&plan.shard(k, n)?)?;
     let interrupt = ctrl_c_flag()?;
     let progress = progress_mode(quiet);
     if !quiet {

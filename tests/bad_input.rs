@@ -174,6 +174,7 @@ const CASES: &[Case] = &[
     case("resolution sweep in reduced units", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.param=[{key = \"resolution.l0\", values = [0.001]}]"], &["sweep.param.key", "resolution.l0", "units = \"si\""]),
     case("resolution sweep without l0", &["sweep", "{dir}/resolution.toml", "--backend", "cpu"], &["material.l0", "missing", "resolution.l0"]),
     case("a resolution at which the slider vanishes", &["sweep", "{dir}/resolution.toml", "--backend", "cpu", "--set", "material.l0=0.001", "--set", "sweep.param=[{key = \"resolution.l0\", values = [1.0]}]"], &["resolution.l0", "slider.x = 8", "0.008 spheres at this l0"]),
+    case("a sweep too large for memory", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--threads", "2", "--set", "slider.x=16384", "--set", "slider.y=16384"], &["slider.x × slider.y", "2 runs at a time", "GiB", "fewer --threads"]),
     case("a sweep of which no run resolves", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "integrator.dt=5.0"], &["no run of this sweep resolves", "integrator.dt"]),
     // Folders that hold results.
     Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], ..case("run into a folder that holds a run", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r"], &["{dir}/r", "already holds", "--overwrite"]) },

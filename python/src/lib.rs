@@ -8,7 +8,7 @@
 
 use numpy::IntoPyArray;
 use pyo3::create_exception;
-use pyo3::exceptions::PyException;
+use pyo3::exceptions::{PyException, PyKeyboardInterrupt};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use slidefric_gpu::config::{resolve, Config, Params};
@@ -17,8 +17,8 @@ use slidefric_gpu::observe::Row;
 use slidefric_gpu::study::device::{Backend, Device, Precision};
 use slidefric_gpu::study::estimate;
 use slidefric_gpu::study::sweep::SweepPlan;
-use slidefric_gpu::study::sweep_exec::{plot_run, run_sweep, SweepOptions, SweepOutcome};
-use slidefric_gpu::study::{self, Progress, RunOptions, RunOutcome};
+use slidefric_gpu::study::sweep_exec::{plot_run, run_sweep, Executor, SweepOptions, SweepOutcome};
+use slidefric_gpu::study::{self, Progress, RunOptions, RunOutcome, Status};
 use slidefric_gpu::System;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -32,8 +32,24 @@ create_exception!(
     "A config, flag, file or run that slidefric refuses; the message names the key, the value and the fix."
 );
 
+/// The library's message in this module's words: the command line's flags
+/// become the keywords that say the same (`--overwrite` → overwrite=True).
 fn error(e: impl std::fmt::Display) -> PyErr {
-    SlidefricError::new_err(e.to_string())
+    let mut m = e.to_string();
+    for (flag, keyword) in [
+        ("--overwrite", "overwrite=True"),
+        ("--resume", "resume=True"),
+        ("--out", "out"),
+        ("--threads", "threads"),
+        ("--shard", "shard"),
+        ("--adapter", "adapter"),
+        ("--set ", "set "),
+        ("--backend ", "backend="),
+        ("--precision ", "precision="),
+    ] {
+        m = m.replace(flag, keyword);
+    }
+    SlidefricError::new_err(m)
 }
 
 /// A Python value as the TOML value of a `--set key=value` override.
@@ -159,33 +175,48 @@ fn open(backend: &str, adapter: Option<&str>, precision: &str) -> PyResult<Devic
     Device::open(b, adapter, precision).map_err(error)
 }
 
+/// A count argument (`threads`, a shard's numbers): a positive int.
+fn count(key: &str, v: Option<&Bound<'_, PyAny>>) -> PyResult<Option<usize>> {
+    let Some(v) = v else {
+        return Ok(None);
+    };
+    match v.extract::<i64>() {
+        Ok(n) if n >= 1 && !v.is_instance_of::<PyBool>() => Ok(Some(n as usize)),
+        _ => Err(error(format!(
+            "{key}={v}: a whole number ≥ 1 (e.g. {key}=2)"
+        ))),
+    }
+}
+
+/// What `work` returned, and the KeyboardInterrupt that came while it ran.
+struct Watched<T> {
+    out: T,
+    interrupt: Option<PyErr>,
+}
+
 /// Runs `work` on a thread of its own while this one watches for Ctrl-C:
-/// on KeyboardInterrupt the flag is raised, the work stops at its next
-/// batch and the interrupt is raised again once it has.
+/// the first KeyboardInterrupt raises the flag, so the work stops at its
+/// next batch; later ones while it stops are swallowed. The caller raises
+/// the interrupt again if the work did stop for it.
 fn interruptible<T: Send>(
     py: Python<'_>,
     flag: Arc<AtomicBool>,
     work: impl FnOnce() -> T + Send,
-) -> PyResult<T> {
+) -> PyResult<Watched<T>> {
     std::thread::scope(|s| {
         let h = s.spawn(work);
-        let mut interrupted = None;
+        let mut interrupt = None;
         while !h.is_finished() {
-            if interrupted.is_none() {
-                if let Err(e) = py.check_signals() {
-                    flag.store(true, Ordering::Relaxed);
-                    interrupted = Some(e);
-                }
+            if let Err(e) = py.check_signals() {
+                flag.store(true, Ordering::Relaxed);
+                interrupt.get_or_insert(e);
             }
             py.detach(|| std::thread::sleep(Duration::from_millis(20)));
         }
         let out = h
             .join()
             .map_err(|_| error("the run's thread panicked (a bug: please report it)"))?;
-        match interrupted {
-            Some(e) => Err(e),
-            None => Ok(out),
-        }
+        Ok(Watched { out, interrupt })
     })
 }
 
@@ -199,9 +230,17 @@ fn columns<'py>(py: Python<'py>, rows: &[Row]) -> PyResult<Bound<'py, PyDict>> {
     table(py, csv::Reader::from_reader(bytes.as_slice()), "timeseries")
 }
 
-/// A CSV table as columns: a float64 array where every value is a number,
-/// a bool array where every one is true or false, else a list of str
-/// (empty cells as None).
+/// A CSV file as columns ([`table`]).
+fn table_file<'py>(py: Python<'py>, path: &Path) -> PyResult<Bound<'py, PyDict>> {
+    let origin = path.display().to_string();
+    let r = csv::Reader::from_path(path).map_err(|e| error(format!("{origin}: {e}")))?;
+    table(py, r, &origin)
+}
+
+/// A CSV table as columns: a float64 array where every cell is a number, a
+/// bool array where every one is true or false, and a numpy masked array
+/// of either where the others are empty (a failed run's µ_d in runs.csv);
+/// else a list of str with None for empty cells.
 fn table<'py, R: std::io::Read>(
     py: Python<'py>,
     mut r: csv::Reader<R>,
@@ -215,14 +254,44 @@ fn table<'py, R: std::io::Read>(
             c.push(v.to_string());
         }
     }
+    let masked = PyModule::import(py, "numpy.ma")?.getattr("masked_array")?;
     let d = PyDict::new(py);
     for (name, col) in header.iter().zip(cells) {
-        let numbers: Option<Vec<f64>> = col.iter().map(|v| v.parse().ok()).collect();
-        let bools: Option<Vec<bool>> = col.iter().map(|v| v.parse().ok()).collect();
-        match (numbers, bools) {
-            (Some(v), _) => d.set_item(name, v.into_pyarray(py))?,
-            (None, Some(v)) => d.set_item(name, v.into_pyarray(py))?,
-            (None, None) => {
+        let mask: Vec<bool> = col.iter().map(String::is_empty).collect();
+        let given = || col.iter().filter(|v| !v.is_empty());
+        let array: Option<Bound<'py, PyAny>> = if mask.iter().all(|&m| m) {
+            None
+        } else if let Some(v) = given()
+            .map(|v| v.parse::<f64>().ok())
+            .collect::<Option<Vec<_>>>()
+        {
+            let mut v = v.into_iter();
+            let full: Vec<f64> = mask
+                .iter()
+                .map(|&m| if m { 0.0 } else { v.next().unwrap_or(0.0) })
+                .collect();
+            Some(full.into_pyarray(py).into_any())
+        } else if let Some(v) = given()
+            .map(|v| v.parse::<bool>().ok())
+            .collect::<Option<Vec<_>>>()
+        {
+            let mut v = v.into_iter();
+            let full: Vec<bool> = mask
+                .iter()
+                .map(|&m| !m && v.next().unwrap_or(false))
+                .collect();
+            Some(full.into_pyarray(py).into_any())
+        } else {
+            None
+        };
+        match array {
+            Some(a) if mask.contains(&true) => {
+                let kw = PyDict::new(py);
+                kw.set_item("mask", mask.into_pyarray(py))?;
+                d.set_item(name, masked.call((a,), Some(&kw))?)?
+            }
+            Some(a) => d.set_item(name, a)?,
+            None => {
                 let v: Vec<Option<String>> = col
                     .into_iter()
                     .map(|v| (!v.is_empty()).then_some(v))
@@ -232,6 +301,16 @@ fn table<'py, R: std::io::Read>(
         }
     }
     Ok(d)
+}
+
+/// Gives each of `warnings` to Python's `warnings.warn`, which a notebook
+/// shows under its cell.
+fn warn(py: Python<'_>, warnings: &[String]) -> PyResult<()> {
+    let w = PyModule::import(py, "warnings")?;
+    for m in warnings {
+        w.call_method1("warn", (format!("slidefric: {m}"),))?;
+    }
+    Ok(())
 }
 
 /// The resolved parameters of a config, as a dict (reduced units).
@@ -253,21 +332,81 @@ fn resolve_config<'py>(
     to_python(py, &p)
 }
 
-/// Runs one slider and returns a dict: "status" ("completed"), "steps_done", "wall_time", "warnings", "summary" (the
-/// whole summary.json: µ_d with its error, ε, A_r, energy, …) and
-/// "timeseries" (each column of timeseries.csv as a numpy array).
+/// Where a run goes and what it keeps: `run`'s keywords after the config.
+struct Where<'a> {
+    backend: &'a str,
+    precision: Option<&'a str>,
+    adapter: Option<&'a str>,
+    threads: Option<usize>,
+    out: Option<PathBuf>,
+    overwrite: bool,
+    resume: bool,
+    checkpoint_every: Option<f64>,
+}
+
+impl Where<'_> {
+    /// Refuses what the command line refuses, in the keywords' words.
+    fn check(&self) -> PyResult<Backend> {
+        let b = parse_backend(self.backend)?;
+        if let Some(c) = self.checkpoint_every {
+            if self.out.is_none() {
+                return Err(error("checkpoint_every: a checkpoint goes into the run's folder; give out=\"…\" too, or drop checkpoint_every"));
+            }
+            if !(c.is_finite() && c >= 0.0) {
+                return Err(error(format!(
+                    "checkpoint_every={c}: seconds between checkpoints are a finite number ≥ 0 (e.g. 600; 0 keeps one only when interrupted)"
+                )));
+            }
+        }
+        if (self.resume || self.overwrite) && self.out.is_none() {
+            return Err(error(
+                "resume / overwrite: they act on a run's folder; give out=\"…\"",
+            ));
+        }
+        if self.resume && self.overwrite {
+            return Err(error(
+                "resume and overwrite: give one (resume goes on, overwrite starts again)",
+            ));
+        }
+        if self.precision == Some("f64") && b != Backend::Cpu {
+            return Err(error(format!(
+                "precision=\"f64\" with backend={:?}: only the CPU reference is f64; use backend=\"cpu\", or drop precision",
+                self.backend
+            )));
+        }
+        if let (
+            Some(n),
+            Backend::Cpu | Backend::Vulkan | Backend::Metal | Backend::Dx12 | Backend::Gl,
+        ) = (self.threads, b)
+        {
+            return Err(error(format!(
+                "threads={n}: only backend=\"cpu-fast\" (or \"auto\" when it takes cpu-fast) runs one slider on several threads; drop threads"
+            )));
+        }
+        Ok(b)
+    }
+}
+
+/// Runs one slider and returns a dict: "status" ("completed"),
+/// "steps_done", "wall_time", "warnings" (the config's and the run's, also
+/// given to `warnings.warn`), "summary" (the whole summary.json: the
+/// backend it ran on, µ_d with its error, ε, A_r, energy, …) and
+/// "timeseries" (each column of timeseries.csv as a numpy array; with out,
+/// read back from the file, so after a resume it holds the whole run).
 ///
-/// run(config=None, *, text=None, set=None, backend="cpu", precision="f64",
+/// run(config=None, *, text=None, set=None, backend="cpu", precision=None,
 ///     adapter=None, threads=None, out=None, overwrite=False, resume=False,
-///     checkpoint_every=600.0)
+///     checkpoint_every=None)
 ///
-/// backend: "cpu" (the f64 reference), "cpu-fast", "auto", "vulkan", …;
-/// out: a folder for summary.json, timeseries.csv and the plots, with a
-/// checkpoint every `checkpoint_every` seconds that `resume=True` goes on
-/// from; without it nothing is written.
+/// backend: "cpu" (the f64 reference; precision="f32" for its f32 twin),
+/// "cpu-fast", "auto", "vulkan", …; out: a folder for summary.json,
+/// timeseries.csv and the plots, with a checkpoint every checkpoint_every
+/// seconds (600 unless given) that resume=True goes on from; without it
+/// nothing is written. Ctrl-C stops the run after its current batch, keeps
+/// its files and raises KeyboardInterrupt.
 #[pyfunction]
 #[pyo3(signature = (config=None, *, text=None, set=None, backend="cpu", precision=None,
-    adapter=None, threads=None, out=None, overwrite=false, resume=false, checkpoint_every=600.0))]
+    adapter=None, threads=None, out=None, overwrite=false, resume=false, checkpoint_every=None))]
 #[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
@@ -277,95 +416,101 @@ fn run<'py>(
     backend: &str,
     precision: Option<&str>,
     adapter: Option<&str>,
-    threads: Option<usize>,
+    threads: Option<&Bound<'py, PyAny>>,
     out: Option<PathBuf>,
     overwrite: bool,
     resume: bool,
-    checkpoint_every: f64,
+    checkpoint_every: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if !(checkpoint_every.is_finite() && checkpoint_every >= 0.0) {
-        return Err(error(format!(
-            "checkpoint_every={checkpoint_every}: seconds between checkpoints are a finite number ≥ 0 (0 keeps one only when interrupted)"
-        )));
-    }
-    if (resume || overwrite) && out.is_none() {
-        return Err(error(
-            "resume / overwrite: they act on a run's folder; give out=\"…\"",
-        ));
-    }
-    if resume && overwrite {
-        return Err(error(
-            "resume and overwrite: give one (resume goes on, overwrite starts again)",
-        ));
-    }
-    if threads == Some(0) {
-        return Err(error("threads=0: a run needs at least 1 thread"));
-    }
-    let default_precision = if parse_backend(backend)? == Backend::Cpu {
-        "f64"
-    } else {
-        "f32"
+    let w = Where {
+        backend,
+        precision,
+        adapter,
+        threads: count("threads", threads)?,
+        out,
+        overwrite,
+        resume,
+        checkpoint_every,
     };
-    let precision = precision.unwrap_or(default_precision);
-    if precision == "f64" && parse_backend(backend)? != Backend::Cpu {
-        return Err(error(format!(
-            "precision=\"f64\" with backend={backend:?}: only the CPU reference is f64; use backend=\"cpu\""
-        )));
-    }
-    if threads.is_some() && parse_backend(backend)? != Backend::CpuFast {
-        return Err(error(format!(
-            "threads={}: only backend=\"cpu-fast\" runs one slider on several threads",
-            threads.unwrap_or(0)
-        )));
-    }
+    let b = w.check()?;
     let (cfg, params) = load(config, text, set)?;
-    let dev = open(backend, adapter, precision)?;
+    let mut warnings = params.warnings.clone();
+    if cfg.sweep.is_some() {
+        warnings
+            .push("this config has a [sweep] table, which run ignores; use slidefric.sweep".into());
+    }
+    let dev = open(
+        backend,
+        w.adapter,
+        precision.unwrap_or(if b == Backend::Cpu { "f64" } else { "f32" }),
+    )?;
+    if let (Some(n), Device::Gpu(c)) = (w.threads, &dev) {
+        warnings.push(format!(
+            "threads={n} is for cpu-fast; the GPU {} ignores it",
+            c.describe()
+        ));
+    }
     estimate::check_memory(&params, dev.engine(), 1).map_err(error)?;
     let flag = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {
-        out_dir: out.clone(),
+        out_dir: w.out.clone(),
         progress: Progress::Quiet,
         interrupt: Some(flag.clone()),
         config: Some(cfg),
-        keep_rows: true,
+        keep_rows: w.out.is_none(),
         overwrite,
-        checkpoint_every: out.as_ref().map(|_| checkpoint_every),
+        checkpoint_every: w.out.as_ref().map(|_| checkpoint_every.unwrap_or(600.0)),
         resume,
     };
-    let outcome = interruptible(py, flag, || -> slidefric_gpu::Result<RunOutcome> {
+    let watched = interruptible(py, flag, || -> slidefric_gpu::Result<RunOutcome> {
         let system = System::new(params)?;
         let state = study::start_state(&system);
-        let mut stepper = dev.stepper(&system, &state, GpuOptions::default(), threads)?;
-        let o = study::run(&system, stepper.as_mut(), &opts)?;
-        if let Some(d) = &opts.out_dir {
-            if let Err(e) = plot_run(d) {
-                eprintln!("warning: plots incomplete: {e}");
-            }
+        let mut stepper = dev.stepper(&system, &state, GpuOptions::default(), w.threads)?;
+        study::run(&system, stepper.as_mut(), &opts)
+    })?;
+    let outcome = watched.out.map_err(error)?;
+    if let Some(d) = &w.out {
+        if let Err(e) = plot_run(d) {
+            warnings.push(format!("plots incomplete: {e}"));
         }
-        Ok(o)
-    })?
-    .map_err(error)?;
+    }
+    warnings.extend(outcome.warnings.iter().cloned());
+    warn(py, &warnings)?;
+    if outcome.status == Status::Interrupted {
+        return Err(watched
+            .interrupt
+            .unwrap_or_else(|| PyKeyboardInterrupt::new_err("the run was interrupted")));
+    }
     let d = PyDict::new(py);
     d.set_item("status", to_python(py, &outcome.status)?)?;
     d.set_item("steps_done", outcome.steps_done)?;
     d.set_item("wall_time", outcome.wall_time)?;
-    d.set_item("warnings", outcome.warnings.clone())?;
+    d.set_item("warnings", warnings)?;
     d.set_item("summary", to_python(py, &outcome.summary)?)?;
-    d.set_item("timeseries", columns(py, &outcome.rows)?)?;
+    let ts = match &w.out {
+        Some(dir) => table_file(py, &dir.join("timeseries.csv"))?,
+        None => columns(py, &outcome.rows)?,
+    };
+    d.set_item("timeseries", ts)?;
     Ok(d)
 }
 
 /// Runs a sweep (a config with a [sweep] table) into `out` and returns a
 /// dict: "completed", "failed", "skipped" (already done, with resume),
-/// "runs" (runs.csv as columns: a numpy array where every value is a
-/// number, else a list) and "sweep" (sweep.json: the points with µ_d ± its
-/// error, the fits).
+/// "runs" (runs.csv as columns: numbers as float64 arrays, masked where a
+/// failed run has none; words as lists) and "sweep" (sweep.json: the
+/// points with µ_d ± its error, the fits).
 ///
-/// sweep(config, *, set=None, out, backend="cpu", threads=None,
+/// sweep(config, *, out, set=None, backend="cpu", threads=None,
 ///       resume=False, overwrite=False, shard=(1, 1))
+///
+/// threads: runs at a time on the CPU backends; shard=(k, n): the k-th of
+/// n parts, as `sweep --shard k/n`. Ctrl-C stops it after the current
+/// runs' batches, keeps the finished runs and raises KeyboardInterrupt;
+/// resume=True goes on.
 #[pyfunction]
 #[pyo3(signature = (config, *, out, set=None, backend="cpu", threads=None, resume=false,
-    overwrite=false, shard=(1, 1)))]
+    overwrite=false, shard=None))]
 #[allow(clippy::too_many_arguments)]
 fn sweep<'py>(
     py: Python<'py>,
@@ -373,30 +518,42 @@ fn sweep<'py>(
     out: PathBuf,
     set: Option<&Bound<'py, PyAny>>,
     backend: &str,
-    threads: Option<usize>,
+    threads: Option<&Bound<'py, PyAny>>,
     resume: bool,
     overwrite: bool,
-    shard: (usize, usize),
+    shard: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     if resume && overwrite {
         return Err(error(
             "resume and overwrite: give one (resume goes on, overwrite starts again)",
         ));
     }
-    if threads == Some(0) {
-        return Err(error("threads=0: a sweep runs at least 1 run at a time"));
-    }
-    let sets = overrides(set)?;
-    let plan = SweepPlan::load(&config, &sets).map_err(error)?;
-    let in_shard = plan.shard(shard.0, shard.1).map_err(error)?.len();
+    let threads = count("threads", threads)?;
+    let shard = match shard {
+        None => (1, 1),
+        Some(s) => s
+            .extract::<(i64, i64)>()
+            .ok()
+            .filter(|&(k, n)| k >= 1 && n >= 1)
+            .map(|(k, n)| (k as usize, n as usize))
+            .ok_or_else(|| {
+                error(format!(
+                    "shard={s}: a pair (k, n) of whole numbers with 1 ≤ k ≤ n, e.g. shard=(2, 4)"
+                ))
+            })?,
+    };
+    let plan = SweepPlan::load(&config, &overrides(set)?).map_err(error)?;
+    let runs = plan.shard(shard.0, shard.1).map_err(error)?;
     let b = parse_backend(backend)?;
-    if threads.is_some() && b.api().is_some() && b != Backend::Auto {
+    let executor = open(backend, None, if b == Backend::Cpu { "f64" } else { "f32" })?
+        .executor(threads, runs.len());
+    if let (Some(n), Executor::Gpu(c)) = (threads, &executor) {
         return Err(error(format!(
-            "threads with backend={backend:?}: a GPU sweep batches its small sliders, so threads does nothing there; drop it"
+            "threads={n}: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so threads does nothing there; drop it, or use backend=\"cpu\"",
+            c.describe()
         )));
     }
-    let precision = if b == Backend::Cpu { "f64" } else { "f32" };
-    let executor = open(backend, None, precision)?.executor(threads, in_shard);
+    executor.check_memory(&runs).map_err(error)?;
     let flag = Arc::new(AtomicBool::new(false));
     let opts = SweepOptions {
         out: out.clone(),
@@ -408,15 +565,18 @@ fn sweep<'py>(
         progress: Progress::Quiet,
         batch: true,
     };
-    let o: SweepOutcome = interruptible(py, flag, || run_sweep(&plan, &opts))?.map_err(error)?;
+    let watched = interruptible(py, flag, || run_sweep(&plan, &opts))?;
+    let o: SweepOutcome = watched.out.map_err(error)?;
+    if o.interrupted {
+        return Err(watched
+            .interrupt
+            .unwrap_or_else(|| PyKeyboardInterrupt::new_err("the sweep was interrupted")));
+    }
     let d = PyDict::new(py);
     d.set_item("completed", o.completed)?;
     d.set_item("failed", o.failed)?;
     d.set_item("skipped", o.skipped)?;
-    let runs = out.join("runs.csv");
-    let reader =
-        csv::Reader::from_path(&runs).map_err(|e| error(format!("{}: {e}", runs.display())))?;
-    d.set_item("runs", table(py, reader, &runs.display().to_string())?)?;
+    d.set_item("runs", table_file(py, &out.join("runs.csv"))?)?;
     let text = std::fs::read_to_string(out.join("sweep.json")).map_err(error)?;
     d.set_item(
         "sweep",

@@ -58,13 +58,28 @@ def same_columns(ours, path, timing=()):
             assert len(ours[k]) == len(col), k
             continue
         a = ours[k]
-        if isinstance(a, np.ndarray) and a.dtype == np.float64:
-            b = np.array([float(v) for v in col])
-            assert np.array_equal(a, b), k
+        given = [v for v in col if v]
+        if isinstance(a, np.ma.MaskedArray):
+            assert a.mask.tolist() == [not v for v in col], k
+            assert a.compressed().tolist() == [float(v) for v in given], k
+        elif isinstance(a, np.ndarray) and a.dtype == np.float64:
+            assert len(given) == len(col), k
+            assert np.array_equal(a, np.array([float(v) for v in col])), k
         elif isinstance(a, np.ndarray) and a.dtype == np.bool_:
             assert a.tolist() == [v == "true" for v in col], k
         else:
+            assert isinstance(a, list), (k, type(a))
             assert a == [v if v else None for v in col], k
+            # A list only where some cell is not a number.
+            assert not given or any(not is_number(v) for v in given), k
+
+
+def is_number(v):
+    try:
+        float(v)
+        return True
+    except ValueError:
+        return False
 
 
 def folder(name):
@@ -119,13 +134,28 @@ def test_bad_input_names_the_key_and_writes_nothing():
     raises(["threads=2", "cpu-fast"], backend="cpu", threads=2)
     raises(["precision=\"f64\"", "backend=\"cpu\""], backend="cpu-fast", precision="f64")
     raises(["checkpoint_every=-1"], out=folder("never"), checkpoint_every=-1.0)
+    raises(["checkpoint_every", "out="], checkpoint_every=5.0)
+    raises(["threads=-1", "≥ 1"], backend="cpu-fast", threads=-1)
+    raises(["threads=2.5", "≥ 1"], backend="cpu-fast", threads=2.5)
+    raises(["adapter", "no adapters"], backend="cpu", adapter="llvmpipe")
     raises(["out="], resume=True)
     raises(["config and text"], config=DEFAULT, text="[slider]")
     raises(["nope.toml"], config=folder("nope.toml"))
     assert not os.path.exists(folder("never"))
     # A folder that holds a run is refused unless overwrite.
-    raises(["already holds", "overwrite"], set=SMALL, out=folder("py"))
+    raises(["already holds", "overwrite=True"], set=SMALL, out=folder("py"))
     sf.run(DEFAULT, set=SMALL, out=folder("py"), overwrite=True)
+
+
+def test_warnings_reach_python():
+    import warnings
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        config = os.path.join(ROOT, "configs", "sweep-velocity.toml")
+        r = sf.run(config, set=SMALL)
+    said = [str(w.message) for w in caught]
+    assert any("[sweep] table" in m for m in said), said
+    assert any("[sweep] table" in m for m in r["warnings"]), r["warnings"]
 
 
 def test_ctrl_c_stops_keeps_a_checkpoint_and_resume_completes_bit_for_bit():
@@ -145,7 +175,9 @@ def test_ctrl_c_stops_keeps_a_checkpoint_and_resume_completes_bit_for_bit():
     r = sf.run(DEFAULT, set=long, backend="cpu", out=folder("stopped"), resume=True)
     assert r["status"] == "completed"
     assert r["summary"]["results"] == whole["summary"]["results"]
-    same_columns(whole["timeseries"], os.path.join(folder("stopped"), "timeseries.csv"))
+    ts = os.path.join(folder("stopped"), "timeseries.csv")
+    same_columns(whole["timeseries"], ts)
+    same_columns(r["timeseries"], ts)  # the whole run, not the rows since the checkpoint
     assert not os.path.exists(os.path.join(folder("stopped"), "checkpoint.cbor"))
 
 
@@ -166,6 +198,25 @@ def test_a_sweep_gives_the_command_lines_table():
     assert s["sweep"]["points"] == theirs["points"] and len(theirs["points"]) == 2
     again = sf.sweep(config, set=small, out=folder("sweep_py"), resume=True)
     assert (again["completed"], again["skipped"]) == (0, 2)
+    # A run that fails: its numbers are masked, never NaN.
+    bad = {**small, "sweep.param": [{"key": "integrator.dt", "values": [0.001, 5.0]}]}
+    f = sf.sweep(config, set=bad, out=folder("sweep_failed"))
+    assert (f["completed"], f["failed"]) == (1, 1)
+    mu = f["runs"]["mu_d_mean"]
+    assert isinstance(mu, np.ma.MaskedArray) and mu.mask.tolist() == [False, True]
+    assert f["runs"]["status"] == ["completed", "failed"]
+    assert "integrator.dt" in f["runs"]["error"][1] and f["runs"]["error"][0] is None
+    same_columns(f["runs"], os.path.join(folder("sweep_failed"), "runs.csv"), timing=["wall_time_s"])
+    for kw, needles in [(dict(shard="2/4"), ["shard=2/4", "(k, n)"]),
+                        (dict(shard=(3, 2)), ["shard", "3/2"]),
+                        (dict(threads=0), ["threads=0", "≥ 1"])]:
+        try:
+            sf.sweep(config, set=small, out=folder("never"), **kw)
+            raise AssertionError(f"no error for {kw}")
+        except sf.SlidefricError as e:
+            for n in needles:
+                assert n in str(e), (n, str(e))
+    assert not os.path.exists(folder("never"))
     try:
         sf.sweep(DEFAULT, out=folder("no_sweep"))
         raise AssertionError("a run config was swept")

@@ -10,6 +10,7 @@
 
 pub use super::aggregate::{aggregate, plot_run};
 use super::checkpoint::Checkpoint;
+use super::estimate::{self, Engine};
 pub use super::merge::{merge, MergeOptions, MergeOutcome};
 use super::summary::Summary;
 use super::sweep::{PlanFile, RunSpec, SweepPlan};
@@ -41,6 +42,27 @@ pub enum Executor {
     },
     /// A GPU, one run at a time.
     Gpu(Arc<GpuContext>),
+}
+
+impl Executor {
+    /// Refuses `runs` when the largest of them, as many at a time as this
+    /// executor runs, needs more memory than this machine has.
+    pub fn check_memory(&self, runs: &[&RunSpec]) -> Result<()> {
+        let n = runs.len().max(1);
+        let (engine, concurrent) = match self {
+            Executor::Gpu(_) => (Engine::Gpu, 1),
+            Executor::Cpu { threads } => (Engine::CpuF64, (*threads).min(n)),
+            Executor::CpuFast { runs, .. } => (Engine::CpuF64, (*runs).min(n)),
+        };
+        match runs
+            .iter()
+            .filter_map(|r| r.config.as_ref().ok().map(|(_, p)| p))
+            .max_by_key(|p| estimate::host_bytes(p, engine))
+        {
+            Some(p) => estimate::check_memory(p, engine, concurrent),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Options of a sweep.
