@@ -36,15 +36,29 @@ const EVERYTHING: &str = "[adhesion]\nbreak_length = 0.004\nbeta = 0.5\ntau_c = 
 
 type Make = dyn Fn(&System, &[ParticleState]) -> Box<dyn Stepper>;
 
-/// A stepper that raises the interrupt flag at its `left`-th observation,
-/// as Ctrl-C would.
-struct StopAt {
+/// A stepper that raises the interrupt flag at its `stop_at`-th
+/// observation, as Ctrl-C would, fails its `fail_at`-th, and fails its
+/// snapshots with `snap_fails`.
+struct Hooked {
     inner: Box<dyn Stepper>,
     flag: Arc<AtomicBool>,
-    left: usize,
+    stop_at: usize,
+    fail_at: usize,
+    snap_fails: bool,
 }
 
-impl Stepper for StopAt {
+/// `inner` with no hook set.
+fn hooked(inner: Box<dyn Stepper>) -> Hooked {
+    Hooked {
+        inner,
+        flag: Arc::new(AtomicBool::new(false)),
+        stop_at: usize::MAX,
+        fail_at: usize::MAX,
+        snap_fails: false,
+    }
+}
+
+impl Stepper for Hooked {
     fn describe(&self) -> String {
         self.inner.describe()
     }
@@ -55,9 +69,13 @@ impl Stepper for StopAt {
         self.inner.advance(walls, sample)
     }
     fn observe(&mut self, with_sample: bool) -> Result<Observation> {
-        self.left = self.left.saturating_sub(1);
-        if self.left == 0 {
+        self.stop_at = self.stop_at.saturating_sub(1);
+        if self.stop_at == 0 {
             self.flag.store(true, Ordering::Relaxed);
+        }
+        self.fail_at = self.fail_at.saturating_sub(1);
+        if self.fail_at == 0 {
+            return Err(slidefric_gpu::Error::Gpu("device lost (a test)".into()));
         }
         self.inner.observe(with_sample)
     }
@@ -74,6 +92,9 @@ impl Stepper for StopAt {
         self.inner.f64_state()
     }
     fn snapshot(&mut self) -> Result<Snapshot> {
+        if self.snap_fails {
+            return Err(slidefric_gpu::Error::Gpu("no room (a test)".into()));
+        }
         self.inner.snapshot()
     }
     fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
@@ -124,10 +145,10 @@ fn stop_and_resume(p: &Params, make: &Make) -> Checkpoint {
     let mut last = None;
     for (k, tenths) in [4, 3].into_iter().enumerate() {
         let flag = Arc::new(AtomicBool::new(false));
-        let mut stop = StopAt {
-            inner: make(&sys, &st),
+        let mut stop = Hooked {
             flag: flag.clone(),
-            left: batches * tenths / 10,
+            stop_at: batches * tenths / 10,
+            ..hooked(make(&sys, &st))
         };
         let o = RunOptions {
             interrupt: Some(flag),
@@ -349,54 +370,6 @@ fn a_missing_file_is_named_before_any_is_cut() {
     assert!(e.contains("--resume") && e.contains("--overwrite"), "{e}");
 }
 
-/// A stepper whose snapshots fail (`snap`) or whose `fail_at`-th
-/// observation fails.
-struct Faulty {
-    inner: Box<dyn Stepper>,
-    snap: bool,
-    fail_at: usize,
-}
-
-impl Stepper for Faulty {
-    fn describe(&self) -> String {
-        self.inner.describe()
-    }
-    fn identity(&self) -> String {
-        self.inner.identity()
-    }
-    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
-        self.inner.advance(walls, sample)
-    }
-    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
-        self.fail_at = self.fail_at.saturating_sub(1);
-        if self.fail_at == 0 {
-            return Err(slidefric_gpu::Error::Gpu("device lost (a test)".into()));
-        }
-        self.inner.observe(with_sample)
-    }
-    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
-        self.inner.read_state()
-    }
-    fn rebase(&mut self, shift: i64) -> Result<()> {
-        self.inner.rebase(shift)
-    }
-    fn frame(&self) -> i64 {
-        self.inner.frame()
-    }
-    fn f64_state(&self) -> bool {
-        self.inner.f64_state()
-    }
-    fn snapshot(&mut self) -> Result<Snapshot> {
-        if self.snap {
-            return Err(slidefric_gpu::Error::Gpu("no room (a test)".into()));
-        }
-        self.inner.snapshot()
-    }
-    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
-        self.inner.restore(s, steps)
-    }
-}
-
 /// A checkpoint that cannot be written is a warning and the run goes on
 /// to the same results; a run that fails keeps no checkpoint (it would
 /// fail again), nor its temporary.
@@ -408,10 +381,9 @@ fn a_failed_checkpoint_warns_and_a_failed_run_keeps_none() {
     let tmp = tempfile::tempdir().unwrap();
     let (good, bad) = (tmp.path().join("good"), tmp.path().join("bad"));
     let o = study::run(&sys, cpu64(&sys, &st).as_mut(), &opts(&good)).unwrap();
-    let mut f = Faulty {
-        inner: cpu64(&sys, &st),
-        snap: true,
-        fail_at: usize::MAX,
+    let mut f = Hooked {
+        snap_fails: true,
+        ..hooked(cpu64(&sys, &st))
     };
     // A checkpoint after every batch.
     let often = |d: &Path| RunOptions {
@@ -439,10 +411,9 @@ fn a_failed_checkpoint_warns_and_a_failed_run_keeps_none() {
     let failing = tmp.path().join("failing");
     std::fs::create_dir(&failing).unwrap();
     std::fs::write(failing.join("checkpoint.cbor.tmp"), b"cut off").unwrap();
-    let mut f = Faulty {
-        inner: cpu64(&sys, &st),
-        snap: false,
+    let mut f = Hooked {
         fail_at: batches / 2,
+        ..hooked(cpu64(&sys, &st))
     };
     let e = study::run(&sys, &mut f, &often(&failing));
     assert!(e.is_err());
@@ -539,10 +510,10 @@ fn stop_in_sweep(
     let sys = System::new(p.clone()).unwrap();
     let st = study::start_state(&sys);
     let flag = Arc::new(AtomicBool::new(false));
-    let mut s = StopAt {
-        inner: make(&sys, &st),
+    let mut s = Hooked {
         flag: flag.clone(),
-        left: (p.steps / p.sample_every as u64) as usize / 2,
+        stop_at: (p.steps / p.sample_every as u64) as usize / 2,
+        ..hooked(make(&sys, &st))
     };
     let dir = parts.join("runs").join(&spec.id);
     let o = RunOptions {

@@ -237,6 +237,26 @@ fn table_file<'py>(py: Python<'py>, path: &Path) -> PyResult<Bound<'py, PyDict>>
     table(py, r, &origin)
 }
 
+/// `col` as a numpy array of `T` when every cell that is not empty parses
+/// as one; the empty ones hold `fill` (the caller masks them).
+fn filled<'py, T: std::str::FromStr + numpy::Element + Copy>(
+    py: Python<'py>,
+    col: &[String],
+    fill: T,
+) -> Option<Bound<'py, PyAny>> {
+    let v: Option<Vec<T>> = col
+        .iter()
+        .map(|v| {
+            if v.is_empty() {
+                Some(fill)
+            } else {
+                v.parse().ok()
+            }
+        })
+        .collect();
+    v.map(|v| v.into_pyarray(py).into_any())
+}
+
 /// A CSV table as columns: a float64 array where every cell is a number, a
 /// bool array where every one is true or false, and a numpy masked array
 /// of either where the others are empty (a failed run's µ_d in runs.csv);
@@ -258,31 +278,10 @@ fn table<'py, R: std::io::Read>(
     let d = PyDict::new(py);
     for (name, col) in header.iter().zip(cells) {
         let mask: Vec<bool> = col.iter().map(String::is_empty).collect();
-        let given = || col.iter().filter(|v| !v.is_empty());
-        let array: Option<Bound<'py, PyAny>> = if mask.iter().all(|&m| m) {
+        let array = if mask.iter().all(|&m| m) {
             None
-        } else if let Some(v) = given()
-            .map(|v| v.parse::<f64>().ok())
-            .collect::<Option<Vec<_>>>()
-        {
-            let mut v = v.into_iter();
-            let full: Vec<f64> = mask
-                .iter()
-                .map(|&m| if m { 0.0 } else { v.next().unwrap_or(0.0) })
-                .collect();
-            Some(full.into_pyarray(py).into_any())
-        } else if let Some(v) = given()
-            .map(|v| v.parse::<bool>().ok())
-            .collect::<Option<Vec<_>>>()
-        {
-            let mut v = v.into_iter();
-            let full: Vec<bool> = mask
-                .iter()
-                .map(|&m| !m && v.next().unwrap_or(false))
-                .collect();
-            Some(full.into_pyarray(py).into_any())
         } else {
-            None
+            filled::<f64>(py, &col, 0.0).or_else(|| filled::<bool>(py, &col, false))
         };
         match array {
             Some(a) if mask.contains(&true) => {
