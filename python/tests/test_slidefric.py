@@ -147,6 +147,26 @@ def test_bad_input_names_the_key_and_writes_nothing():
     sf.run(DEFAULT, set=SMALL, out=folder("py"), overwrite=True)
 
 
+def test_the_type_stubs_follow_the_module():
+    import ast
+    import inspect
+    stubs = ast.parse(open(os.path.join(ROOT, "python", "slidefric.pyi")).read())
+    funcs = {f.name: f for f in stubs.body if isinstance(f, ast.FunctionDef)}
+    assert sorted(funcs) == ["resolve", "run", "sweep"], sorted(funcs)
+    for name, f in funcs.items():
+        real = inspect.signature(getattr(sf, name)).parameters.values()
+        a = f.args
+        ours = [(x.arg, "positional") for x in a.args] + [(x.arg, "keyword") for x in a.kwonlyargs]
+        kinds = {inspect.Parameter.POSITIONAL_OR_KEYWORD: "positional",
+                 inspect.Parameter.KEYWORD_ONLY: "keyword"}
+        assert ours == [(p.name, kinds[p.kind]) for p in real], (name, ours)
+        defaults = [None] * (len(a.args) - len(a.defaults)) + a.defaults + a.kw_defaults
+        for d, p in zip(defaults, real):
+            want = None if p.default is inspect.Parameter.empty else repr(p.default)
+            got = None if d is None else repr(ast.literal_eval(d))
+            assert got == want, (name, p.name, got, want)
+
+
 def test_warnings_reach_python():
     import warnings
     with warnings.catch_warnings(record=True) as caught:
