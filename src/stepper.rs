@@ -280,10 +280,9 @@ pub trait Stepper {
 
     /// What a run's numbers depend on, of [`Self::describe`]: a checkpoint
     /// goes on only on a stepper of the same identity. cpu-fast leaves out
-    /// its instruction set, which changes no bit (tests/cpu_fast.rs).
-    fn identity(&self) -> String {
-        self.describe()
-    }
+    /// its instruction set, which changes no bit (tests/cpu_fast.rs). No
+    /// default, so that a stepper wrapping another must pass it on.
+    fn identity(&self) -> String;
 
     /// Advances `walls.len()` steps. `walls[k]` is the piston wall position
     /// x_p(t) + x_p0 at the k-th step, relative to the current frame. With

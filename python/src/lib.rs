@@ -155,21 +155,31 @@ fn parse_backend(name: &str) -> PyResult<Backend> {
     })
 }
 
-/// Opens the device of `backend`, refusing what it would ignore.
-fn open(backend: &str, adapter: Option<&str>, precision: &str) -> PyResult<Device> {
-    let b = parse_backend(backend)?;
-    let precision = match precision {
-        "f64" => Precision::F64,
-        "f32" => Precision::F32,
-        other => {
-            return Err(error(format!(
-                "precision={other:?}: use \"f64\" or \"f32\""
-            )))
-        }
-    };
-    if b.api().is_none() && adapter.is_some() {
+/// The name of `b` as a keyword takes it ("cpu-fast").
+fn name(b: Backend) -> String {
+    clap::ValueEnum::to_possible_value(&b).map_or_else(String::new, |v| v.get_name().to_string())
+}
+
+/// `precision` of backend `b`: f64 for the reference unless given, f32
+/// for the rest, which have no other.
+fn parse_precision(b: Backend, precision: Option<&str>) -> PyResult<Precision> {
+    match (precision, b) {
+        (None, Backend::Cpu) | (Some("f64"), Backend::Cpu) => Ok(Precision::F64),
+        (None, _) | (Some("f32"), _) => Ok(Precision::F32),
+        (Some("f64"), _) => Err(error(format!(
+            "precision=\"f64\" with backend={:?}: only the CPU reference is f64; use backend=\"cpu\", or drop precision",
+            name(b)
+        ))),
+        (Some(other), _) => Err(error(format!("precision={other:?}: use \"f64\" or \"f32\""))),
+    }
+}
+
+/// Opens the device of `b`, refusing an adapter it would ignore.
+fn open(b: Backend, adapter: Option<&str>, precision: Precision) -> PyResult<Device> {
+    if let (None, Some(a)) = (b.api(), adapter) {
         return Err(error(format!(
-            "adapter={adapter:?}: the {backend} backend has no adapters; drop adapter, or pick a GPU backend"
+            "adapter={a:?}: the {} backend has no adapters; drop adapter, or pick a GPU backend",
+            name(b)
         )));
     }
     Device::open(b, adapter, precision).map_err(error)
@@ -345,7 +355,7 @@ struct Where<'a> {
 
 impl Where<'_> {
     /// Refuses what the command line refuses, in the keywords' words.
-    fn check(&self) -> PyResult<Backend> {
+    fn check(&self) -> PyResult<(Backend, Precision)> {
         let b = parse_backend(self.backend)?;
         if let Some(c) = self.checkpoint_every {
             if self.out.is_none() {
@@ -367,22 +377,13 @@ impl Where<'_> {
                 "resume and overwrite: give one (resume goes on, overwrite starts again)",
             ));
         }
-        if self.precision == Some("f64") && b != Backend::Cpu {
-            return Err(error(format!(
-                "precision=\"f64\" with backend={:?}: only the CPU reference is f64; use backend=\"cpu\", or drop precision",
-                self.backend
-            )));
-        }
-        if let (
-            Some(n),
-            Backend::Cpu | Backend::Vulkan | Backend::Metal | Backend::Dx12 | Backend::Gl,
-        ) = (self.threads, b)
-        {
+        let precision = parse_precision(b, self.precision)?;
+        if let (Some(n), false) = (self.threads, matches!(b, Backend::CpuFast | Backend::Auto)) {
             return Err(error(format!(
                 "threads={n}: only backend=\"cpu-fast\" (or \"auto\" when it takes cpu-fast) runs one slider on several threads; drop threads"
             )));
         }
-        Ok(b)
+        Ok((b, precision))
     }
 }
 
@@ -431,18 +432,14 @@ fn run<'py>(
         resume,
         checkpoint_every,
     };
-    let b = w.check()?;
+    let (b, precision) = w.check()?;
     let (cfg, params) = load(config, text, set)?;
     let mut warnings = params.warnings.clone();
     if cfg.sweep.is_some() {
         warnings
             .push("this config has a [sweep] table, which run ignores; use slidefric.sweep".into());
     }
-    let dev = open(
-        backend,
-        w.adapter,
-        precision.unwrap_or(if b == Backend::Cpu { "f64" } else { "f32" }),
-    )?;
+    let dev = open(b, w.adapter, precision)?;
     if let (Some(n), Device::Gpu(c)) = (w.threads, &dev) {
         warnings.push(format!(
             "threads={n} is for cpu-fast; the GPU {} ignores it",
@@ -544,8 +541,7 @@ fn sweep<'py>(
     let plan = SweepPlan::load(&config, &overrides(set)?).map_err(error)?;
     let runs = plan.shard(shard.0, shard.1).map_err(error)?;
     let b = parse_backend(backend)?;
-    let executor = open(backend, None, if b == Backend::Cpu { "f64" } else { "f32" })?
-        .executor(threads, runs.len());
+    let executor = open(b, None, parse_precision(b, None)?)?.executor(threads, runs.len());
     if let (Some(n), Executor::Gpu(c)) = (threads, &executor) {
         return Err(error(format!(
             "threads={n}: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so threads does nothing there; drop it, or use backend=\"cpu\"",

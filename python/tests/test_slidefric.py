@@ -179,7 +179,7 @@ def test_warnings_reach_python():
 
 
 def test_ctrl_c_stops_keeps_a_checkpoint_and_resume_completes_bit_for_bit():
-    long = {**SMALL, "run.distance": 120.0, "base.length": 300}  # ~2.4 s here
+    long = {**SMALL, "run.distance": 120.0, "base.length": 300}  # 3.7 s here beside a build
     whole = sf.run(DEFAULT, set=long, backend="cpu")
     timer = threading.Timer(0.3, _thread.interrupt_main)
     timer.start()

@@ -302,6 +302,11 @@ impl<T: Real> Stepper for CpuStepper<T> {
         format!("cpu ({} reference)", T::NAME)
     }
 
+    /// Every bit of it: the describe line names all it depends on.
+    fn identity(&self) -> String {
+        self.describe()
+    }
+
     fn f64_state(&self) -> bool {
         std::mem::size_of::<T>() == 8
     }

@@ -193,6 +193,11 @@ impl GpuStepper {
 }
 
 impl Stepper for GpuStepper {
+    /// The adapter and the kernel: each kernel sums in its own order.
+    fn identity(&self) -> String {
+        self.describe()
+    }
+
     fn describe(&self) -> String {
         format!(
             "gpu: {} [{}]",

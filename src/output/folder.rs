@@ -91,6 +91,14 @@ fn remove(path: &Path) -> Result<()> {
     r.map_err(|e| Error::remove(path, e))
 }
 
+/// Removes the file `path` if there is one.
+pub fn remove_if_present(path: &Path) -> Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::remove(path, e)),
+        _ => Ok(()),
+    }
+}
+
 fn create(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::mkdir(dir, e))
 }

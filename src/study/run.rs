@@ -321,12 +321,12 @@ impl<'a> RunMachine<'a> {
             folder::prepare_run(d, opts.overwrite)?;
         }
         let ts = match &opts.out_dir {
-            Some(d) => Some(TimeseriesWriter::create(&d.join("timeseries.csv"))?),
+            Some(d) => Some(TimeseriesWriter::create(&run_files(d).0)?),
             None => None,
         };
         let xyz = match (&opts.out_dir, p.trajectory_every) {
             (Some(d), te) if te > 0 => Some(XyzWriter::create(
-                &d.join("trajectory.xyz"),
+                &run_files(d).1,
                 p.nx as usize,
                 &system.base,
             )?),
@@ -359,14 +359,14 @@ impl<'a> RunMachine<'a> {
         let cp = Checkpoint::read(d)?;
         cp.check_matches(d, p, &stepper.identity())?;
         // Every file is checked before any is cut.
-        let (ts_path, xyz_path) = (d.join("timeseries.csv"), d.join("trajectory.xyz"));
+        let (ts_path, xyz_path) = run_files(d);
         output::check_resumable(&ts_path, cp.timeseries_bytes)?;
         if let Some(len) = cp.trajectory_bytes {
             output::check_resumable(&xyz_path, len)?;
         }
         // What stops the run from here on is the checkpoint's error, so
         // that a sweep starts the run again instead (sweep_exec::run_one).
-        Self::restored(system, opts, stepper, cp).map_err(|e| match e {
+        Self::restored(system, opts, stepper, cp, d).map_err(|e| match e {
             Error::Checkpoint { .. } => e,
             other => Error::checkpoint(
                 checkpoint::path(d),
@@ -382,12 +382,10 @@ impl<'a> RunMachine<'a> {
         opts: &'a RunOptions,
         stepper: &mut dyn Stepper,
         cp: Checkpoint,
+        d: &Path,
     ) -> Result<Self> {
-        let (p, d) = (
-            &system.params,
-            opts.out_dir.as_deref().unwrap_or(Path::new("")),
-        );
-        let (ts_path, xyz_path) = (d.join("timeseries.csv"), d.join("trajectory.xyz"));
+        let p = &system.params;
+        let (ts_path, xyz_path) = run_files(d);
         stepper.restore(&cp.snapshot, cp.steps_done)?;
         let ts = Some(TimeseriesWriter::resume(&ts_path, cp.timeseries_bytes)?);
         let xyz = match cp.trajectory_bytes {
@@ -592,19 +590,11 @@ impl<'a> RunMachine<'a> {
 
     /// Removes the checkpoint unless the run was interrupted, and the
     /// temporary of one whose writing was cut off.
-    fn remove_checkpoint(&self, d: &std::path::Path) -> Result<()> {
+    fn remove_checkpoint(&self, d: &Path) -> Result<()> {
         let cp = checkpoint::path(d);
-        let mut gone = vec![output::tmp_path(&cp)];
+        folder::remove_if_present(&output::tmp_path(&cp))?;
         if self.status != Status::Interrupted {
-            gone.push(cp);
-        }
-        for f in gone {
-            match std::fs::remove_file(&f) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(Error::remove(&f, e))
-                }
-                _ => {}
-            }
+            folder::remove_if_present(&cp)?;
         }
         Ok(())
     }
@@ -663,6 +653,12 @@ impl<'a> RunMachine<'a> {
             summary,
         })
     }
+}
+
+/// The growing files of the run folder `d`: timeseries.csv and
+/// trajectory.xyz.
+fn run_files(d: &Path) -> (PathBuf, PathBuf) {
+    (d.join("timeseries.csv"), d.join("trajectory.xyz"))
 }
 
 /// Runs the whole schedule of `system` on `stepper`, which must start at

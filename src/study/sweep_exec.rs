@@ -333,13 +333,12 @@ impl Make<'_> {
     /// measurements, depend on them), though this sweep's share of the
     /// cores may differ (fewer runs left).
     fn resumed(self, dir: &Path) -> Self {
-        let threads = || Checkpoint::read(dir).ok().and_then(|c| c.snapshot.threads);
-        match self {
-            Make::Fast { auto, .. } => match threads() {
-                Some(cores) => Make::Fast { cores, auto },
-                None => self,
-            },
-            _ => self,
+        let Make::Fast { auto, .. } = self else {
+            return self;
+        };
+        match Checkpoint::read(dir).ok().and_then(|c| c.snapshot.threads) {
+            Some(cores) => Make::Fast { cores, auto },
+            None => self,
         }
     }
 
