@@ -1,9 +1,18 @@
 //! The Python module (python/): builds it, puts it on a scratch Python
 //! path and runs python/tests/test_slidefric.py, which checks it against
 //! this package's binary bit for bit (runs, a sweep, Ctrl-C and resume,
-//! bad input). Needs python3 with numpy; without them the test says so and
-//! passes, unless SLIDEFRIC_REQUIRE_PYTHON=1 (CI), when it fails instead.
+//! bad input, the columns' dtypes).
+//!
+//! Needs python3 (≥ 3.9) with numpy: `python3` on PATH, or the interpreter
+//! SLIDEFRIC_PYTHON names. Without one the test cannot run, and Rust's
+//! harness has no runtime skip, so it makes the skip visible two ways: its
+//! name says that it skips (`cargo test` prints `test
+//! python_module_matches_the_binary_or_skips_without_numpy ... ok`), and it
+//! writes a `*** SKIPPED … ***` line past libtest's capture, so it shows in
+//! `cargo test`'s normal output beside the GPU tests' skips. With
+//! SLIDEFRIC_REQUIRE_PYTHON=1 (CI) it fails instead.
 
+use std::io::Write;
 use std::path::Path;
 use std::process::Command;
 
@@ -13,17 +22,53 @@ fn required() -> bool {
     std::env::var("SLIDEFRIC_REQUIRE_PYTHON").is_ok_and(|v| v == "1")
 }
 
+/// The interpreter: SLIDEFRIC_PYTHON, else `python3` on PATH.
+fn python() -> String {
+    std::env::var("SLIDEFRIC_PYTHON")
+        .ok()
+        .filter(|p| !p.is_empty())
+        .unwrap_or_else(|| "python3".into())
+}
+
+/// Why `python` cannot run the script (None: it can).
+fn missing(python: &str) -> Option<String> {
+    let check = "import sys\n\
+        assert sys.version_info >= (3, 9), 'Python ' + sys.version.split()[0] + ' is older than 3.9'\n\
+        import numpy";
+    let fix = "python3 -m pip install numpy, or point SLIDEFRIC_PYTHON at a Python that has it";
+    match Command::new(python).args(["-c", check]).output() {
+        Err(e) => Some(format!(
+            "no {python} to run ({e}); install python3 ≥ 3.9 with numpy, or set SLIDEFRIC_PYTHON"
+        )),
+        Ok(o) if o.status.success() => None,
+        Ok(o) => {
+            let said = String::from_utf8_lossy(&o.stderr);
+            let last = said.lines().last().unwrap_or("it failed").trim();
+            Some(if last.contains("No module named 'numpy'") {
+                format!("{python} has no numpy ({fix})")
+            } else {
+                format!("{python} cannot run the test: {last} ({fix})")
+            })
+        }
+    }
+}
+
+/// Says loudly that the test skipped. libtest captures `eprintln!` of a
+/// passing test, so the line goes to the process's stderr directly, where
+/// `cargo test` shows it (as tests/gpu_common's skip does).
+fn skip(why: &str) {
+    let _ = writeln!(
+        std::io::stderr().lock(),
+        "\n*** SKIPPED the Python module's test: {why}; SLIDEFRIC_REQUIRE_PYTHON=1 makes this a failure ***\n"
+    );
+}
+
 #[test]
-fn the_python_module_gives_the_command_lines_numbers() {
-    let numpy = Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output();
-    if !numpy.is_ok_and(|o| o.status.success()) {
-        assert!(
-            !required(),
-            "python3 with numpy is needed (SLIDEFRIC_REQUIRE_PYTHON=1): python3 -m pip install numpy"
-        );
-        eprintln!("skipped: no python3 with numpy (python3 -m pip install numpy)");
+fn python_module_matches_the_binary_or_skips_without_numpy() {
+    let python = python();
+    if let Some(why) = missing(&python) {
+        assert!(!required(), "SLIDEFRIC_REQUIRE_PYTHON=1 but {why}");
+        skip(&why);
         return;
     }
     // The same profile as this test's, so that the library is not built
@@ -57,7 +102,7 @@ fn the_python_module_gives_the_command_lines_numbers() {
     std::fs::create_dir_all(&path).unwrap();
     std::fs::create_dir_all(&out).unwrap();
     std::fs::copy(&built, path.join(module)).unwrap();
-    let o = Command::new("python3")
+    let o = Command::new(&python)
         .arg(Path::new(ROOT).join("python/tests/test_slidefric.py"))
         .arg(bin)
         .arg(&out)

@@ -247,30 +247,109 @@ fn table_file<'py>(py: Python<'py>, path: &Path) -> PyResult<Bound<'py, PyDict>>
     table(py, r, &origin)
 }
 
-/// `col` as a numpy array of `T` when every cell that is not empty parses
-/// as one; the empty ones hold `fill` (the caller masks them).
-fn filled<'py, T: std::str::FromStr + numpy::Element + Copy>(
-    py: Python<'py>,
-    col: &[String],
-    fill: T,
-) -> Option<Bound<'py, PyAny>> {
-    let v: Option<Vec<T>> = col
-        .iter()
-        .map(|v| {
-            if v.is_empty() {
-                Some(fill)
-            } else {
-                v.parse().ok()
-            }
-        })
-        .collect();
-    v.map(|v| v.into_pyarray(py).into_any())
+/// What a column holds, decided by its name (what the column means), never
+/// by its cells: a column of counts whose every cell happens to be 1.0 is
+/// still int64, and one of µ whose cells happen to be whole is float64.
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Kind {
+    /// int64: the columns of [`INT_COLUMNS`].
+    Int,
+    /// bool: the columns of [`BOOL_COLUMNS`].
+    Bool,
+    /// A list of str, None for an empty cell: [`TEXT_COLUMNS`].
+    Text,
+    /// float64: every other column (measurements, times, energies, forces,
+    /// and a sweep's swept values, which its plan holds as numbers of any
+    /// key).
+    Float,
 }
 
-/// A CSV table as columns: a float64 array where every cell is a number, a
-/// bool array where every one is true or false, and a numpy masked array
-/// of either where the others are empty (a failed run's µ_d in runs.csv);
-/// else a list of str with None for empty cells.
+/// Whole numbers. runs.csv: `index` (the run's place in the plan),
+/// `point` (its point), `replica`, `seed` (its base seed), `mu_d_windows`
+/// (how many windows its µ_d averages) and `steps` (steps done), the last
+/// two empty for a run that failed before them; timeseries.csv:
+/// `junctions` (how many slider–base junctions at the sampled step).
+const INT_COLUMNS: [&str; 7] = [
+    "index",
+    "point",
+    "replica",
+    "seed",
+    "mu_d_windows",
+    "steps",
+    "junctions",
+];
+
+/// true / false. timeseries.csv: `collecting` (the row lies in the
+/// data-collection phase).
+const BOOL_COLUMNS: [&str; 1] = ["collecting"];
+
+/// Words. runs.csv: `id` (the run's folder under runs/), `status` and
+/// `error` (empty unless it failed).
+const TEXT_COLUMNS: [&str; 3] = ["id", "status", "error"];
+
+fn kind(column: &str) -> Kind {
+    if INT_COLUMNS.contains(&column) {
+        Kind::Int
+    } else if BOOL_COLUMNS.contains(&column) {
+        Kind::Bool
+    } else if TEXT_COLUMNS.contains(&column) {
+        Kind::Text
+    } else {
+        Kind::Float
+    }
+}
+
+/// A whole number as runs.csv writes one: "12", or "1.2e1" (its numbers
+/// are written as `{:e}` of an f64, exact for these).
+fn whole(v: &str) -> Option<i64> {
+    v.parse().ok().or_else(|| {
+        let x: f64 = v.parse().ok()?;
+        // i64::MAX as f64 is 2^63, just past the last i64.
+        (x.fract() == 0.0 && (i64::MIN as f64..i64::MAX as f64).contains(&x)).then_some(x as i64)
+    })
+}
+
+fn truth(v: &str) -> Option<bool> {
+    match v {
+        "true" => Some(true),
+        "false" => Some(false),
+        _ => None,
+    }
+}
+
+/// Column `name` of `origin` as a numpy array of `T`, each cell read by
+/// `parse` (`what` names what it must be); the empty cells hold `fill`
+/// (the caller masks them). A cell that is not one is an error that names
+/// the file, column, row and cell.
+fn filled<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    (origin, name): (&str, &str),
+    col: &[String],
+    (parse, what): (fn(&str) -> Option<T>, &str),
+    fill: T,
+) -> PyResult<Bound<'py, PyAny>> {
+    let v = col
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            if v.is_empty() {
+                return Ok(fill);
+            }
+            parse(v).ok_or_else(|| {
+                error(format!(
+                    "{origin}: column {name:?}, row {}: {v:?} is not {what}",
+                    i + 1
+                ))
+            })
+        })
+        .collect::<PyResult<Vec<T>>>()?;
+    Ok(v.into_pyarray(py).into_any())
+}
+
+/// A CSV table as columns, each of the kind its name says ([`Kind`]): an
+/// int64, bool or float64 numpy array, a numpy masked array of one where
+/// some cells are empty (a failed run's µ_d and steps in runs.csv), or a
+/// list of str with None for empty cells.
 fn table<'py, R: std::io::Read>(
     py: Python<'py>,
     mut r: csv::Reader<R>,
@@ -287,26 +366,30 @@ fn table<'py, R: std::io::Read>(
     let masked = PyModule::import(py, "numpy.ma")?.getattr("masked_array")?;
     let d = PyDict::new(py);
     for (name, col) in header.iter().zip(cells) {
-        let mask: Vec<bool> = col.iter().map(String::is_empty).collect();
-        let array = if mask.iter().all(|&m| m) {
-            None
-        } else {
-            filled::<f64>(py, &col, 0.0).or_else(|| filled::<bool>(py, &col, false))
-        };
-        match array {
-            Some(a) if mask.contains(&true) => {
-                let kw = PyDict::new(py);
-                kw.set_item("mask", mask.into_pyarray(py))?;
-                d.set_item(name, masked.call((a,), Some(&kw))?)?
+        let at = (origin, name.as_str());
+        let array = match kind(name) {
+            Kind::Int => filled::<i64>(py, at, &col, (whole, "a whole number"), 0)?,
+            Kind::Bool => filled::<bool>(py, at, &col, (truth, "true or false"), false)?,
+            Kind::Float => {
+                let number = |v: &str| v.parse::<f64>().ok();
+                filled::<f64>(py, at, &col, (number, "a number"), 0.0)?
             }
-            Some(a) => d.set_item(name, a)?,
-            None => {
+            Kind::Text => {
                 let v: Vec<Option<String>> = col
                     .into_iter()
                     .map(|v| (!v.is_empty()).then_some(v))
                     .collect();
-                d.set_item(name, v)?
+                d.set_item(name, v)?;
+                continue;
             }
+        };
+        let mask: Vec<bool> = col.iter().map(String::is_empty).collect();
+        if mask.contains(&true) {
+            let kw = PyDict::new(py);
+            kw.set_item("mask", mask.into_pyarray(py))?;
+            d.set_item(name, masked.call((array,), Some(&kw))?)?
+        } else {
+            d.set_item(name, array)?
         }
     }
     Ok(d)
@@ -391,8 +474,9 @@ impl Where<'_> {
 /// "steps_done", "wall_time", "warnings" (the config's and the run's, also
 /// given to `warnings.warn`), "summary" (the whole summary.json: the
 /// backend it ran on, µ_d with its error, ε, A_r, energy, …) and
-/// "timeseries" (each column of timeseries.csv as a numpy array; with out,
-/// read back from the file, so after a resume it holds the whole run).
+/// "timeseries" (each column of timeseries.csv as a numpy array: float64,
+/// but junctions int64 and collecting bool; with out, read back from the
+/// file, so after a resume it holds the whole run).
 ///
 /// run(config=None, *, text=None, set=None, backend="cpu", precision=None,
 ///     adapter=None, threads=None, out=None, overwrite=False, resume=False,
@@ -493,9 +577,11 @@ fn run<'py>(
 
 /// Runs a sweep (a config with a [sweep] table) into `out` and returns a
 /// dict: "completed", "failed", "skipped" (already done, with resume),
-/// "runs" (runs.csv as columns: numbers as float64 arrays, masked where a
-/// failed run has none; words as lists) and "sweep" (sweep.json: the
-/// points with µ_d ± its error, the fits).
+/// "runs" (runs.csv as columns: index, point, replica, seed,
+/// mu_d_windows and steps as int64 arrays, the other numbers as float64,
+/// masked where a failed run has none; id, status and error as lists of
+/// str) and "sweep" (sweep.json: the points with µ_d ± its error, the
+/// fits).
 ///
 /// sweep(config, *, out, set=None, backend="cpu", threads=None,
 ///       resume=False, overwrite=False, shard=(1, 1))

@@ -48,38 +48,54 @@ def read_csv(path):
     return {k: [r[k] for r in rows] for k in rows[0]}
 
 
+# What each column holds, by its meaning (python/src/lib.rs, `Kind`):
+# counts and indices are int64, flags bool, words lists of str, the rest
+# (measurements, and a sweep's swept values) float64.
+INT_COLUMNS = {"index", "point", "replica", "seed", "mu_d_windows", "steps", "junctions"}
+BOOL_COLUMNS = {"collecting"}
+TEXT_COLUMNS = {"id", "status", "error"}
+
+
+def whole(v):
+    """A whole number as the CSV writes it ("12" or "1.2e1"), exactly."""
+    try:
+        return int(v)
+    except ValueError:
+        x = float(v)
+        assert x == int(x), v
+        return int(x)
+
+
 def same_columns(ours, path, timing=()):
-    """Every column of the module's table equals the CSV's, parsed here
-    (those of `timing` only in kind)."""
+    """Every column of the module's table equals the CSV's, parsed here,
+    and has its kind's dtype (those of `timing` only in kind and length)."""
     theirs = read_csv(path)
     assert list(ours) == list(theirs), (list(ours), list(theirs))
     for k, col in theirs.items():
-        if k in timing:
-            assert len(ours[k]) == len(col), k
-            continue
         a = ours[k]
         given = [v for v in col if v]
-        if isinstance(a, np.ma.MaskedArray):
-            assert a.mask.tolist() == [not v for v in col], k
-            assert a.compressed().tolist() == [float(v) for v in given], k
-        elif isinstance(a, np.ndarray) and a.dtype == np.float64:
-            assert len(given) == len(col), k
-            assert np.array_equal(a, np.array([float(v) for v in col])), k
-        elif isinstance(a, np.ndarray) and a.dtype == np.bool_:
-            assert a.tolist() == [v == "true" for v in col], k
-        else:
+        if k in TEXT_COLUMNS:
             assert isinstance(a, list), (k, type(a))
             assert a == [v if v else None for v in col], k
-            # A list only where some cell is not a number.
-            assert not given or any(not is_number(v) for v in given), k
-
-
-def is_number(v):
-    try:
-        float(v)
-        return True
-    except ValueError:
-        return False
+            continue
+        if k in INT_COLUMNS:
+            dtype, parse = np.int64, whole
+        elif k in BOOL_COLUMNS:
+            dtype, parse = np.bool_, {"true": True, "false": False}.__getitem__
+        else:
+            dtype, parse = np.float64, float
+        assert isinstance(a, np.ndarray) and a.dtype == dtype, (k, type(a), getattr(a, "dtype", None))
+        assert len(a) == len(col), k
+        if k in timing:
+            continue
+        if isinstance(a, np.ma.MaskedArray):
+            assert a.mask.tolist() == [not v for v in col], k
+            a = a.compressed()
+        else:
+            assert len(given) == len(col), k
+        want = np.array([parse(v) for v in given], dtype=dtype)
+        # Bit for bit: the same values, and for float64 the same bits.
+        assert a.tolist() == want.tolist() and np.array_equal(a.view(np.uint8), want.view(np.uint8)), k
 
 
 def folder(name):
@@ -108,6 +124,12 @@ def test_a_run_gives_the_command_lines_numbers_bit_for_bit():
     # Without out nothing is written, and the numbers are the same.
     s = sf.run(DEFAULT, set=SMALL, backend="cpu")
     assert s["summary"]["results"] == r["summary"]["results"]
+    same_columns(s["timeseries"], os.path.join(folder("cli"), "timeseries.csv"))
+    ts = s["timeseries"]
+    assert ts["junctions"].dtype == np.int64 and ts["junctions"].max() > 0
+    assert ts["collecting"].dtype == np.bool_ and ts["collecting"].any() and not ts["collecting"].all()
+    assert all(ts[k].dtype == np.float64 for k in ts if k not in ("junctions", "collecting")), \
+        {k: ts[k].dtype for k in ts}
     # f32 is another backend, with numbers of its own that are close.
     f = sf.run(DEFAULT, set=SMALL, backend="cpu", precision="f32")
     mu, mu32 = r["summary"]["results"]["mu_d"]["mean"], f["summary"]["results"]["mu_d"]["mean"]
@@ -211,7 +233,16 @@ def test_a_sweep_gives_the_command_lines_table():
     s = sf.sweep(config, set=small, out=folder("sweep_py"))
     assert (s["completed"], s["failed"], s["skipped"]) == (2, 0, 0)
     same_columns(s["runs"], os.path.join(folder("sweep_cli"), "runs.csv"), timing=["wall_time_s"])
-    assert s["runs"]["mu_d_mean"].dtype == np.float64 and len(s["runs"]["mu_d_mean"]) == 2
+    runs = s["runs"]
+    assert runs["mu_d_mean"].dtype == np.float64 and len(runs["mu_d_mean"]) == 2
+    assert runs["piston.v"].dtype == np.float64 and runs["piston.v"].tolist() == [0.1, 0.3]
+    for k in ["index", "point", "replica", "seed", "mu_d_windows", "steps"]:
+        assert type(runs[k]) is np.ndarray and runs[k].dtype == np.int64, (k, runs[k])
+    assert runs["index"].tolist() == [0, 1] and runs["replica"].tolist() == [0, 0], runs
+    assert runs["seed"][0] == runs["seed"][1] and runs["steps"].min() > 0
+    # Every column a kind names is one of the tables'.
+    named = INT_COLUMNS | BOOL_COLUMNS | TEXT_COLUMNS
+    assert named <= set(runs) | set(sf.run(DEFAULT, set=SMALL)["timeseries"]), named
     assert s["runs"]["status"] == ["completed", "completed"]
     with open(os.path.join(folder("sweep_cli"), "sweep.json")) as f:
         theirs = json.load(f)
@@ -224,6 +255,12 @@ def test_a_sweep_gives_the_command_lines_table():
     assert (f["completed"], f["failed"]) == (1, 1)
     mu = f["runs"]["mu_d_mean"]
     assert isinstance(mu, np.ma.MaskedArray) and mu.mask.tolist() == [False, True]
+    # Its counts too, and they stay int64.
+    for k in ["mu_d_windows", "steps"]:
+        c = f["runs"][k]
+        assert isinstance(c, np.ma.MaskedArray) and c.dtype == np.int64, (k, c)
+        assert c.mask.tolist() == [False, True] and c[0] > 0, (k, c)
+    assert f["runs"]["index"].dtype == np.int64 and f["runs"]["index"].tolist() == [0, 1]
     assert f["runs"]["status"] == ["completed", "failed"]
     assert "integrator.dt" in f["runs"]["error"][1] and f["runs"]["error"][0] is None
     same_columns(f["runs"], os.path.join(folder("sweep_failed"), "runs.csv"), timing=["wall_time_s"])
