@@ -4,9 +4,10 @@ use crate::error::{Error, Result};
 use std::path::Path;
 
 /// Reads heights from a CSV: one number per line; a first line without a
-/// number is taken as a header. A line with several columns (an x, z
-/// profile) is an error: base sphere j sits at x = j l0 (MODEL §1), so only
-/// heights are read, and silently taking x for z would be wrong.
+/// number in it is taken as a header. A line with several columns (an x, z
+/// profile), separated by commas or by spaces, is an error: base sphere j
+/// sits at x = j l0 (MODEL §1), so only heights are read, and silently
+/// taking x for z (or a first line of numbers for a header) would be wrong.
 pub fn read_heights(path: &Path) -> Result<Vec<f64>> {
     // A measured profile of even 10⁷ heights is ~200 MB; anything larger,
     // or not a file at all (/dev/zero, a folder), is refused before reading.
@@ -27,20 +28,31 @@ pub fn read_heights(path: &Path) -> Result<Vec<f64>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let numbers = fields.iter().filter(|f| !f.is_empty()).count();
+        let fields: Vec<&str> = line
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|f| !f.is_empty())
+            .collect();
+        let numbers = fields.len();
         if numbers == 0 {
             continue;
         }
         let at = || format!("{}:{}", path.display(), i + 1);
-        let parsed: Vec<Option<f64>> = fields
-            .iter()
-            .filter(|f| !f.is_empty())
-            .map(|f| f.parse::<f64>().ok())
-            .collect();
-        // A header line (no number in it) is skipped.
+        let parsed: Vec<Option<f64>> = fields.iter().map(|f| f.parse::<f64>().ok()).collect();
+        // A header line (no number in it) is skipped; a first line with a
+        // number is data.
         if i == 0 && parsed.iter().all(Option::is_none) {
             continue;
+        }
+        if numbers > 2 {
+            return Err(Error::config(
+                "base.topography.path",
+                at(),
+                "one height per line",
+                format!(
+                    "the line '{}' has {numbers} values; give each height on a line of its own",
+                    crate::error::shorten(line.trim(), 80)
+                ),
+            ));
         }
         if numbers > 1 {
             return Err(Error::config(
@@ -49,7 +61,7 @@ pub fn read_heights(path: &Path) -> Result<Vec<f64>> {
                 "one height per line",
                 format!(
                     "the line '{}' has {numbers} columns (x, z?); base sphere j sits at x = j l0, so the file gives only its height: keep the height column alone",
-                    line.trim()
+                    crate::error::shorten(line.trim(), 80)
                 ),
             ));
         }
@@ -60,7 +72,10 @@ pub fn read_heights(path: &Path) -> Result<Vec<f64>> {
                     "base.topography.path",
                     at(),
                     "one finite number per line",
-                    format!("'{}' is not a height", line.trim()),
+                    format!(
+                        "'{}' is not a height",
+                        crate::error::shorten(line.trim(), 80)
+                    ),
                 ))
             }
         }

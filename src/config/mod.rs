@@ -495,23 +495,20 @@ pub fn set_value(table: &mut toml::Table, key: &str, value: toml::Value) -> Resu
 /// TOML (number, bool, string in quotes, array); a bare word that is not valid
 /// TOML is taken as a string, so `--set integrator.scheme=velocity-verlet` works.
 pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
+    let malformed = |why: &str| Error::Override {
+        assignment: crate::error::shorten(assignment, 240),
+        message: format!("{why}: expected KEY=VALUE, e.g. --set piston.v=0.1"),
+    };
     let Some((key, raw)) = assignment.split_once('=') else {
-        return Err(Error::config(
-            "--set",
-            assignment,
-            "key=value, e.g. piston.v=0.05",
-            "missing '='",
-        ));
+        return Err(malformed("missing '='"));
     };
     let key = key.trim();
     let raw = raw.trim();
     if key.is_empty() {
-        return Err(Error::config(
-            "--set",
-            assignment,
-            "key=value, e.g. piston.v=0.05",
-            "no key before '='",
-        ));
+        return Err(malformed("no key before '='"));
+    }
+    if raw.is_empty() {
+        return Err(malformed("no value after '='"));
     }
     let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
         Ok(mut t) => t

@@ -312,18 +312,35 @@ fn si_needs(key: &str, other: &str, allowed: &str) -> Error {
 fn check_range(key: &str, v: f64, lo: f64, hi: f64, lo_open: bool, why: &str) -> Result<()> {
     let ok_lo = if lo_open { v > lo } else { v >= lo };
     if !(v.is_finite() && ok_lo && v <= hi) {
-        let allowed = format!(
-            "{}{lo}, {hi}]",
-            if lo_open { "(" } else { "[" },
-            hi = if hi.is_infinite() {
-                "∞".to_string()
-            } else {
-                hi.to_string()
-            }
-        );
-        return Err(Error::config(key, v, allowed, why));
+        let why = if v.is_infinite() {
+            format!("{why}, and finite")
+        } else {
+            why.to_string()
+        };
+        return Err(Error::config(key, v, interval(lo, hi, lo_open), why));
     }
     Ok(())
+}
+
+/// The values [`check_range`] accepts, written as an interval: finite
+/// values only, so an infinite end is open ("(0, ∞)", never "(0, ∞]").
+fn interval(lo: f64, hi: f64, lo_open: bool) -> String {
+    let end = |x: f64| match x {
+        f64::INFINITY => "∞".to_string(),
+        f64::NEG_INFINITY => "−∞".to_string(),
+        x => x.to_string(),
+    };
+    format!(
+        "{}{}, {}{}",
+        if lo_open || lo.is_infinite() {
+            "("
+        } else {
+            "["
+        },
+        end(lo),
+        end(hi),
+        if hi.is_infinite() { ")" } else { "]" }
+    )
 }
 
 fn one_of(
