@@ -49,6 +49,10 @@ pub enum Error {
     /// Writing a CSV/JSON output failed, or an output folder cannot be used.
     #[error("output {path}: {message}")]
     Output { path: PathBuf, message: String },
+    /// `merge` cannot combine the folders it was given (its inputs, the
+    /// shard folders; a bad `--out` is an [`Error::Output`]).
+    #[error("merge: {0}")]
+    Merge(String),
     /// A run's checkpoint cannot be read, does not belong to the run asked
     /// for, or does not fit the stepper.
     #[error("checkpoint {path}: {message}")]

@@ -31,6 +31,23 @@ pub struct MergeOutcome {
     pub missing: usize,
 }
 
+/// The plan of the shard folder `d`, with an error naming it as an input.
+fn read_plan(d: &Path) -> Result<PlanFile> {
+    if !d.join("sweep_plan.json").is_file() {
+        return Err(Error::Merge(format!(
+            "the shard folder {} has no sweep_plan.json: it is not a sweep folder; give the folders that `sweep --shard K/N` wrote",
+            d.display()
+        )));
+    }
+    PlanFile::read(d).map_err(|e| match e {
+        Error::Output { message, .. } => Error::Merge(format!(
+            "the shard folder {}: its sweep_plan.json is {message}",
+            d.display()
+        )),
+        e => e,
+    })
+}
+
 /// Refuses an `out` that is a shard or inside one, a shard inside
 /// `out/runs` (which the merge writes), and a shard given twice.
 fn check_paths(out: &Path, shards: &[PathBuf]) -> Result<()> {
@@ -56,11 +73,17 @@ fn check_paths(out: &Path, shards: &[PathBuf]) -> Result<()> {
             ));
         }
         if a.starts_with(out_abs.join(RUNS_DIR)) {
-            let why = format!("lies inside {}/runs, which the merge writes", out.display());
-            return Err(Error::output(d, why));
+            return Err(Error::Merge(format!(
+                "the shard folder {} lies inside {}/runs, which the merge writes; choose another --out",
+                d.display(),
+                out.display()
+            )));
         }
         if seen.contains(&a) {
-            return Err(Error::output(d, "is given twice"));
+            return Err(Error::Merge(format!(
+                "the shard folder {} is given twice; give each shard folder once",
+                d.display()
+            )));
         }
         seen.push(a);
     }
@@ -72,7 +95,7 @@ fn check_paths(out: &Path, shards: &[PathBuf]) -> Result<()> {
 fn read_plans(shards: &[PathBuf]) -> Result<Vec<PlanFile>> {
     let plans = shards
         .iter()
-        .map(|d| PlanFile::read(d))
+        .map(|d| read_plan(d))
         .collect::<Result<Vec<_>>>()?;
     let strip = |p: &PlanFile| {
         let mut p = p.clone();
@@ -85,26 +108,27 @@ fn read_plans(shards: &[PathBuf]) -> Result<Vec<PlanFile>> {
     for (d, p) in shards.iter().zip(&plans) {
         let diff = json_diff(&first, &strip(p), 4);
         if !diff.is_empty() {
-            return Err(Error::output(
-                d,
-                format!(
-                    "is a shard of another sweep than {} ({}): shards of different sweeps cannot be merged",
-                    shards[0].display(),
-                    diff.join("; ")
-                ),
-            ));
+            return Err(Error::Merge(format!(
+                "the shard folder {} holds a shard of another sweep than {} ({}): shards of different sweeps cannot be merged; give the shard folders of one sweep",
+                d.display(),
+                shards[0].display(),
+                diff.join("; ")
+            )));
         }
         let [k, nn] = p.shard;
         if !(1..=nn).contains(&k) || nn != n {
-            let why = format!(
-                "holds shard {k}/{nn}, but {} holds one of {n}",
+            return Err(Error::Merge(format!(
+                "the shard folder {} holds shard {k}/{nn}, but {} holds one of {n}: shards of one split (--shard K/{n}) are merged together; give the shard folders of one split",
+                d.display(),
                 shards[0].display()
-            );
-            return Err(Error::output(d, why));
+            )));
         }
         if let Some(other) = by_k[k - 1] {
-            let why = format!("holds shard {k}/{n}, as {} does", other.display());
-            return Err(Error::output(d, why));
+            return Err(Error::Merge(format!(
+                "the shard folders {} and {} both hold shard {k}/{n}; give each shard once",
+                other.display(),
+                d.display()
+            )));
         }
         by_k[k - 1] = Some(d);
     }
@@ -127,10 +151,12 @@ fn choose_runs(plan: &PlanFile, shards: &[PathBuf]) -> Result<Chosen> {
                 continue;
             };
             if s.config_hash != r.config_hash {
-                return Err(Error::output(
-                    &src,
-                    "ran another config than its sweep_plan.json gives it: that shard folder mixes sweeps; rerun it with --overwrite",
-                ));
+                return Err(Error::Merge(format!(
+                    "in the shard folder {}, runs/{} ran another config than its sweep_plan.json gives it: that shard folder mixes sweeps; run its shard again with `sweep --shard K/N --overwrite --out {}`",
+                    d.display(),
+                    r.id,
+                    d.display()
+                )));
             }
             let done = s.status == Status::Completed;
             if s.ended() && best.as_ref().is_none_or(|b| done && !b.0) {
@@ -170,13 +196,10 @@ pub fn merge(out: &Path, shards: &[PathBuf], opts: MergeOptions) -> Result<Merge
                 shown.join(", ")
             ));
         }
-        return Err(Error::output(
-            out,
-            format!(
-                "the shards are incomplete: {}; merging them would give part of a sweep. Give every shard (after `sweep --resume` of the unfinished ones), or pass --partial",
-                why.join("; ")
-            ),
-        ));
+        return Err(Error::Merge(format!(
+            "the shard folders given are incomplete: {}; merging them would give part of a sweep. Give every shard (after `sweep --resume` of the unfinished ones), or pass --partial",
+            why.join("; ")
+        )));
     }
     folder::prepare_merge(out, opts.overwrite)?;
     let mut plan = plans[0].clone();
