@@ -52,7 +52,95 @@ fn names(dir: &Path) -> Result<Vec<String>> {
             dir,
             format!("is a file, not a folder ({e}); choose another --out"),
         )),
-        Err(e) => Err(Error::read(dir, e)),
+        Err(e) => Err(match file_above(dir) {
+            Some(f) => file_in_the_way(dir, &f),
+            None => Error::read(dir, e),
+        }),
+    }
+}
+
+/// The nearest existing folder above `dir`, or the file where a folder
+/// above it should be.
+fn existing_above(dir: &Path) -> Option<PathBuf> {
+    absolute(dir)
+        .ancestors()
+        .skip(1)
+        .find(|a| a.exists())
+        .map(Path::to_path_buf)
+}
+
+fn file_above(dir: &Path) -> Option<PathBuf> {
+    existing_above(dir).filter(|a| !a.is_dir())
+}
+
+fn file_in_the_way(dir: &Path, file: &Path) -> Error {
+    Error::output(
+        dir,
+        format!(
+            "cannot create the folder there: {} is a file, not a folder; choose another --out",
+            file.display()
+        ),
+    )
+}
+
+/// The file system type of `path` (the longest mount point above it in
+/// /proc/self/mounts); None off Linux.
+fn fs_type(path: &Path) -> Option<String> {
+    let mounts = std::fs::read_to_string("/proc/self/mounts").ok()?;
+    let path = path.canonicalize().ok()?;
+    mounts
+        .lines()
+        .filter_map(|l| {
+            let mut f = l.split_whitespace();
+            let (_, at, kind) = (f.next()?, f.next()?, f.next()?);
+            // Spaces and tabs in mount points are written as octal escapes.
+            let at = at.replace("\\040", " ").replace("\\011", "\t");
+            path.starts_with(&at).then(|| (at.len(), kind.to_string()))
+        })
+        .max_by_key(|(len, _)| *len)
+        .map(|(_, kind)| kind)
+}
+
+/// File systems of the kernel's own objects, where no folder of files can
+/// be made (mkdir there fails with "No such file or directory" or
+/// "Operation not permitted").
+const VIRTUAL_FS: &[&str] = &[
+    "proc",
+    "sysfs",
+    "cgroup",
+    "cgroup2",
+    "devpts",
+    "securityfs",
+    "debugfs",
+    "tracefs",
+    "pstore",
+    "bpf",
+    "configfs",
+    "efivarfs",
+    "fusectl",
+    "mqueue",
+    "binfmt_misc",
+];
+
+/// Why `dir` cannot be created, in words: a file in the way, or a kernel
+/// file system that holds no folders, before the system's own words
+/// (which for /proc are "No such file or directory").
+fn cannot_create(dir: &Path, e: std::io::Error) -> Error {
+    let Some(above) = existing_above(dir) else {
+        return Error::mkdir(dir, e);
+    };
+    if !above.is_dir() {
+        return file_in_the_way(dir, &above);
+    }
+    match fs_type(&above) {
+        Some(kind) if VIRTUAL_FS.contains(&kind.as_str()) => Error::output(
+            dir,
+            format!(
+                "cannot create the folder there: {} is a {kind} file system, the kernel's view of its own objects, where no folder of files can be made (mkdir says: {e}); choose an --out on a disk",
+                above.display()
+            ),
+        ),
+        _ => Error::mkdir(dir, e),
     }
 }
 
@@ -100,7 +188,7 @@ pub fn remove_if_present(path: &Path) -> Result<()> {
 }
 
 fn create(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::mkdir(dir, e))
+    std::fs::create_dir_all(dir).map_err(|e| cannot_create(dir, e))
 }
 
 /// Prepares the folder of one run: creates it, or, when it already holds
