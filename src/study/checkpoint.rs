@@ -94,12 +94,8 @@ impl Checkpoint {
             }
             Err(e) => return Err(Error::read(&path, e)),
         };
-        let c: Checkpoint = ciborium::from_reader(bytes.as_slice()).map_err(|e| {
-            Error::checkpoint(
-                &path,
-                format!("cannot be read ({e}): it is damaged or not a checkpoint of slidefric-gpu; pass --overwrite instead of --resume to start the run again"),
-            )
-        })?;
+        let c: Checkpoint = ciborium::from_reader(bytes.as_slice())
+            .map_err(|e| Error::checkpoint(&path, unreadable(bytes.len(), e)))?;
         if c.format != FORMAT {
             return Err(Error::checkpoint(
                 &path,
@@ -121,8 +117,9 @@ impl Checkpoint {
             return Err(Error::checkpoint(
                 &path,
                 format!(
-                    "belongs to a run of another config ({}); a resumed run must be the same run: give the config and --set it ran with, or pass --overwrite instead of --resume to start this one",
-                    differences(&self.params, &now)
+                    "the config differs from the one the run in {} was started with ({}); a resumed run goes on with the config it started with: give the config and --set it ran with, or, for another config, pass --overwrite instead of --resume (or choose another --out)",
+                    dir.display(),
+                    differences(&self.params, &now, p.scales.is_some())
                 ),
             ));
         }
@@ -139,19 +136,98 @@ impl Checkpoint {
     }
 }
 
-/// The resolved parameters that differ, "key: then → now", a few of them.
-fn differences(then: &serde_json::Value, now: &serde_json::Value) -> String {
+/// Why a checkpoint's bytes do not read back, in words (ciborium's own
+/// are its Debug text), and what to do.
+fn unreadable(len: usize, e: ciborium::de::Error<std::io::Error>) -> String {
+    use ciborium::de::Error as De;
+    let what = match e {
+        _ if len == 0 => "it is empty".to_string(),
+        De::Io(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+            format!("it is damaged: cut short, its {len} bytes end inside the checkpoint")
+        }
+        De::Io(e) => format!("it is damaged ({e})"),
+        De::Syntax(at) => format!("it is damaged: not CBOR from byte {at} on"),
+        De::Semantic(_, why) => {
+            format!("it is damaged or not a checkpoint of slidefric-gpu ({why})")
+        }
+        De::RecursionLimitExceeded => {
+            "it is damaged or not a checkpoint of slidefric-gpu (nested too deep)".to_string()
+        }
+    };
+    format!("cannot be read: {what}, so the run cannot go on from it; pass --overwrite instead of --resume to start the run again")
+}
+
+/// Resolved parameters that are the config's own values (in reduced
+/// units), with the config key that gives them; the others (dt, η, the
+/// number of steps, …) follow from these.
+const CONFIG_KEYS: &[(&str, &str)] = &[
+    ("nx", "slider.x"),
+    ("ny", "slider.y"),
+    ("offset", "slider.offset"),
+    ("k1", "material.k1"),
+    ("q", "material.q"),
+    ("contact_rows", "contact.rows"),
+    ("g", "load.g"),
+    ("top_force", "load.top_force"),
+    ("v", "piston.v"),
+    ("t_a", "piston.t_a"),
+    ("scheme", "integrator.scheme"),
+    ("settle_distance", "run.settle_distance"),
+    ("window", "run.window"),
+    ("base.jitter", "base.jitter"),
+    ("base.seed", "base.seed"),
+    ("base.topography", "base.topography"),
+    ("adhesion", "adhesion"),
+    ("protocol", "piston"),
+    ("scales.e", "material.e"),
+    ("scales.rho", "material.rho"),
+    ("scales.l0", "material.l0"),
+    ("scales.t0", "material.t0"),
+];
+
+/// How many differences a message shows.
+const SHOWN: usize = 3;
+
+/// The resolved parameters that differ, "key: then → now": the config's
+/// own values first (under their config keys, in reduced units), then
+/// what follows from them, [`SHOWN`] of them and how many more.
+fn differences(then: &serde_json::Value, now: &serde_json::Value, si: bool) -> String {
     let mut out = Vec::new();
     diff_into("", then, now, &mut out);
-    let shown: Vec<String> = out.iter().take(6).cloned().collect();
-    match out.len() {
-        0 => "the same parameters, another base or file digest".into(),
-        n if n > shown.len() => format!("{} and {} more", shown.join(", "), n - shown.len()),
-        _ => shown.join(", "),
+    // The warnings are no part of the run (Params::fingerprint).
+    out.retain(|(k, _)| !k.starts_with("warnings"));
+    let config_key = |k: &str| {
+        CONFIG_KEYS.iter().find_map(|&(param, key)| {
+            let rest = k.strip_prefix(param)?;
+            (rest.is_empty() || rest.starts_with(['.', '['])).then(|| format!("{key}{rest}"))
+        })
+    };
+    let mut named: Vec<(bool, String)> = out
+        .into_iter()
+        .map(|(k, change)| match config_key(&k) {
+            // In SI units the config gives other numbers than these.
+            Some(key) if !si || k.starts_with("scales") => (false, format!("{key}: {change}")),
+            Some(_) => (false, format!("{k}: {change}")),
+            None => (true, format!("{k}: {change}")),
+        })
+        .collect();
+    named.sort_by_key(|(derived, _)| *derived);
+    let n = named.len();
+    let shown: Vec<String> = named.into_iter().take(SHOWN).map(|(_, s)| s).collect();
+    let units = if si { ", in reduced units" } else { "" };
+    match n {
+        0 => "the same parameters, another base or height file".into(),
+        n if n > SHOWN => format!("{}{units} and {} more", shown.join(", "), n - SHOWN),
+        _ => format!("{}{units}", shown.join(", ")),
     }
 }
 
-fn diff_into(key: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+fn diff_into(
+    key: &str,
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    out: &mut Vec<(String, String)>,
+) {
     use serde_json::Value;
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
@@ -173,7 +249,7 @@ fn diff_into(key: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut 
                 );
             }
         }
-        _ if a != b => out.push(format!("{key}: {a} → {b}")),
+        _ if a != b => out.push((key.to_string(), format!("{a} → {b}"))),
         _ => {}
     }
 }
