@@ -958,6 +958,7 @@ fn sweep_cmd(
     }
     let out = out.unwrap_or_else(|| default_out(config, "sweep"));
     let dev = open_device(device)?;
+    dev.announce_sweep(&plan.shard(k, n)?);
     let executor = sweep_executor(dev, threads, in_shard, no_batch)?;
     executor.check_memory(&plan.shard(k, n)?)?;
     let interrupt = ctrl_c_flag()?;

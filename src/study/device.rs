@@ -4,13 +4,16 @@
 //! and why on stderr; the command line and the Python module share it.
 
 use super::estimate::Engine;
+use super::sweep::RunSpec;
 use super::sweep_exec::Executor;
+use crate::config::Params;
 use crate::cpu::CpuStepper;
 use crate::error::Result;
 use crate::fast::{self, FastOptions, FastStepper, Level};
 use crate::gpu::{Api, GpuContext, GpuOptions, GpuStepper};
 use crate::model::{ParticleState, System};
 use crate::stepper::Stepper;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum, Debug)]
@@ -64,7 +67,54 @@ pub fn cores() -> usize {
 pub enum Device {
     Gpu(Arc<GpuContext>),
     Cpu(Precision),
-    Fast { auto: bool },
+    Fast { auto: Option<Auto> },
+}
+
+/// Why `--backend auto` took the CPU. Its choice is said once, when it is
+/// known whether the runs need the reference (junction adhesion, which
+/// cpu-fast lacks), so that one line says where the runs go.
+pub struct Auto {
+    /// No GPU adapter at all (else a software one, which cpu-fast outruns).
+    no_gpu: bool,
+    why: String,
+    said: AtomicBool,
+}
+
+impl Auto {
+    fn new(no_gpu: bool, why: impl Into<String>) -> Self {
+        Auto {
+            no_gpu,
+            why: why.into(),
+            said: AtomicBool::new(false),
+        }
+    }
+
+    /// Says where the runs go, once: `adhesion` of the `runs` ahead have
+    /// junction adhesion (None: not known).
+    fn say(&self, adhesion: Option<usize>, runs: usize) {
+        if self.said.swap(true, Ordering::Relaxed) {
+            return;
+        }
+        let fast = FastStepper::describe_level(Level::best());
+        let reference = "the CPU reference (f64)";
+        let lacks = "junction adhesion ([adhesion]), which cpu-fast lacks";
+        let why = &self.why;
+        let line = match adhesion {
+            Some(0) => format!("using cpu-fast ({fast}): {why}"),
+            Some(n) if n >= runs => {
+                let have = if runs == 1 { "the run has" } else { "the runs have" };
+                format!("using {reference}: {why}, and {have} {lacks}")
+            }
+            Some(n) => format!(
+                "using cpu-fast ({fast}), and {reference} for the {n} of {runs} runs with {lacks}: {why}"
+            ),
+            None => format!(
+                "using cpu-fast ({fast}), and {reference} for runs with {lacks}: {why}"
+            ),
+        };
+        let no_gpu = if self.no_gpu { "no GPU, " } else { "" };
+        eprintln!("backend auto: {no_gpu}{line}");
+    }
 }
 
 impl Device {
@@ -73,21 +123,21 @@ impl Device {
     /// ignore (an adapter for the CPU, f64 on a GPU).
     pub fn open(backend: Backend, adapter: Option<&str>, precision: Precision) -> Result<Self> {
         if backend == Backend::CpuFast {
-            return Ok(Device::Fast { auto: false });
+            return Ok(Device::Fast { auto: None });
         }
         let Some(api) = backend.api() else {
             return Ok(Device::Cpu(precision));
         };
         let auto = backend == Backend::Auto && adapter.is_none();
-        let fast = || FastStepper::describe_level(Level::best());
         match GpuContext::new(api, adapter) {
             Ok(c) if auto && c.is_software() => {
-                eprintln!(
-                    "backend auto: {} is a software adapter, which the fast CPU backend outruns at every size (BENCHMARKS.md): using cpu-fast ({})",
-                    c.describe(),
-                    fast()
+                let why = format!(
+                    "{} is a software adapter, which cpu-fast outruns at every size (BENCHMARKS.md)",
+                    c.describe()
                 );
-                Ok(Device::Fast { auto: true })
+                Ok(Device::Fast {
+                    auto: Some(Auto::new(false, why)),
+                })
             }
             Ok(c) => {
                 if auto {
@@ -96,14 +146,40 @@ impl Device {
                 Ok(Device::Gpu(Arc::new(c)))
             }
             Err(e) if auto => {
-                eprintln!(
-                    "backend auto: {e}\nbackend auto: no GPU, using cpu-fast ({})",
-                    fast()
-                );
-                Ok(Device::Fast { auto: true })
+                // The hint for installing a software adapter is of no use
+                // here: auto would not take one.
+                let e = e.to_string();
+                let why = match e.split_once("; ") {
+                    Some((head, _)) if head.starts_with("no ") => head,
+                    _ => &e,
+                };
+                Ok(Device::Fast {
+                    auto: Some(Auto::new(true, why)),
+                })
             }
             Err(e) => Err(e),
         }
+    }
+
+    /// With `--backend auto` on the CPU, says once where the runs go:
+    /// `adhesion` of the `runs` ahead have junction adhesion, which sends
+    /// them to the reference (None: not known). [`Self::stepper`] and
+    /// [`Self::executor`] say it if no one has; a sweep that knows its runs
+    /// says it first.
+    pub fn announce(&self, adhesion: Option<usize>, runs: usize) {
+        if let Device::Fast { auto: Some(a) } = self {
+            a.say(adhesion, runs);
+        }
+    }
+
+    /// [`Self::announce`] for the runs of a sweep (or of its shard).
+    pub fn announce_sweep(&self, runs: &[&RunSpec]) {
+        let resolved: Vec<&Params> = runs
+            .iter()
+            .filter_map(|r| r.config.as_ref().ok().map(|(_, p)| p))
+            .collect();
+        let adhesion = resolved.iter().filter(|p| p.adhesion.is_some()).count();
+        self.announce(Some(adhesion), resolved.len());
     }
 
     /// What a memory estimate is made for.
@@ -128,11 +204,14 @@ impl Device {
             Device::Gpu(c) => Box::new(GpuStepper::new(c.clone(), system, state, opts)?),
             Device::Cpu(Precision::F64) => Box::new(CpuStepper::<f64>::new(system, state)),
             Device::Cpu(Precision::F32) => Box::new(CpuStepper::<f32>::new(system, state)),
-            Device::Fast { auto: true } if system.params.adhesion.is_some() => {
-                eprintln!("backend auto: cpu-fast has no junction adhesion ([adhesion]): using the CPU reference f64");
+            Device::Fast { auto: Some(a) } if system.params.adhesion.is_some() => {
+                a.say(Some(1), 1);
                 Box::new(CpuStepper::<f64>::new(system, state))
             }
-            Device::Fast { .. } => {
+            Device::Fast { auto } => {
+                if let Some(a) = auto {
+                    a.say(Some(0), 1);
+                }
                 let p = &system.params;
                 let threads = threads.unwrap_or_else(|| fast::default_threads(p, cores()));
                 let opts = FastOptions {
@@ -151,6 +230,7 @@ impl Device {
     /// cores. The reference in f32 runs the f64 one: the caller refuses
     /// f32 for sweeps.
     pub fn executor(self, threads: Option<usize>, runs: usize) -> Executor {
+        self.announce(None, runs);
         match self {
             Device::Gpu(c) => Executor::Gpu(c),
             Device::Cpu(_) => Executor::Cpu {
@@ -159,7 +239,7 @@ impl Device {
             Device::Fast { auto } => Executor::CpuFast {
                 runs: threads.unwrap_or_else(|| cores().min(runs.max(1))),
                 cores: cores(),
-                auto,
+                auto: auto.is_some(),
             },
         }
     }
