@@ -41,9 +41,12 @@ struct Case {
     /// Commands run first to set up the folder (arguments as above,
     /// separated by spaces).
     setup: &'static [&'static str],
-    /// Files (name, text) written into the case's folder after the setup,
+    /// Files (name, bytes) written into the case's folder after the setup,
     /// as a damaged file would be.
-    damage: &'static [(&'static str, &'static str)],
+    damage: &'static [(&'static str, &'static [u8])],
+    /// Whether the setup first leaves a killed run in `{dir}/k` (see
+    /// [`KILLED`]).
+    killed: bool,
     /// Exit status.
     code: i32,
     /// What stderr must say.
@@ -61,6 +64,7 @@ const fn case(
         files: &[],
         setup: &[],
         damage: &[],
+        killed: false,
         code: 1,
         says,
     }
@@ -85,6 +89,7 @@ const CASES: &[Case] = &[
     case("both junction stiffnesses", &["check", DEFAULT, "--set", "contact.k_sb=100"], &["contact.k_sb", "exactly one"]),
     case("unknown contact rows", &["check", DEFAULT, "--set", "contact.rows=top"], &["--set contact.rows=top", "bottom", "all"]),
     case("piston standing still", &["check", DEFAULT, "--set", "piston.v=0"], &["piston.v", "forward"]),
+    case("infinite stiffness", &["check", DEFAULT, "--set", "material.k1=inf"], &["material.k1 = inf", "finite", "(allowed: (0, ∞))"]),
     case("infinite piston velocity", &["check", DEFAULT, "--set", "piston.v=inf"], &["piston.v", "finite"]),
     case("negative acceleration time", &["check", DEFAULT, "--set", "piston.t_a=-1"], &["piston.t_a", "-1"]),
     case("acceleration time and acceleration", &["check", DEFAULT, "--set", "piston.a_p=0.1"], &["piston.t_a / piston.a_p", "exactly one"]),
@@ -100,6 +105,7 @@ const CASES: &[Case] = &[
     case("height file missing", &["check", DEFAULT, "--set", "base.topography.kind=file", "--set", "base.topography.path=/nonexistent/h.csv"], &["/nonexistent/h.csv", "No such file"]),
     case("height file of x, z columns", &["check", "{dir}/xz.toml"], &["base.topography.path", "xz.csv:2", "2 columns"]),
     case("height file with a word", &["check", "{dir}/word.toml"], &["base.topography.path", "word.csv:3", "'high' is not a height"]),
+    case("height file of heights on one line", &["check", "{dir}/row.toml"], &["base.topography.path", "row.csv:1", "'0.1 0.2 0.3' has 3 values", "a line of its own"]),
     case("height file too short", &["check", "{dir}/short.toml"], &["base.topography.path", "heights"]),
     case("unstable time step", &["check", DEFAULT, "--set", "integrator.dt=0.5"], &["integrator.dt", "0.5", "needs dt <"]),
     case("negative time step", &["check", DEFAULT, "--set", "integrator.dt=-0.001"], &["integrator.dt", "positive"]),
@@ -124,8 +130,9 @@ const CASES: &[Case] = &[
     case("duration and distance", &["check", DEFAULT, "--set", "run.duration=10"], &["run.duration / run.distance", "exactly one"]),
     case("unknown key", &["run", DEFAULT, "--backend", "cpu", "--set", "slider.wheels=4"], &["--set slider.wheels=4", "unknown field `wheels`"]),
     case("unknown table in the file", &["check", "{dir}/pistons.toml"], &["pistons.toml", "unknown field `pistons`"]),
-    case("override without =", &["check", DEFAULT, "--set", "nonsense"], &["--set", "nonsense", "missing '='"]),
-    case("override without a key", &["check", DEFAULT, "--set", "=3"], &["--set", "=3", "no key"]),
+    case("override without =", &["check", DEFAULT, "--set", "piston.v"], &["--set piston.v: missing '='", "expected KEY=VALUE, e.g. --set piston.v=0.1"]),
+    case("override without a key", &["check", DEFAULT, "--set", "=3"], &["--set =3:", "no key", "expected KEY=VALUE"]),
+    case("override without a value", &["check", DEFAULT, "--set", "piston.v="], &["--set piston.v=:", "no value after '='", "expected KEY=VALUE, e.g. --set piston.v=0.1"]),
     case("override into a value", &["check", DEFAULT, "--set", "slider.x.y=3"], &["--set slider.x.y=3", "'x' is a value"]),
     case("config file missing", &["run", "{dir}/nope.toml", "--backend", "cpu"], &["nope.toml", "not found"]),
     case("config that is a device", &["check", "/dev/zero"], &["/dev/zero", "not a regular file"]),
@@ -140,7 +147,8 @@ const CASES: &[Case] = &[
     case("DX12 on Linux", &["run", DEFAULT, "--backend", "dx12"], &["no DX12 GPU adapter", "only on Windows"]),
     Case { code: 2, ..case("unknown backend", &["run", DEFAULT, "--backend", "cuda"], &["invalid value 'cuda'", "--backend"]) },
     case("adapter that does not exist", &["run", DEFAULT, "--adapter", "no-such-gpu"], &["--adapter \"no-such-gpu\"", "adapters"]),
-    case("output folder that cannot be made", &["run", DEFAULT, "--backend", "cpu", "--out", "/proc/slidefric"], &["cannot create the folder /proc/slidefric", "No such file"]),
+    case("output folder that cannot be made", &["run", DEFAULT, "--backend", "cpu", "--out", "/proc/slidefric"], &["/proc/slidefric: cannot create the folder there", "/proc is a proc file system", "choose an --out on a disk"]),
+    case("output folder below a file", &["run", DEFAULT, "--backend", "cpu", "--out", "{dir}/si.toml/r"], &["{dir}/si.toml/r: cannot create the folder there", "{dir}/si.toml is a file, not a folder", "another --out"]),
     case("output folder that is a file", &["run", DEFAULT, "--backend", "cpu", "--out", "{dir}/si.toml"], &["si.toml", "is a file"]),
     case("shard 0", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--shard", "0/2"], &["--shard", "0/2", "1 ≤ K ≤ N"]),
     case("shard beyond the count", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--shard", "3/2"], &["--shard", "3/2"]),
@@ -188,14 +196,19 @@ const CASES: &[Case] = &[
     case("negative checkpoint interval", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--checkpoint-every", "-1"], &["--checkpoint-every -1", "≥ 0"]),
     case("resume of a folder that does not exist", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["{dir}/r", "holds no run to resume", "without --resume"]),
     Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], ..case("resume of a finished run", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["checkpoint.cbor", "nothing to resume", "--overwrite"]) },
-    Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], damage: &[("r/checkpoint.cbor", "not a checkpoint\n")], ..case("resume from a damaged checkpoint", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["checkpoint.cbor", "damaged", "--overwrite instead of --resume"]) },
+    Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], damage: &[("r/checkpoint.cbor", b"not a checkpoint\n")], ..case("resume from a damaged checkpoint", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["checkpoint.cbor", "damaged", "--overwrite instead of --resume"]) },
+    // A map whose first value is missing: the file ends where CBOR goes on.
+    Case { setup: &["run {dir}/small.toml --backend cpu -q --out {dir}/r"], damage: &[("r/checkpoint.cbor", b"\xa1\x66format")], ..case("resume from a checkpoint cut short", &["run", "{dir}/small.toml", "--backend", "cpu", "--out", "{dir}/r", "--resume"], &["{dir}/r/checkpoint.cbor: cannot be read", "cut short, its 8 bytes", "--overwrite instead of --resume"]) },
+    Case { killed: true, ..case("resume with another config", &["run", DEFAULT, "--backend", "cpu", "--out", "{dir}/k", "--resume", "--set", "material.q=0.3"], &["the config differs from the one the run in {dir}/k was started with (material.q: 0.1 → 0.3, ", " more)", "--overwrite instead of --resume"]) },
     Case { code: 2, ..case("run resumed and overwritten at once", &["run", "{dir}/small.toml", "--out", "{dir}/r", "--resume", "--overwrite"], &["--resume", "--overwrite", "cannot be used with"]) },
     Case { setup: SHARDS, ..case("merge into one of its shards", &["merge", "--out", "{dir}/a", "{dir}/a", "{dir}/b"], &["{dir}/a", "never writes into its inputs"]) },
     Case { setup: SHARDS, ..case("merge into a shard's subfolder", &["merge", "--out", "{dir}/a/runs/x", "{dir}/a", "{dir}/b"], &["never writes into its inputs"]) },
     Case { setup: SHARDS, ..case("merge of one shard of two", &["merge", "--out", "{dir}/m", "{dir}/a"], &["incomplete", "2/2 not given", "--partial"]) },
-    Case { setup: SHARDS, ..case("merge of a shard given twice", &["merge", "--out", "{dir}/m", "{dir}/a", "{dir}/b", "{dir}/a"], &["{dir}/a", "given twice"]) },
-    Case { setup: OTHER_SHARD, ..case("merge of shards of different sweeps", &["merge", "--out", "{dir}/m", "{dir}/a", "{dir}/c"], &["another sweep", "base_config.load", "-0.5"]) },
-    case("merge of a folder that is not a sweep", &["merge", "--out", "{dir}/m", "{root}/configs"], &["sweep_plan.json", "not a sweep folder"]),
+    Case { setup: SHARDS, ..case("merge of a shard given twice", &["merge", "--out", "{dir}/m", "{dir}/a", "{dir}/b", "{dir}/a"], &["merge: the shard folder {dir}/a is given twice"]) },
+    Case { setup: SHARDS, ..case("merge of a shard inside the merged runs", &["merge", "--out", "{dir}/m", "{dir}/a", "{dir}/m/runs/b"], &["merge: the shard folder {dir}/m/runs/b lies inside {dir}/m/runs", "another --out"]) },
+    Case { setup: TWO_OF_ONE, ..case("merge of two folders of one shard", &["merge", "--out", "{dir}/m", "{dir}/a", "{dir}/b", "{dir}/b2"], &["merge: the shard folders {dir}/b and {dir}/b2 both hold shard 2/2"]) },
+    Case { setup: OTHER_SHARD, ..case("merge of shards of different sweeps", &["merge", "--out", "{dir}/m", "{dir}/a", "{dir}/c"], &["merge: the shard folder {dir}/c holds a shard of another sweep", "base_config.load", "-0.5"]) },
+    case("merge of a folder that is not a sweep", &["merge", "--out", "{dir}/m", "{root}/configs"], &["merge: the shard folder", "sweep_plan.json", "not a sweep folder"]),
 ];
 
 /// Two shard folders of TINY_SWEEP.
@@ -209,6 +222,17 @@ const OTHER_SHARD: &[&str] = &[
     SHARD_1,
     "sweep {dir}/sweep.toml --backend cpu -q --shard 2/2 --out {dir}/c --set load.g=-0.5",
 ];
+
+/// Shard 1 of TINY_SWEEP, and shard 2 of it twice.
+const TWO_OF_ONE: &[&str] = &[
+    SHARD_1,
+    "sweep {dir}/sweep.toml --backend cpu -q --shard 2/2 --out {dir}/b",
+    "sweep {dir}/sweep.toml --backend cpu -q --shard 2/2 --out {dir}/b2",
+];
+
+/// A run long enough to be killed after its first checkpoint.
+const KILLED: &str =
+    "run {root}/configs/default.toml --backend cpu -q --out {dir}/k --checkpoint-every 0.05";
 
 const SHARD_1: &str = "sweep {dir}/sweep.toml --backend cpu -q --shard 1/2 --out {dir}/a";
 
@@ -230,10 +254,12 @@ fn standard_files(dir: &Path) {
     w("xz.csv", "x,z\n0.0,0.1\n1.0,0.2\n");
     w("word.csv", "height\n0.1\nhigh\n");
     w("short.csv", "0.1\n0.2\n");
+    w("row.csv", "0.1 0.2 0.3\n0.4\n0.5\n");
     for (toml, csv) in [
         ("xz", "xz.csv"),
         ("word", "word.csv"),
         ("short", "short.csv"),
+        ("row", "row.csv"),
     ] {
         w(
             &format!("{toml}.toml"),
@@ -256,6 +282,31 @@ fn command(args: &[&str], dir: &Path) -> Command {
     c
 }
 
+/// Starts [`KILLED`] and kills it (SIGKILL, as a crash would) once
+/// `{dir}/k` holds its checkpoint.
+fn kill_after_checkpoint(dir: &Path, what: &str) {
+    let args: Vec<&str> = KILLED.split(' ').collect();
+    let mut child = command(&args, dir)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let checkpoint = dir.join("k").join("checkpoint.cbor");
+    let start = std::time::Instant::now();
+    while !checkpoint.exists() {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "{what}: the run to kill ended before its first checkpoint"
+        );
+        assert!(
+            start.elapsed().as_secs() < 120,
+            "{what}: no checkpoint after 120 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+}
+
 #[test]
 fn every_kind_of_bad_input_is_refused_clearly_and_changes_nothing() {
     let mut failures = vec![];
@@ -276,8 +327,11 @@ fn every_kind_of_bad_input_is_refused_clearly_and_changes_nothing() {
                 String::from_utf8_lossy(&o.stderr)
             );
         }
-        for (name, text) in c.damage {
-            std::fs::write(dir.join(name), text).unwrap();
+        if c.killed {
+            kill_after_checkpoint(dir, c.what);
+        }
+        for (name, bytes) in c.damage {
+            std::fs::write(dir.join(name), bytes).unwrap();
         }
         let before = snapshot(dir);
         let o = command(c.args, dir).output().unwrap();
@@ -328,4 +382,42 @@ fn readme_states_the_count() {
         "README.md should say \"{claim}\" (tests/bad_input.rs has {} cases)",
         CASES.len()
     );
+}
+
+/// `--backend auto` on the CPU says in one line where the runs go: with
+/// junction adhesion, which cpu-fast lacks, to the reference, never first
+/// "using cpu-fast" and then the reference (issue 26). A run and a sweep;
+/// on a hardware GPU it says that instead.
+#[test]
+fn auto_says_once_where_adhesion_runs_go() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    standard_files(dir);
+    let adhesion = "adhesion.break_length=0.01";
+    for args in [
+        ["run", "{dir}/small.toml", "--out", "{dir}/r"],
+        ["sweep", "{dir}/sweep.toml", "--out", "{dir}/s"],
+    ] {
+        let o = command(&args, dir)
+            .args(["-q", "--set", adhesion])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{args:?}: {err}");
+        let said: Vec<&str> = err
+            .lines()
+            .filter(|l| l.starts_with("backend auto:"))
+            .collect();
+        assert_eq!(said.len(), 1, "{args:?} says more than one line:\n{err}");
+        if said[0].contains("hardware GPU") {
+            continue;
+        }
+        assert!(
+            said[0].contains("using the CPU reference (f64): ")
+                && said[0].contains("junction adhesion ([adhesion]), which cpu-fast lacks")
+                && !said[0].contains("using cpu-fast"),
+            "{args:?}: {}",
+            said[0]
+        );
+    }
 }
