@@ -221,3 +221,186 @@ fn sweep_refuses_bad_shards_threads_and_precision_naming_the_flag() {
         assert!(!dir.path().join("runs").exists(), "{args:?} started runs");
     }
 }
+
+/// The part of README.md a newcomer reads first: everything before its
+/// `## Contents` heading (the table of contents of docs/). Its commands
+/// are the ones [`readme_first_screen_commands_run`] runs.
+const README_FIRST_SCREEN_END: &str = "\n## Contents\n";
+
+/// Lines of the first screen's fenced shell blocks that the test does not
+/// run, each with the reason. Every other line must be a command of this
+/// program, or the test fails.
+const README_NOT_RUN: &[(&str, &str)] = &[
+    (
+        "cargo test --release",
+        "the test command itself (it would run this test); .ci/run runs it",
+    ),
+    (
+        "apt-get install --no-install-recommends mesa-vulkan-drivers",
+        "needs root and the network; .ci/run installs the package",
+    ),
+    (
+        "python3 -m pip install ./python numpy pandas",
+        "needs the network; tests/python.rs builds the module and runs its tests",
+    ),
+];
+
+/// The fenced blocks of `text` whose info string is `lang`, line by line.
+fn fenced_blocks(text: &str, lang: &str) -> Vec<Vec<String>> {
+    let mut blocks = vec![];
+    let mut current: Option<Vec<String>> = None;
+    for line in text.lines() {
+        let t = line.trim();
+        match (&mut current, t.strip_prefix("```")) {
+            (None, Some(info)) if info.trim() == lang => current = Some(vec![]),
+            (Some(_), Some("")) => blocks.extend(current.take()),
+            (Some(b), _) => b.push(t.to_string()),
+            (None, _) => {}
+        }
+    }
+    assert!(
+        current.is_none(),
+        "README.md: a ```{lang} block is not closed"
+    );
+    blocks
+}
+
+/// Copies the folder `from` into `to`, recursively.
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
+/// Every command of README.md's first screen (before `## Contents`) works
+/// as written. Each line of a ```sh block there is one command:
+/// `cargo run --release -- ARGS` (or `slidefric-gpu ARGS`) runs the built
+/// binary with ARGS unchanged (no quick overrides: the README's commands
+/// take seconds), in order (`plot` reads the sweep's folder), with the
+/// backend they choose (auto), in a scratch folder holding a copy of
+/// configs/, where each must exit 0. The lines of [`README_NOT_RUN`] are
+/// skipped by name; any other line fails. Then every path `out/…` that the
+/// first screen names in backticks must exist. The ```python block is not
+/// run (it needs the module built and numpy: tests/python.rs runs the
+/// module), but each module it imports must be in the README's pip install
+/// line, with numpy (the module's own dependency), and each `sf.NAME(` it
+/// calls must be a function of python/slidefric.pyi.
+#[test]
+fn readme_first_screen_commands_run() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let Some(end) = readme.find(README_FIRST_SCREEN_END) else {
+        panic!("README.md has no `## Contents` heading, which ends its first screen");
+    };
+    let first = &readme[..end];
+    let scratch = tempfile::tempdir().unwrap();
+    copy_dir(&root.join("configs"), &scratch.path().join("configs"));
+    let mut ran = vec![];
+    let mut pip = None;
+    for line in fenced_blocks(first, "sh").concat() {
+        let cmd = line.split(" # ").next().unwrap().trim();
+        if cmd.is_empty() || cmd.starts_with('#') {
+            continue;
+        }
+        if let Some((_, why)) = README_NOT_RUN.iter().find(|(l, _)| *l == cmd) {
+            eprintln!("not run: {cmd}: {why}");
+            if cmd.starts_with("python3 -m pip install") {
+                pip = Some(cmd.to_string());
+            }
+            continue;
+        }
+        let args = cmd
+            .strip_prefix("cargo run --release -- ")
+            .or_else(|| cmd.strip_prefix("slidefric-gpu "))
+            .unwrap_or_else(|| {
+                panic!(
+                    "README.md's first screen has `{cmd}`, which this test does not know: \
+                     a command of this program, or a line of README_NOT_RUN with the reason"
+                )
+            });
+        assert!(
+            !args.contains(['\'', '"', '$', '|', '>', '<', ';', '&', '*', '`']),
+            "`{cmd}`: the test splits commands on spaces only"
+        );
+        let out = bin()
+            .current_dir(scratch.path())
+            .args(args.split_whitespace())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "README.md's `{cmd}` failed ({}):\n{}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        ran.push(cmd.to_string());
+    }
+    assert!(
+        ran.len() >= 5,
+        "ran only {ran:?} from README.md's first screen"
+    );
+    eprintln!("ran: {ran:#?}");
+    // The files it says the commands write.
+    let prose = first.replace("```", "");
+    let named: Vec<&str> = prose
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .filter(|s| s.starts_with("out/"))
+        .collect();
+    assert!(
+        named.len() >= 5,
+        "the first screen names only {named:?} under out/"
+    );
+    for path in named {
+        assert!(
+            scratch.path().join(path).exists(),
+            "README.md says {path} is written, but the commands above did not write it"
+        );
+    }
+    // The Python example: what it imports is what the install line lists.
+    let pip = pip.expect("README.md's first screen has no `python3 -m pip install` line");
+    let pip: Vec<&str> = pip.split_whitespace().skip(4).collect();
+    let stubs = std::fs::read_to_string(root.join("python/slidefric.pyi")).unwrap();
+    let python = fenced_blocks(first, "python").concat();
+    assert!(
+        !python.is_empty(),
+        "README.md's first screen has no Python example"
+    );
+    assert!(
+        pip.contains(&"numpy"),
+        "the pip install line lacks numpy: {pip:?}"
+    );
+    for line in &python {
+        if let Some(modules) = line.strip_prefix("import ") {
+            for m in modules.split(',') {
+                let m = m.split_whitespace().next().unwrap();
+                let m = m.split('.').next().unwrap();
+                let wanted = if m == "slidefric" { "./python" } else { m };
+                assert!(
+                    pip.contains(&wanted),
+                    "the Python example imports {m}, which the pip install line {pip:?} lacks"
+                );
+            }
+        }
+        for call in line.split("sf.").skip(1) {
+            let name: String = call
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            if call[name.len()..].starts_with('(') {
+                assert!(
+                    stubs.contains(&format!("def {name}(")),
+                    "the Python example calls sf.{name}, which python/slidefric.pyi lacks"
+                );
+            }
+        }
+    }
+}
