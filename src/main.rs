@@ -250,12 +250,23 @@ fn load(path: &Path, set: &[String]) -> anyhow::Result<(Config, Params)> {
     Ok((cfg, params))
 }
 
-/// A flag that Ctrl-C sets; runs and sweeps stop cleanly at the next batch.
+/// A flag that Ctrl-C sets; runs and sweeps stop cleanly within a piece of
+/// a batch (~0.1 s, study::PIECE_SECONDS). A second Ctrl-C exits at once:
+/// the files hold whole rows, and --resume goes on from the last
+/// checkpoint written.
 fn ctrl_c_flag() -> anyhow::Result<Arc<AtomicBool>> {
     let interrupt = Arc::new(AtomicBool::new(false));
     let flag = interrupt.clone();
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
-        .context("installing the Ctrl-C handler")?;
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::Relaxed) {
+            eprintln!(
+                "second Ctrl-C: exiting now; --resume goes on from the last checkpoint written, if any"
+            );
+            std::process::exit(130);
+        }
+        eprintln!("Ctrl-C: stopping after this piece (Ctrl-C again to exit at once)");
+    })
+    .context("installing the Ctrl-C handler")?;
     Ok(interrupt)
 }
 
@@ -459,6 +470,7 @@ fn run_cmd(
         overwrite: keep.overwrite,
         checkpoint_every: Some(keep.checkpoint_every),
         resume: keep.resume,
+        ..RunOptions::default()
     };
     let o = study::run(&system, stepper.as_mut(), &opts)?;
     let plotted = plot_run(&out);
@@ -879,16 +891,26 @@ fn validate_cmd(quick: bool, out: &Path, backend: Backend) -> anyhow::Result<Exi
 /// Prints the memory and wall-time estimates of one run; fails (as `run`
 /// would) when the memory is not there.
 fn memory_check(p: &Params) -> anyhow::Result<ExitCode> {
+    // This process before any stepper: what a run's process holds too.
+    let own = estimate::own_bytes().unwrap_or(0);
     let need = estimate::host_bytes(p, Engine::CpuF64);
     let avail = estimate::available_bytes();
+    let human = estimate::human_bytes;
     println!(
-        "memory            about {} on the CPU reference f64 ({} f32, {} host on a GPU){}",
-        estimate::human_bytes(need),
-        estimate::human_bytes(estimate::host_bytes(p, Engine::CpuF32)),
-        estimate::human_bytes(estimate::host_bytes(p, Engine::Gpu)),
+        "memory            about {} of data on the CPU reference f64 ({} f32, {} host on a GPU){}",
+        human(need),
+        human(estimate::host_bytes(p, Engine::CpuF32)),
+        human(estimate::host_bytes(p, Engine::Gpu)),
         avail
-            .map(|a| format!("; {} available", estimate::human_bytes(a)))
+            .map(|a| format!("; {} available", human(a)))
             .unwrap_or_default()
+    );
+    println!(
+        "peak memory       about {} for the whole process on the CPU reference f64 ({} f32 and cpu-fast): the program {}, figures {}; a GPU driver adds its own",
+        human(estimate::peak_bytes(p, Engine::CpuF64, own)),
+        human(estimate::peak_bytes(p, Engine::CpuF32, own)),
+        human(own),
+        human(estimate::plot_bytes(p))
     );
     estimate::check_memory(p, Engine::CpuF64, 1)?;
     match estimate::measure_reference_rate(p, 0.2)? {

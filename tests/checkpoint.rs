@@ -68,6 +68,12 @@ impl Stepper for Hooked {
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         self.inner.advance(walls, sample)
     }
+    fn granule(&self) -> usize {
+        self.inner.granule()
+    }
+    fn sync(&mut self) -> Result<()> {
+        self.inner.sync()
+    }
     fn observe(&mut self, with_sample: bool) -> Result<Observation> {
         self.stop_at = self.stop_at.saturating_sub(1);
         if self.stop_at == 0 {

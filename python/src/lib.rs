@@ -541,6 +541,7 @@ fn run<'py>(
         overwrite,
         checkpoint_every: w.out.as_ref().map(|_| checkpoint_every.unwrap_or(600.0)),
         resume,
+        ..RunOptions::default()
     };
     let watched = interruptible(py, flag, || -> slidefric_gpu::Result<RunOutcome> {
         let system = System::new(params)?;
@@ -627,7 +628,9 @@ fn sweep<'py>(
     let plan = SweepPlan::load(&config, &overrides(set)?).map_err(error)?;
     let runs = plan.shard(shard.0, shard.1).map_err(error)?;
     let b = parse_backend(backend)?;
-    let executor = open(b, None, parse_precision(b, None)?)?.executor(threads, runs.len());
+    let dev = open(b, None, parse_precision(b, None)?)?;
+    dev.announce_sweep(&runs);
+    let executor = dev.executor(threads, runs.len());
     if let (Some(n), Executor::Gpu(c)) = (threads, &executor) {
         return Err(error(format!(
             "threads={n}: a sweep on a GPU ({}) runs its small sliders together in one ensemble and the rest one at a time, so threads does nothing there; drop it, or use backend=\"cpu\"",

@@ -311,6 +311,16 @@ impl<T: Real> Stepper for CpuStepper<T> {
         std::mem::size_of::<T>() == 8
     }
 
+    /// Every step is one: an advance ends on any step.
+    fn granule(&self) -> usize {
+        1
+    }
+
+    /// Its advance returns when the steps are done.
+    fn sync(&mut self) -> Result<()> {
+        Ok(())
+    }
+
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         for (k, &w) in walls.iter().enumerate() {
             self.step_once(w, sample && k == 0);

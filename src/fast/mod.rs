@@ -149,6 +149,16 @@ impl Stepper for FastStepper {
         )
     }
 
+    /// Every step is one: an advance ends on any step.
+    fn granule(&self) -> usize {
+        1
+    }
+
+    /// Its advance returns when the steps are done.
+    fn sync(&mut self) -> Result<()> {
+        Ok(())
+    }
+
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
         let walls: Vec<f32> = walls.iter().map(|&w| w as f32).collect();
         exchange::advance(

@@ -219,6 +219,14 @@ impl GpuContext {
         self.queue.submit([enc.finish()]);
     }
 
+    /// Waits until the work submitted so far is done.
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))
+    }
+
     /// Maps the first `size` bytes of `buf` (MAP_READ), copies them out and
     /// unmaps: the whole map/poll dance of wgpu 30 in one place.
     pub fn read_buffer(&self, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {

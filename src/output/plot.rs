@@ -39,6 +39,8 @@ const FONT_BYTES: &[u8] = include_bytes!(concat!(
 const FAMILY: &str = "sans-serif";
 const SIZE: (u32, u32) = (1000, 700);
 const SIZE_TWO_PANELS: (u32, u32) = (1600, 650);
+/// The largest figure a run draws, for the memory estimate.
+pub const LARGEST_FIGURE: (u32, u32) = SIZE_TWO_PANELS;
 /// Above this many samples a µ(t) series is reduced to the minimum and
 /// maximum of each of `MAX_SAMPLES / 2` time buckets: the drawn envelope is
 /// unchanged at the plot's resolution and the SVG stays small.

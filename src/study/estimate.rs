@@ -38,6 +38,45 @@ pub fn host_bytes(p: &Params, engine: Engine) -> u64 {
     system + stepper + p.nx as u64 * 16
 }
 
+/// Resident memory of this process now (`VmRSS`, Linux): before a run
+/// allocates, the part of its peak that is the program itself (code,
+/// libraries, start-up heap; ~6 MiB for the CPU backends here). None
+/// elsewhere.
+pub fn own_bytes() -> Option<u64> {
+    let t = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: u64 = t
+        .lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
+/// Bytes of a CSV row of timeseries.csv and of a `Row` read back for the
+/// plots.
+const ROW_BYTES: u64 = 400;
+
+/// Host bytes the end-of-run figures take at their peak: the RGB bitmap of
+/// the largest figure and its PNG encoding, the SVG and the font (measured:
+/// 7.5 MiB for the default run's, 1600 × 650 pixels), and the samples read
+/// back from timeseries.csv.
+pub fn plot_bytes(p: &Params) -> u64 {
+    let (w, h) = crate::output::plot::LARGEST_FIGURE;
+    let samples = p.steps / p.sample_every.max(1) as u64 + 1;
+    (w as u64 * h as u64 * 3) * 5 / 2 + samples * ROW_BYTES
+}
+
+/// The resident peak of a whole `run` of `p` on `engine` in a fresh
+/// process (`check` prints it, tests/estimate.rs measures it): the program
+/// itself (`own`, [`own_bytes`] in that process before the run), the run's
+/// data ([`host_bytes`]) and its figures ([`plot_bytes`]). A GPU driver's
+/// own memory is not in it (lavapipe's LLVM adds ~90 MiB).
+pub fn peak_bytes(p: &Params, engine: Engine, own: u64) -> u64 {
+    own + host_bytes(p, engine) + plot_bytes(p)
+}
+
 /// Memory this process may still use: the smaller of the system's
 /// available memory (`MemAvailable`) and a cgroup limit, when either is
 /// known (Linux); None elsewhere.

@@ -13,6 +13,6 @@ pub mod sweep_exec;
 pub mod validate;
 
 pub use run::{
-    balance_threshold, run, run_warnings, start_state, Batch, Progress, RunMachine, RunOptions,
-    RunOutcome, Status,
+    balance_threshold, batch_cap, run, run_warnings, start_state, Batch, Progress, RunMachine,
+    RunOptions, RunOutcome, Status, PIECE_SECONDS,
 };

@@ -50,6 +50,10 @@ pub struct RunOptions {
     /// Go on with the run in `out_dir` from its checkpoint
     /// ([`RunMachine::resume`]).
     pub resume: bool,
+    /// Wall time of a piece of a batch, between two looks at `interrupt`
+    /// ([`PIECE_SECONDS`]; 0: one step, or one GPU round, at a time;
+    /// infinite: each batch in one piece, Ctrl-C seen only between batches).
+    pub piece_seconds: f64,
 }
 
 impl Default for RunOptions {
@@ -63,6 +67,7 @@ impl Default for RunOptions {
             overwrite: false,
             checkpoint_every: None,
             resume: false,
+            piece_seconds: PIECE_SECONDS,
         }
     }
 }
@@ -269,15 +274,38 @@ fn check_row(p: &Params, row: &Row, step: u64, j_min: i64, j_end: i64) -> Result
     Ok(())
 }
 
-/// One batch a run asks its stepper for: the piston walls of its steps
-/// (relative to the stepper's frame), whether its first step is sampled, and
-/// whether a trajectory frame is due before it.
+/// One batch a run asks its stepper for: `len` steps from step `start`,
+/// whether its first step is sampled, and whether a trajectory frame is due
+/// before it. Its piston walls are computed a piece at a time
+/// ([`RunMachine::walls`]), so that memory does not grow with the steps
+/// between samples.
 #[derive(Debug, Clone)]
 pub struct Batch {
-    pub walls: Vec<f64>,
+    pub start: u64,
+    pub len: usize,
+    /// The stepper's frame when the batch was handed out.
+    pub frame: i64,
     pub sample: bool,
     pub trajectory: bool,
 }
+
+/// Particle-steps of the longest batch between two observations
+/// ([`batch_cap`]): ~10 s on the f64 reference, ~0.5 s on cpu-fast.
+const BATCH_PARTICLE_STEPS: u64 = 1 << 28;
+
+/// The most steps of one batch of a slider of `n` spheres: a sample interval
+/// longer than this is observed in batches of this length (a multiple of the
+/// GPU's `BATCH_CAP`, counted from the interval's start), so that the
+/// checkpoint clock advances inside it. Shorter intervals, those of every
+/// shipped config, are one batch as before.
+pub fn batch_cap(n: u64) -> u64 {
+    let cap = crate::gpu::BATCH_CAP as u64;
+    ((BATCH_PARTICLE_STEPS / n.max(1)) / cap).max(1) * cap
+}
+
+/// Wall time a run aims at between two looks at the Ctrl-C flag inside a
+/// batch (the progress bar moves on at each).
+pub const PIECE_SECONDS: f64 = 0.1;
 
 /// The driver of one run as a state machine, so that one stepper
 /// ([`run`]) or an ensemble of systems advancing together can drive it:
@@ -504,17 +532,54 @@ impl<'a> RunMachine<'a> {
             len = len.min(te - k % te);
         }
         if !last {
-            len = len.min(p.steps - k);
+            len = len.min(p.steps - k).min(batch_cap(p.n_particles()));
         }
-        let walls = (0..len)
-            .map(|m| self.system.schedule.position((k + m) as f64 * p.dt) - frame as f64 + p.x_p0)
-            .collect();
         self.pending = Some((len, last));
         Some(Batch {
-            walls,
+            start: k,
+            len: len as usize,
+            frame,
             sample,
             trajectory: self.xyz.is_some() && k % te.max(1) == 0,
         })
+    }
+
+    /// The piston walls x_p(t) + x_p0 of steps `range` of batch `b`,
+    /// relative to the frame it was handed out in.
+    pub fn walls(&self, b: &Batch, range: std::ops::Range<usize>) -> Vec<f64> {
+        let p = &self.system.params;
+        range
+            .map(|m| {
+                self.system
+                    .schedule
+                    .position((b.start + m as u64) as f64 * p.dt)
+                    - b.frame as f64
+                    + p.x_p0
+            })
+            .collect()
+    }
+
+    /// Whether Ctrl-C (or the caller's flag) asked the run to stop.
+    pub fn interrupted(&self) -> bool {
+        self.opts
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
+    /// The pending batch stopped after `done` of its steps (interrupted):
+    /// [`Self::complete`] books only those, and the run stops there.
+    pub fn cut_short(&mut self, done: usize) {
+        if let Some((len, last)) = self.pending.as_mut() {
+            if !*last && (done as u64) < *len {
+                *len = done as u64;
+            }
+        }
+    }
+
+    /// Moves the progress bar to `done` steps into the pending batch.
+    pub fn progress(&mut self, done: usize) {
+        self.reporter.update(self.k + done as u64, None);
     }
 
     /// Writes the trajectory frame due before the pending batch: `state`
@@ -576,12 +641,7 @@ impl<'a> RunMachine<'a> {
         self.meas.absorb(&obs.flush);
         self.k += len;
         self.reporter.update(self.k, row.as_ref());
-        if self
-            .opts
-            .interrupt
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
-        {
+        if self.interrupted() {
             self.status = Status::Interrupted;
             self.done = true;
         }
@@ -671,32 +731,11 @@ pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
     } else {
         RunMachine::new(system, opts, stepper.describe())?
     };
-    let verlet = system.params.scheme == Scheme::VelocityVerlet;
     let result: Result<()> = (|| {
+        let mut pace = Pace::new(opts.piece_seconds);
         while let Some(b) = m.next(stepper.frame()) {
-            if b.trajectory && verlet && !b.walls.is_empty() {
-                // Velocity Verlet keeps v(t − dt/2) (MODEL §5); the frame's
-                // v(t) is the mean of it and the v(t + dt/2) the batch's
-                // first step computes from the forces at t, as the kinetic
-                // energy of timeseries.csv is.
-                let mut st = stepper.read_state()?;
-                stepper.advance(&b.walls[..1], b.sample)?;
-                let next = stepper.read_state()?;
-                for (s, n) in st.iter_mut().zip(&next) {
-                    s[2] = 0.5 * (s[2] + n[2]);
-                    s[3] = 0.5 * (s[3] + n[3]);
-                }
-                m.write_frame(stepper.frame(), &st, stepper.f64_state())?;
-                if b.walls.len() > 1 {
-                    stepper.advance(&b.walls[1..], false)?;
-                }
-            } else {
-                if b.trajectory {
-                    let st = stepper.read_state()?;
-                    m.write_frame(stepper.frame(), &st, stepper.f64_state())?;
-                }
-                stepper.advance(&b.walls, b.sample)?;
-            }
+            let done = advance_batch(&mut m, stepper, &b, &mut pace)?;
+            m.cut_short(done);
             let obs = stepper.observe(b.sample)?;
             if let Some(shift) = m.complete(&obs, stepper.frame())? {
                 stepper.rebase(shift)?;
@@ -706,4 +745,79 @@ pub fn run(system: &System, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
         Ok(())
     })();
     m.finish(result.err())
+}
+
+/// How many steps the next piece of a batch takes, so that each takes about
+/// the wall time asked for (the steps per second are measured as it goes).
+struct Pace {
+    seconds: f64,
+    steps: f64,
+}
+
+impl Pace {
+    /// Pieces of about `seconds`; infinite: each batch in one piece.
+    fn new(seconds: f64) -> Self {
+        let steps = if seconds.is_finite() { 1.0 } else { f64::MAX };
+        Pace { seconds, steps }
+    }
+
+    /// Books a piece of `steps` steps that took `elapsed` seconds.
+    fn took(&mut self, steps: usize, elapsed: f64) {
+        if !self.seconds.is_finite() {
+            return;
+        }
+        let rate = steps as f64 / elapsed.max(1e-6);
+        // At most 4× more at once: the first pieces run in cold caches.
+        self.steps = (rate * self.seconds).clamp(1.0, 4.0 * steps as f64);
+    }
+}
+
+/// Advances the batch `b` in pieces of about [`Pace`]'s wall time, looking
+/// at the Ctrl-C flag between them; returns the steps done (`b.len` unless
+/// interrupted). The pieces of a stepper whose results depend on where an
+/// advance ends (the GPU's rounds, [`Stepper::granule`]) end on the same
+/// steps as one whole advance's would, so the results do not depend on the
+/// pace: tests/interrupt.rs compares runs in pieces of one granule with
+/// whole ones byte for byte.
+fn advance_batch(
+    m: &mut RunMachine,
+    stepper: &mut dyn Stepper,
+    b: &Batch,
+    pace: &mut Pace,
+) -> Result<usize> {
+    let mut off = 0;
+    if b.trajectory {
+        let mut st = stepper.read_state()?;
+        if m.system.params.scheme == Scheme::VelocityVerlet && b.len > 0 {
+            // Velocity Verlet keeps v(t − dt/2) (MODEL §5); the frame's v(t)
+            // is the mean of it and the v(t + dt/2) the batch's first step
+            // computes from the forces at t, as the kinetic energy of
+            // timeseries.csv is.
+            stepper.advance(&m.walls(b, 0..1), b.sample)?;
+            let next = stepper.read_state()?;
+            for (s, n) in st.iter_mut().zip(&next) {
+                s[2] = 0.5 * (s[2] + n[2]);
+                s[3] = 0.5 * (s[3] + n[3]);
+            }
+            off = 1;
+        }
+        m.write_frame(b.frame, &st, stepper.f64_state())?;
+    }
+    let (from, granule) = (off, stepper.granule().max(1));
+    while off < b.len {
+        if off > 0 && m.interrupted() {
+            break;
+        }
+        let want = (off - from).saturating_add(pace.steps as usize);
+        let end = b
+            .len
+            .min(from.saturating_add(want.div_ceil(granule).saturating_mul(granule)));
+        let t = Instant::now();
+        stepper.advance(&m.walls(b, off..end), b.sample && off == 0)?;
+        stepper.sync()?;
+        pace.took(end - off, t.elapsed().as_secs_f64());
+        off = end;
+        m.progress(off);
+    }
+    Ok(off)
 }

@@ -408,6 +408,7 @@ fn run_options(spec: &RunSpec, opts: &SweepOptions, resume: bool) -> Option<RunO
         overwrite: !resume,
         checkpoint_every: Some(RUN_CHECKPOINT_EVERY),
         resume,
+        ..RunOptions::default()
     })
 }
 
@@ -467,6 +468,38 @@ fn write_failed(dir: &Path, spec: &RunSpec, error: &str) {
     }
     let config = spec.config.as_ref().ok().map(|(c, _)| c);
     let _ = Summary::failed(config, spec.fingerprint(), error).write(&dir.join("summary.json"));
+}
+
+/// One system's share of an ensemble round: the walls of its next steps
+/// (at most BATCH_CAP of its batch), whether the first is sampled, where in
+/// the batch they end, and whether it is observed after them: at the
+/// batch's end, or after Ctrl-C (`stop`), when its run stops there.
+struct Round {
+    walls: Vec<f64>,
+    sample: bool,
+    end: usize,
+    observe: bool,
+}
+
+fn next_rounds(
+    current: &[Option<(Batch, usize)>],
+    machines: &[Option<RunMachine>],
+    stop: bool,
+) -> Vec<Option<Round>> {
+    current
+        .iter()
+        .zip(machines)
+        .map(|(c, m)| {
+            let ((b, off), m) = (c.as_ref()?, m.as_ref()?);
+            let end = (off + BATCH_CAP).min(b.len);
+            Some(Round {
+                walls: m.walls(b, *off..end),
+                sample: b.sample && *off == 0,
+                end,
+                observe: end == b.len || stop,
+            })
+        })
+        .collect()
 }
 
 /// Runs `specs` (same X × Y, small) together on an [`Ensemble`]: each run's
@@ -537,16 +570,18 @@ fn run_ensemble(
         if current.iter().all(|c| c.is_none()) {
             break;
         }
-        let reqs: Vec<Option<EnsReq>> = current
+        let stop = opts
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed));
+        let rounds = next_rounds(&current, &machines, stop);
+        let reqs: Vec<Option<EnsReq>> = rounds
             .iter()
-            .map(|c| {
-                c.as_ref().map(|(b, off)| {
-                    let end = (off + BATCH_CAP).min(b.walls.len());
-                    EnsReq {
-                        walls: &b.walls[*off..end],
-                        sample: b.sample && *off == 0,
-                        observe: end == b.walls.len(),
-                    }
+            .map(|r| {
+                r.as_ref().map(|r| EnsReq {
+                    walls: &r.walls,
+                    sample: r.sample,
+                    observe: r.observe,
                 })
             })
             .collect();
@@ -564,6 +599,9 @@ fn run_ensemble(
             let (Some(m), Some(obs)) = (machines[s].as_mut(), got[s].as_ref()) else {
                 continue;
             };
+            if let Some(r) = &rounds[s] {
+                m.cut_short(r.end);
+            }
             match m.complete(obs, ens.frame(s)) {
                 Ok(Some(shift)) => ens.rebase(s, shift),
                 Ok(None) => {}
