@@ -486,9 +486,29 @@ fn a_really_full_disk_names_the_folder_and_leaves_no_temporary_file() {
         &out,
     );
     let names_left = names(&out);
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap_or_default();
+    let rows = std::fs::read_to_string(out.join("timeseries.csv")).unwrap_or_default();
     let _ = Command::new("umount").arg(&fs).status();
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{e}");
+    // The folder is consistent: the summary says the run failed and why,
+    // and timeseries.csv holds whole rows, the cut one removed.
+    let s: serde_json::Value = serde_json::from_str(&summary)
+        .unwrap_or_else(|err| panic!("summary.json is not JSON ({err}): {summary}"));
+    assert_eq!(s["status"], "failed", "{summary}");
+    assert!(
+        s["error"]
+            .as_str()
+            .is_some_and(|m| m.contains("No space left")),
+        "{summary}"
+    );
+    assert!(rows.lines().count() > 1, "no row was kept");
+    assert!(rows.ends_with('\n'), "timeseries.csv ends mid-row");
+    let fields = rows.lines().next().unwrap().split(',').count();
+    assert!(
+        rows.lines().all(|l| l.split(',').count() == fields),
+        "a torn row in timeseries.csv"
+    );
     assert!(
         e.contains(&out.display().to_string())
             && e.contains("No space left on device")

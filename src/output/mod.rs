@@ -22,43 +22,66 @@ pub(crate) fn csv_error(path: &Path, e: csv::Error) -> Error {
     }
 }
 
-/// Writes `timeseries.csv` one row at a time, flushed after each row so an
-/// interrupted run leaves a valid file.
+/// Writes `timeseries.csv` one row at a time, each written whole to the
+/// file as soon as it is made, so an interrupted run leaves a valid file.
+/// A row the disk has no room for is cut off again, so that the file holds
+/// whole rows (pandas reads it) and the run fails with the cause.
 pub struct TimeseriesWriter {
     path: PathBuf,
-    w: csv::Writer<File>,
+    file: File,
+    /// Whether the header is still to be written (before the first row).
+    header: bool,
+    /// Bytes of the file that are whole rows.
+    whole: u64,
 }
 
 impl TimeseriesWriter {
     pub fn create(path: &Path) -> Result<Self> {
-        let f = File::create(path).map_err(|e| Error::write(path, e))?;
+        let file = File::create(path).map_err(|e| Error::write(path, e))?;
         Ok(TimeseriesWriter {
             path: path.to_path_buf(),
-            w: csv::Writer::from_writer(f),
+            file,
+            header: true,
+            whole: 0,
         })
     }
 
     /// Goes on with the file of a run that stopped when it was `len`
     /// bytes long (header and rows): what came after is cut off.
     pub fn resume(path: &Path, len: u64) -> Result<Self> {
-        let f = reopen(path, len)?;
         Ok(TimeseriesWriter {
             path: path.to_path_buf(),
-            w: csv::WriterBuilder::new().has_headers(false).from_writer(f),
+            file: reopen(path, len)?,
+            header: false,
+            whole: len,
         })
     }
 
     pub fn write(&mut self, row: &Row) -> Result<()> {
-        self.w
-            .serialize(row)
-            .map_err(|e| csv_error(&self.path, e))?;
-        self.w.flush().map_err(|e| Error::write(&self.path, e))
+        // The row (and the header before the first) made in memory.
+        let mut csv = csv::WriterBuilder::new()
+            .has_headers(self.header)
+            .from_writer(Vec::new());
+        csv.serialize(row).map_err(|e| csv_error(&self.path, e))?;
+        let bytes = csv
+            .into_inner()
+            .map_err(|e| Error::output(&self.path, e.to_string()))?;
+        if let Err(e) = self.file.write_all(&bytes) {
+            // Back to the last whole row (a full disk has room for that).
+            use std::io::{Seek, SeekFrom};
+            let _ = self.file.set_len(self.whole);
+            let _ = self.file.seek(SeekFrom::Start(self.whole));
+            return Err(Error::write(&self.path, e));
+        }
+        self.whole += bytes.len() as u64;
+        self.header = false;
+        Ok(())
     }
 
-    /// The file's length so far, its rows on the disk (each is flushed;
-    /// this syncs them, for a checkpoint that records the length).
+    /// The file's length so far, its rows on the disk (this syncs them,
+    /// for a checkpoint that records the length).
     pub fn synced_len(&self) -> Result<u64> {
-        synced_len(&self.path, self.w.get_ref())
+        synced_len(&self.path, &self.file)
     }
 }
 
@@ -272,6 +295,21 @@ fn sync_folder(path: &Path) -> std::io::Result<()> {
 }
 
 /// Writes pretty JSON atomically ([`write_atomic`]).
+/// Writes `bytes` over the file at `path` in place, not through a
+/// temporary: for a disk too full for one, where cutting the old file
+/// first frees the room the new one takes (no larger than the old). Not
+/// atomic: only [`crate::study::summary::Summary::write`]'s last resort.
+pub fn write_in_place(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .truncate(true)
+        .open(path)
+        .map_err(|e| Error::write(path, e))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_data())
+        .map_err(|e| Error::write(path, e))
+}
+
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text =
         serde_json::to_string_pretty(value).map_err(|e| Error::output(path, e.to_string()))?;

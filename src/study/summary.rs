@@ -210,10 +210,35 @@ impl Summary {
         }
     }
 
-    /// Writes it to `path` (atomically).
+    /// Writes it to `path` (atomically). Where that fails for want of room
+    /// for the temporary (a full disk), the summary goes over the old one
+    /// in place, into the room the old one took: whole but compact when it
+    /// fits there, else its status, error and step count alone, so that a
+    /// folder never says "running" for a run that ended. The error is
+    /// returned only when that fails too.
     pub fn write(&self, path: &Path) -> Result<()> {
         let v = serde_json::to_value(self).map_err(|e| Error::output(path, e.to_string()))?;
-        crate::output::write_json(path, &v)
+        let Err(e) = crate::output::write_json(path, &v) else {
+            return Ok(());
+        };
+        let room = std::fs::metadata(path).map_or(0, |m| m.len());
+        let compact = v.to_string().into_bytes();
+        let short = serde_json::json!({
+            "program": self.program,
+            "version": self.version,
+            "status": self.status,
+            "error": self.error,
+            "steps_done": self.steps_done,
+            "note": "written in place on a full disk: the rest of the summary did not fit",
+        })
+        .to_string()
+        .into_bytes();
+        let text = if (compact.len() as u64) <= room {
+            compact
+        } else {
+            short
+        };
+        crate::output::write_in_place(path, &text).map_err(|_| e)
     }
 
     /// Reads `path`; None when it is missing or not a summary.
