@@ -9,18 +9,18 @@
 mod common;
 mod gpu_common;
 
+use common::{hooked, Hooked};
 use slidefric_gpu::config::Params;
 use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::fast::{FastOptions, FastStepper};
 use slidefric_gpu::gpu::{GpuOptions, GpuStepper};
 use slidefric_gpu::model::ParticleState;
-use slidefric_gpu::stepper::{Observation, Snapshot};
 use slidefric_gpu::study::checkpoint::{self, Checkpoint};
 use slidefric_gpu::study::{self, RunOptions, Status};
-use slidefric_gpu::{Result, Stepper, System};
+use slidefric_gpu::{Stepper, System};
 use std::io::Write;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 /// SMALL with a trajectory frame every 400 steps, then `extra` tables.
@@ -35,78 +35,6 @@ const EVERYTHING: &str = "[adhesion]\nbreak_length = 0.004\nbeta = 0.5\ntau_c = 
 [integrator]\nscheme = \"velocity-verlet\"\n";
 
 type Make = dyn Fn(&System, &[ParticleState]) -> Box<dyn Stepper>;
-
-/// A stepper that raises the interrupt flag at its `stop_at`-th
-/// observation, as Ctrl-C would, fails its `fail_at`-th, and fails its
-/// snapshots with `snap_fails`.
-struct Hooked {
-    inner: Box<dyn Stepper>,
-    flag: Arc<AtomicBool>,
-    stop_at: usize,
-    fail_at: usize,
-    snap_fails: bool,
-}
-
-/// `inner` with no hook set.
-fn hooked(inner: Box<dyn Stepper>) -> Hooked {
-    Hooked {
-        inner,
-        flag: Arc::new(AtomicBool::new(false)),
-        stop_at: usize::MAX,
-        fail_at: usize::MAX,
-        snap_fails: false,
-    }
-}
-
-impl Stepper for Hooked {
-    fn describe(&self) -> String {
-        self.inner.describe()
-    }
-    fn identity(&self) -> String {
-        self.inner.identity()
-    }
-    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
-        self.inner.advance(walls, sample)
-    }
-    fn granule(&self) -> usize {
-        self.inner.granule()
-    }
-    fn sync(&mut self) -> Result<()> {
-        self.inner.sync()
-    }
-    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
-        self.stop_at = self.stop_at.saturating_sub(1);
-        if self.stop_at == 0 {
-            self.flag.store(true, Ordering::Relaxed);
-        }
-        self.fail_at = self.fail_at.saturating_sub(1);
-        if self.fail_at == 0 {
-            return Err(slidefric_gpu::Error::Gpu("device lost (a test)".into()));
-        }
-        self.inner.observe(with_sample)
-    }
-    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
-        self.inner.read_state()
-    }
-    fn rebase(&mut self, shift: i64) -> Result<()> {
-        self.inner.rebase(shift)
-    }
-    fn frame(&self) -> i64 {
-        self.inner.frame()
-    }
-    fn f64_state(&self) -> bool {
-        self.inner.f64_state()
-    }
-    fn snapshot(&mut self) -> Result<Snapshot> {
-        if self.snap_fails {
-            return Err(slidefric_gpu::Error::Gpu("no room (a test)".into()));
-        }
-        self.inner.snapshot()
-    }
-    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
-        self.inner.restore(s, steps)
-    }
-}
 
 fn opts(dir: &Path) -> RunOptions {
     RunOptions {

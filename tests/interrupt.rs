@@ -15,13 +15,12 @@ use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::fast::{FastOptions, FastStepper};
 use slidefric_gpu::gpu::{GpuOptions, GpuStepper};
 use slidefric_gpu::model::ParticleState;
-use slidefric_gpu::stepper::{Observation, Snapshot};
 use slidefric_gpu::study::checkpoint;
 use slidefric_gpu::study::{self, RunOptions, Status};
-use slidefric_gpu::{Result, Stepper, System};
+use slidefric_gpu::{Stepper, System};
 use std::path::Path;
 use std::process::{Child, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -141,57 +140,6 @@ fn pieces_give_the_bits_of_whole_batches_on_the_gpu() {
     }
 }
 
-/// A stepper that raises the interrupt flag at its `stop_at`-th advance,
-/// as Ctrl-C would inside a batch.
-struct StopInside {
-    inner: Box<dyn Stepper>,
-    flag: Arc<AtomicBool>,
-    stop_at: usize,
-}
-
-impl Stepper for StopInside {
-    fn describe(&self) -> String {
-        self.inner.describe()
-    }
-    fn identity(&self) -> String {
-        self.inner.identity()
-    }
-    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
-        self.stop_at = self.stop_at.saturating_sub(1);
-        if self.stop_at == 0 {
-            self.flag.store(true, Ordering::Relaxed);
-        }
-        self.inner.advance(walls, sample)
-    }
-    fn granule(&self) -> usize {
-        self.inner.granule()
-    }
-    fn sync(&mut self) -> Result<()> {
-        self.inner.sync()
-    }
-    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
-        self.inner.observe(with_sample)
-    }
-    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
-        self.inner.read_state()
-    }
-    fn rebase(&mut self, shift: i64) -> Result<()> {
-        self.inner.rebase(shift)
-    }
-    fn frame(&self) -> i64 {
-        self.inner.frame()
-    }
-    fn f64_state(&self) -> bool {
-        self.inner.f64_state()
-    }
-    fn snapshot(&mut self) -> Result<Snapshot> {
-        self.inner.snapshot()
-    }
-    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
-        self.inner.restore(s, steps)
-    }
-}
-
 /// timeseries.csv's columns that are sums over the steps (the piston's work
 /// and the dissipation): split at a stop inside a batch, their last bits
 /// may differ from an unbroken run's.
@@ -209,10 +157,10 @@ fn a_stop_inside_a_batch_resumes_to_the_same_trajectory() {
 
     let flag = Arc::new(AtomicBool::new(false));
     // Pieces of one step: the 7000th advance is inside the third batch.
-    let mut stop = StopInside {
-        inner: cpu64(&sys, &st),
+    let mut stop = common::Hooked {
         flag: flag.clone(),
-        stop_at: 7000,
+        stop_at_advance: 7000,
+        ..common::hooked(cpu64(&sys, &st))
     };
     let o = RunOptions {
         interrupt: Some(flag),
@@ -349,9 +297,12 @@ fn backends() -> Vec<Vec<&'static str>> {
 }
 
 /// A whole file's rows: every line ends with a newline, and each has the
-/// header's count of fields.
+/// header's count of fields (an empty file, before the first row, too).
 fn whole_rows(path: &Path) {
     let text = std::fs::read_to_string(path).unwrap();
+    if text.is_empty() {
+        return;
+    }
     assert!(text.ends_with('\n'), "{} ends mid-row", path.display());
     let mut lines = text.lines();
     let n = lines.next().unwrap().split(',').count();
@@ -437,7 +388,7 @@ fn a_second_sigint_exits_at_once() {
     let _g = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("r");
-    let child = bin()
+    let mut child = bin()
         .args(["run", "configs/default.toml", "-q", "--backend", "cpu"])
         .args(["--set", "integrator.dt=1e-8", "--out"])
         .arg(&out)
@@ -446,14 +397,22 @@ fn a_second_sigint_exits_at_once() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
-    signal(&child, "-INT");
-    signal(&child, "-INT");
+    // SIGINT every 2 ms until it exits: two sent together arrive as one,
+    // but the first stop (summary, figures) takes ~20 ms, in which a later
+    // one is the second Ctrl-C.
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        signal(&child, "-INT");
+        std::thread::sleep(Duration::from_millis(2));
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "it does not exit"
+        );
+    }
     let o = child.wait_with_output().unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{e}");
-    assert!(
-        e.contains("second Ctrl-C") || e.contains("interrupted: the files hold"),
-        "{e}"
-    );
+    assert!(e.contains("second Ctrl-C: exiting now"), "{e}");
+    // The folder is as a kill leaves it, rows whole.
     whole_rows(&out.join("timeseries.csv"));
 }

@@ -4,7 +4,10 @@
 use slidefric_gpu::config::{resolve, Config, Params};
 use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::model::ParticleState;
-use slidefric_gpu::System;
+use slidefric_gpu::stepper::{Observation, Snapshot};
+use slidefric_gpu::{Result, Stepper, System};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Resolves a config given as TOML text.
 pub fn params(toml: &str) -> Params {
@@ -137,4 +140,83 @@ pub fn perturbed(sys: &System) -> Vec<ParticleState> {
         s[3] = 0.2 * (a * 0.9).cos();
     }
     st
+}
+
+/// A stepper that raises the interrupt flag at its `stop_at`-th
+/// observation, as Ctrl-C would between batches, or at its
+/// `stop_at_advance`-th advance, as Ctrl-C would inside one; fails its
+/// `fail_at`-th observation, and fails its snapshots with `snap_fails`.
+pub struct Hooked {
+    pub inner: Box<dyn Stepper>,
+    pub flag: Arc<AtomicBool>,
+    pub stop_at: usize,
+    pub stop_at_advance: usize,
+    pub fail_at: usize,
+    pub snap_fails: bool,
+}
+
+/// `inner` with no hook set.
+pub fn hooked(inner: Box<dyn Stepper>) -> Hooked {
+    Hooked {
+        inner,
+        flag: Arc::new(AtomicBool::new(false)),
+        stop_at: usize::MAX,
+        stop_at_advance: usize::MAX,
+        fail_at: usize::MAX,
+        snap_fails: false,
+    }
+}
+
+impl Stepper for Hooked {
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+    fn identity(&self) -> String {
+        self.inner.identity()
+    }
+    fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()> {
+        self.stop_at_advance = self.stop_at_advance.saturating_sub(1);
+        if self.stop_at_advance == 0 {
+            self.flag.store(true, Ordering::Relaxed);
+        }
+        self.inner.advance(walls, sample)
+    }
+    fn granule(&self) -> usize {
+        self.inner.granule()
+    }
+    fn sync(&mut self) -> Result<()> {
+        self.inner.sync()
+    }
+    fn observe(&mut self, with_sample: bool) -> Result<Observation> {
+        self.stop_at = self.stop_at.saturating_sub(1);
+        if self.stop_at == 0 {
+            self.flag.store(true, Ordering::Relaxed);
+        }
+        self.fail_at = self.fail_at.saturating_sub(1);
+        if self.fail_at == 0 {
+            return Err(slidefric_gpu::Error::Gpu("device lost (a test)".into()));
+        }
+        self.inner.observe(with_sample)
+    }
+    fn read_state(&mut self) -> Result<Vec<ParticleState>> {
+        self.inner.read_state()
+    }
+    fn rebase(&mut self, shift: i64) -> Result<()> {
+        self.inner.rebase(shift)
+    }
+    fn frame(&self) -> i64 {
+        self.inner.frame()
+    }
+    fn f64_state(&self) -> bool {
+        self.inner.f64_state()
+    }
+    fn snapshot(&mut self) -> Result<Snapshot> {
+        if self.snap_fails {
+            return Err(slidefric_gpu::Error::Gpu("no room (a test)".into()));
+        }
+        self.inner.snapshot()
+    }
+    fn restore(&mut self, s: &Snapshot, steps: u64) -> Result<()> {
+        self.inner.restore(s, steps)
+    }
 }
