@@ -9,9 +9,8 @@
 mod common;
 mod gpu_common;
 
-use common::{hooked, Hooked};
+use common::{cpu32, cpu64, hooked, summary, Hooked};
 use slidefric_gpu::config::Params;
-use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::fast::{FastOptions, FastStepper};
 use slidefric_gpu::gpu::{GpuOptions, GpuStepper};
 use slidefric_gpu::model::ParticleState;
@@ -43,14 +42,6 @@ fn opts(dir: &Path) -> RunOptions {
         checkpoint_every: Some(0.0),
         ..RunOptions::default()
     }
-}
-
-/// summary.json without its wall times.
-fn summary(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v.as_object_mut().unwrap().remove("timing");
-    v
 }
 
 /// Appends what a run killed after its checkpoint would have written.
@@ -117,14 +108,6 @@ fn stop_and_resume(p: &Params, make: &Make) -> Checkpoint {
     assert_eq!(summary(&whole), summary(&parts));
     assert!(!checkpoint::path(&parts).exists());
     last.unwrap()
-}
-
-fn cpu64(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
-    Box::new(CpuStepper::<f64>::new(sys, st))
-}
-
-fn cpu32(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
-    Box::new(CpuStepper::<f32>::new(sys, st))
 }
 
 #[test]

@@ -9,9 +9,8 @@
 mod common;
 mod gpu_common;
 
-use common::bin;
+use common::{bin, cpu32, cpu64, summary};
 use slidefric_gpu::config::Params;
-use slidefric_gpu::cpu::CpuStepper;
 use slidefric_gpu::fast::{FastOptions, FastStepper};
 use slidefric_gpu::gpu::{GpuOptions, GpuStepper};
 use slidefric_gpu::model::ParticleState;
@@ -58,13 +57,6 @@ fn opts(dir: &Path, piece_seconds: f64) -> RunOptions {
     }
 }
 
-fn summary(dir: &Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
-    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    v.as_object_mut().unwrap().remove("timing");
-    v
-}
-
 /// Runs `p` in whole batches and in pieces of one step (or GPU round) and
 /// asserts the same files.
 fn pieces_change_nothing(p: &Params, make: &Make) {
@@ -84,14 +76,6 @@ fn pieces_change_nothing(p: &Params, make: &Make) {
         );
     }
     assert_eq!(summary(&whole), summary(&pieces));
-}
-
-fn cpu64(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
-    Box::new(CpuStepper::<f64>::new(sys, st))
-}
-
-fn cpu32(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
-    Box::new(CpuStepper::<f32>::new(sys, st))
 }
 
 fn fast(threads: usize) -> impl Fn(&System, &[ParticleState]) -> Box<dyn Stepper> {

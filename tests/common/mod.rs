@@ -220,3 +220,19 @@ impl Stepper for Hooked {
         self.inner.restore(s, steps)
     }
 }
+
+/// summary.json without its wall times.
+pub fn summary(dir: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v.as_object_mut().unwrap().remove("timing");
+    v
+}
+
+pub fn cpu64(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
+    Box::new(CpuStepper::<f64>::new(sys, st))
+}
+
+pub fn cpu32(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
+    Box::new(CpuStepper::<f32>::new(sys, st))
+}
