@@ -120,6 +120,13 @@ impl Error {
         }
     }
 
+    /// Whether it is a write that found no room: a full disk (ENOSPC) or
+    /// a file-size limit (EFBIG).
+    pub fn is_disk_full(&self) -> bool {
+        use std::io::ErrorKind::{FileTooLarge, StorageFull};
+        matches!(self, Error::Io { source, .. } if matches!(source.kind(), StorageFull | FileTooLarge))
+    }
+
     /// Writing (or renaming into place) `path` failed.
     pub fn write(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {

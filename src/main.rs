@@ -974,15 +974,16 @@ fn sweep_cmd(
             ))
         })
         .with_context(|| format!("--shard {shard:?}: expected K/N, e.g. 2/4"))?;
-    let in_shard = plan.shard(k, n)?.len();
+    let runs = plan.shard(k, n)?;
+    let in_shard = runs.len();
     if threads == Some(0) {
         bail!("--threads 0: a sweep runs at least 1 run at a time (e.g. --threads 2)");
     }
     let out = out.unwrap_or_else(|| default_out(config, "sweep"));
     let dev = open_device(device)?;
-    dev.announce_sweep(&plan.shard(k, n)?);
+    dev.announce_sweep(&runs);
     let executor = sweep_executor(dev, threads, in_shard, no_batch)?;
-    executor.check_memory(&plan.shard(k, n)?)?;
+    executor.check_memory(&runs)?;
     let interrupt = ctrl_c_flag()?;
     let progress = progress_mode(quiet);
     if !quiet {

@@ -11,8 +11,6 @@ mod gpu_common;
 
 use common::{cpu32, cpu64, hooked, summary, Hooked};
 use slidefric_gpu::config::Params;
-use slidefric_gpu::fast::{FastOptions, FastStepper};
-use slidefric_gpu::gpu::{GpuOptions, GpuStepper};
 use slidefric_gpu::model::ParticleState;
 use slidefric_gpu::study::checkpoint::{self, Checkpoint};
 use slidefric_gpu::study::{self, RunOptions, Status};
@@ -131,13 +129,7 @@ fn the_reference_resumes_bit_for_bit() {
 #[test]
 fn cpu_fast_resumes_bit_for_bit_on_one_and_two_threads() {
     for threads in [1, 2] {
-        let make = move |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
-            let o = FastOptions {
-                threads: Some(threads),
-                level: None,
-            };
-            Box::new(FastStepper::new(sys, st, o).unwrap())
-        };
+        let make = common::fast(threads);
         let verlet = "[integrator]\nscheme = \"velocity-verlet\"\n";
         let cp = stop_and_resume(&params(verlet), &make);
         assert_ne!(cp.snapshot.frame, 0);
@@ -153,15 +145,7 @@ fn every_gpu_kernel_resumes_bit_for_bit() {
     // dispatch per step; the plain model and everything at once.
     for (per_sphere_loop, force_per_step) in [(false, false), (true, false), (false, true)] {
         for extra in ["", EVERYTHING] {
-            let ctx = ctx.clone();
-            let make = move |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
-                let o = GpuOptions {
-                    force_per_step,
-                    per_sphere_loop,
-                    ..Default::default()
-                };
-                Box::new(GpuStepper::new(ctx.clone(), sys, st, o).unwrap())
-            };
+            let make = gpu_common::maker(&ctx, force_per_step, per_sphere_loop);
             let cp = stop_and_resume(&params(extra), &make);
             assert_ne!(cp.snapshot.frame, 0);
         }
@@ -541,13 +525,7 @@ fn a_resumed_cpu_fast_sweep_keeps_a_runs_threads() {
     let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
     run_sweep(&plan, &sweep_options(&whole, fast.clone(), false)).unwrap();
     run_sweep(&plan, &sweep_options(&parts, fast.clone(), false)).unwrap();
-    let one = |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
-        let o = FastOptions {
-            threads: Some(1),
-            level: None,
-        };
-        Box::new(FastStepper::new(sys, st, o).unwrap())
-    };
+    let one = common::fast(1);
     let marked = stop_in_sweep(&plan, &parts, 1, &one);
     let cp = Checkpoint::read(&parts.join("runs").join("run_0001")).unwrap();
     assert_eq!(cp.snapshot.threads, Some(1));

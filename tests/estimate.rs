@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::bin;
+use common::{bin, vm_hwm_kib};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -41,18 +41,6 @@ fn estimated(config: &str, sets: &[&str]) -> f64 {
     bytes(&line[at..at + line[at..].find(" for ").unwrap()])
 }
 
-fn vm_hwm(pid: u32) -> Option<f64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let kb: f64 = s
-        .lines()
-        .find(|l| l.starts_with("VmHWM:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()?;
-    Some(kb * 1024.0)
-}
-
 /// The resident peak [B] of `run config` on the f64 reference, to its end
 /// or, with `stop_after`, to its exit after SIGINT then.
 fn measured(config: &str, sets: &[&str], out: &Path, stop_after: Option<Duration>) -> f64 {
@@ -70,7 +58,7 @@ fn measured(config: &str, sets: &[&str], out: &Path, stop_after: Option<Duration
     loop {
         // The high-water mark only grows: the last reading before the
         // exit is the peak, but for the last 2 ms.
-        peak = peak.max(vm_hwm(child.id()).unwrap_or(0.0));
+        peak = peak.max(vm_hwm_kib(child.id()).map_or(0.0, |k| k as f64 * 1024.0));
         if let Some(st) = child.try_wait().unwrap() {
             assert!(sent || st.success(), "{config} failed");
             return peak;

@@ -9,16 +9,14 @@
 mod common;
 mod gpu_common;
 
-use common::{bin, cpu32, cpu64, summary};
+use common::{bin, cpu32, cpu64, fast, signal, summary, vm_hwm_kib};
 use slidefric_gpu::config::Params;
-use slidefric_gpu::fast::{FastOptions, FastStepper};
-use slidefric_gpu::gpu::{GpuOptions, GpuStepper};
 use slidefric_gpu::model::ParticleState;
 use slidefric_gpu::study::checkpoint;
 use slidefric_gpu::study::{self, RunOptions, Status};
 use slidefric_gpu::{Stepper, System};
 use std::path::Path;
-use std::process::{Child, Stdio};
+use std::process::Stdio;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -78,16 +76,6 @@ fn pieces_change_nothing(p: &Params, make: &Make) {
     assert_eq!(summary(&whole), summary(&pieces));
 }
 
-fn fast(threads: usize) -> impl Fn(&System, &[ParticleState]) -> Box<dyn Stepper> {
-    move |sys, st| {
-        let o = FastOptions {
-            threads: Some(threads),
-            ..Default::default()
-        };
-        Box::new(FastStepper::new(sys, st, o).unwrap())
-    }
-}
-
 #[test]
 fn pieces_give_the_bits_of_whole_batches_on_the_cpu() {
     let _g = one_at_a_time();
@@ -109,15 +97,7 @@ fn pieces_give_the_bits_of_whole_batches_on_the_gpu() {
     // The three kernels: the column walker and the loop (rounds of a
     // whole BATCH_CAP, the granule), and a dispatch per step (any step).
     for (force_per_step, per_sphere_loop) in [(false, false), (false, true), (true, false)] {
-        let ctx = ctx.clone();
-        let make = move |sys: &System, st: &[ParticleState]| -> Box<dyn Stepper> {
-            let o = GpuOptions {
-                force_per_step,
-                per_sphere_loop,
-                ..Default::default()
-            };
-            Box::new(GpuStepper::new(ctx.clone(), sys, st, o).unwrap())
-        };
+        let make = gpu_common::maker(&ctx, force_per_step, per_sphere_loop);
         for extra in ["", VERLET, ADHESION] {
             pieces_change_nothing(&params(extra), &make);
         }
@@ -190,21 +170,6 @@ fn a_stop_inside_a_batch_resumes_to_the_same_trajectory() {
     }
 }
 
-/// The high-water mark of a process's resident memory [KiB].
-fn peak_kib(pid: u32) -> Option<u64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
-}
-
-fn signal(child: &Child, sig: &str) {
-    let st = std::process::Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-}
-
 /// What a command did when SIGINT came `after` its start.
 struct Stopped {
     /// From SIGINT to the process's exit.
@@ -232,7 +197,7 @@ fn interrupt(args: &[&str], out: &Path, after: Duration) -> Stopped {
             child.try_wait().unwrap().is_none(),
             "{args:?} ended before it could be interrupted"
         );
-        peak = peak.max(peak_kib(child.id()).unwrap_or(0));
+        peak = peak.max(vm_hwm_kib(child.id()).unwrap_or(0));
         std::thread::sleep(Duration::from_millis(10));
     }
     signal(&child, "-INT");
@@ -241,7 +206,7 @@ fn interrupt(args: &[&str], out: &Path, after: Duration) -> Stopped {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        peak = peak.max(peak_kib(child.id()).unwrap_or(0));
+        peak = peak.max(vm_hwm_kib(child.id()).unwrap_or(0));
         assert!(
             sent.elapsed() < Duration::from_secs(60),
             "{args:?} did not stop within 60 s of SIGINT"

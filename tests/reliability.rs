@@ -6,7 +6,7 @@
 mod common;
 mod gpu_common;
 
-use common::{bin, QUICK_SETS};
+use common::{bin, signal, QUICK_SETS};
 
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
@@ -101,14 +101,6 @@ fn spawn_long(extra: &[&str], out: &Path) -> Child {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()
-}
-
-fn signal(child: &Child, sig: &str) {
-    let st = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
 }
 
 #[test]

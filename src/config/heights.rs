@@ -43,24 +43,19 @@ pub fn read_heights(path: &Path) -> Result<Vec<f64>> {
         if i == 0 && parsed.iter().all(Option::is_none) {
             continue;
         }
-        if numbers > 2 {
-            return Err(Error::config(
-                "base.topography.path",
-                at(),
-                "one height per line",
-                format!(
-                    "the line '{}' has {numbers} values; give each height on a line of its own",
-                    crate::error::shorten(line.trim(), 80)
-                ),
-            ));
-        }
         if numbers > 1 {
+            // Two are likely an (x, z) profile; more, heights on one line.
+            let why = if numbers > 2 {
+                "values; give each height on a line of its own"
+            } else {
+                "columns (x, z?); base sphere j sits at x = j l0, so the file gives only its height: keep the height column alone"
+            };
             return Err(Error::config(
                 "base.topography.path",
                 at(),
                 "one height per line",
                 format!(
-                    "the line '{}' has {numbers} columns (x, z?); base sphere j sits at x = j l0, so the file gives only its height: keep the height column alone",
+                    "the line '{}' has {numbers} {why}",
                     crate::error::shorten(line.trim(), 80)
                 ),
             ));

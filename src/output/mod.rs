@@ -294,7 +294,6 @@ fn sync_folder(path: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// Writes pretty JSON atomically ([`write_atomic`]).
 /// Writes `bytes` over the file at `path` in place, not through a
 /// temporary: for a disk too full for one, where cutting the old file
 /// first frees the room the new one takes (no larger than the old). Not
@@ -310,6 +309,7 @@ pub fn write_in_place(path: &Path, bytes: &[u8]) -> Result<()> {
         .map_err(|e| Error::write(path, e))
 }
 
+/// Writes pretty JSON atomically ([`write_atomic`]).
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     let text =
         serde_json::to_string_pretty(value).map_err(|e| Error::output(path, e.to_string()))?;

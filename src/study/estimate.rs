@@ -43,15 +43,20 @@ pub fn host_bytes(p: &Params, engine: Engine) -> u64 {
 /// libraries, start-up heap; ~6 MiB for the CPU backends here). None
 /// elsewhere.
 pub fn own_bytes() -> Option<u64> {
-    let t = std::fs::read_to_string("/proc/self/status").ok()?;
-    let kb: u64 = t
+    proc_kib("/proc/self/status", "VmRSS:").map(|kb| kb * 1024)
+}
+
+/// The figure [kB] of the line starting with `key` in a /proc file of
+/// "Key:   1234 kB" lines (meminfo, a process's status).
+pub fn proc_kib(path: &str, key: &str) -> Option<u64> {
+    std::fs::read_to_string(path)
+        .ok()?
         .lines()
-        .find(|l| l.starts_with("VmRSS:"))?
+        .find(|l| l.starts_with(key))?
         .split_whitespace()
         .nth(1)?
         .parse()
-        .ok()?;
-    Some(kb * 1024)
+        .ok()
 }
 
 /// Bytes of a CSV row of timeseries.csv and of a `Row` read back for the
@@ -81,12 +86,7 @@ pub fn peak_bytes(p: &Params, engine: Engine, own: u64) -> u64 {
 /// available memory (`MemAvailable`) and a cgroup limit, when either is
 /// known (Linux); None elsewhere.
 pub fn available_bytes() -> Option<u64> {
-    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
-        t.lines()
-            .find(|l| l.starts_with("MemAvailable:"))
-            .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
-            .map(|kb| kb * 1024)
-    });
+    let meminfo = proc_kib("/proc/meminfo", "MemAvailable:").map(|kb| kb * 1024);
     let cgroup = std::fs::read_to_string("/sys/fs/cgroup/memory.max")
         .ok()
         .and_then(|t| t.trim().parse::<u64>().ok());

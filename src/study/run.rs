@@ -290,7 +290,9 @@ pub struct Batch {
 }
 
 /// Particle-steps of the longest batch between two observations
-/// ([`batch_cap`]): ~10 s on the f64 reference, ~0.5 s on cpu-fast.
+/// ([`batch_cap`]): ~11 s on the f64 reference and ~2 s on one thread of
+/// cpu-fast at the 2.5e7 and 1.5e8 particle-steps/s they ran the default
+/// slider at here (2026-12-21).
 const BATCH_PARTICLE_STEPS: u64 = 1 << 28;
 
 /// The most steps of one batch of a slider of `n` spheres: a sample interval

@@ -211,15 +211,17 @@ impl Summary {
     }
 
     /// Writes it to `path` (atomically). Where that fails for want of room
-    /// for the temporary (a full disk), the summary goes over the old one
+    /// for the temporary (a full disk or a file-size limit), the summary goes over the old one
     /// in place, into the room the old one took: whole but compact when it
     /// fits there, else its status, error and step count alone, so that a
     /// folder never says "running" for a run that ended. The error is
     /// returned only when that fails too.
     pub fn write(&self, path: &Path) -> Result<()> {
         let v = serde_json::to_value(self).map_err(|e| Error::output(path, e.to_string()))?;
-        let Err(e) = crate::output::write_json(path, &v) else {
-            return Ok(());
+        let e = match crate::output::write_json(path, &v) {
+            Ok(()) => return Ok(()),
+            Err(e) if !e.is_disk_full() => return Err(e),
+            Err(e) => e,
         };
         let room = std::fs::metadata(path).map_or(0, |m| m.len());
         let compact = v.to_string().into_bytes();

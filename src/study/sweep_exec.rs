@@ -570,10 +570,7 @@ fn run_ensemble(
         if current.iter().all(|c| c.is_none()) {
             break;
         }
-        let stop = opts
-            .interrupt
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed));
+        let stop = machines.iter().flatten().any(RunMachine::interrupted);
         let rounds = next_rounds(&current, &machines, stop);
         let reqs: Vec<Option<EnsReq>> = rounds
             .iter()

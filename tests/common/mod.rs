@@ -236,3 +236,28 @@ pub fn cpu64(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
 pub fn cpu32(sys: &System, st: &[ParticleState]) -> Box<dyn Stepper> {
     Box::new(CpuStepper::<f32>::new(sys, st))
 }
+
+/// cpu-fast on `threads` threads, as a stepper maker.
+pub fn fast(threads: usize) -> impl Fn(&System, &[ParticleState]) -> Box<dyn Stepper> {
+    move |sys, st| {
+        let o = slidefric_gpu::fast::FastOptions {
+            threads: Some(threads),
+            level: None,
+        };
+        Box::new(slidefric_gpu::fast::FastStepper::new(sys, st, o).unwrap())
+    }
+}
+
+/// Sends `sig` (e.g. "-INT") to `child` with kill(1).
+pub fn signal(child: &std::process::Child, sig: &str) {
+    let st = std::process::Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+}
+
+/// The high-water mark of process `pid`'s resident memory [KiB] (VmHWM).
+pub fn vm_hwm_kib(pid: u32) -> Option<u64> {
+    slidefric_gpu::study::estimate::proc_kib(&format!("/proc/{pid}/status"), "VmHWM:")
+}

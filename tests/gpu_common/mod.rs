@@ -1,7 +1,9 @@
 //! The shared GPU device for the GPU tests, or a loud skip.
 #![allow(dead_code)]
 
-use slidefric_gpu::gpu::{Api, GpuContext};
+use slidefric_gpu::gpu::{Api, GpuContext, GpuOptions, GpuStepper};
+use slidefric_gpu::model::ParticleState;
+use slidefric_gpu::{Stepper, System};
 use std::io::Write;
 use std::sync::{Arc, OnceLock};
 
@@ -32,4 +34,21 @@ pub fn gpu() -> Option<Arc<GpuContext>> {
         skip(&format!("{name}: no GPU adapter"));
     }
     ctx.clone()
+}
+
+/// The GPU stepper on `ctx` with a kernel forced (or not), as a maker.
+pub fn maker(
+    ctx: &Arc<GpuContext>,
+    force_per_step: bool,
+    per_sphere_loop: bool,
+) -> impl Fn(&System, &[ParticleState]) -> Box<dyn Stepper> {
+    let ctx = ctx.clone();
+    move |sys, st| {
+        let o = GpuOptions {
+            force_per_step,
+            per_sphere_loop,
+            ..Default::default()
+        };
+        Box::new(GpuStepper::new(ctx.clone(), sys, st, o).unwrap())
+    }
 }
