@@ -289,14 +289,10 @@ pub trait Stepper {
     /// `sample`, the first step's instantaneous observables are kept.
     fn advance(&mut self, walls: &[f64], sample: bool) -> Result<()>;
 
-    /// The steps an advance is made of, as far as results go: a batch
-    /// advanced in several calls gives the same bits as in one when every
-    /// call but the last is a multiple of it long (the GPU's small-slider
-    /// rounds; 1 elsewhere). No default, so that a wrapper passes it on.
-    fn granule(&self) -> usize;
-
     /// Waits until the steps advanced so far are done (a GPU queues them),
-    /// so that the run driver's pieces take the wall time it measures.
+    /// so that the run driver's pieces take the wall time it measures. A
+    /// batch advanced in several calls gives the bits of one call
+    /// (tests/interrupt.rs). No default, so that a wrapper passes it on.
     fn sync(&mut self) -> Result<()>;
 
     /// Reads the kept sample (if `with_sample`) and the accumulators, and

@@ -1,7 +1,7 @@
 //! `check`'s memory estimate against what a run really takes (issue 26
 //! item 2): the resident peak of a whole `run` process, measured from
 //! /proc (VmHWM), is within 2× of `check`'s "peak memory" for every shipped
-//! single-run config, and for a run at dt = 1e-8, whose batches hold ~6e7
+//! single-run config, and for a run at dt = 1e-8, with 1e8
 //! steps between two samples.
 
 mod common;

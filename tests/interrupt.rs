@@ -3,7 +3,7 @@
 //! a run or a sweep within a second however many steps lie between two
 //! samples, and the piston's walls are computed a piece at a time, so that
 //! memory does not grow with them. The pieces change no bit: a run in
-//! pieces of one step (one GPU round) writes the bytes of a run in whole
+//! pieces of one step writes the bytes of a run in whole
 //! batches, on every backend.
 
 mod common;
@@ -55,7 +55,7 @@ fn opts(dir: &Path, piece_seconds: f64) -> RunOptions {
     }
 }
 
-/// Runs `p` in whole batches and in pieces of one step (or GPU round) and
+/// Runs `p` in whole batches and in pieces of one step and
 /// asserts the same files.
 fn pieces_change_nothing(p: &Params, make: &Make) {
     let sys = System::new(p.clone()).unwrap();
@@ -94,8 +94,8 @@ fn pieces_give_the_bits_of_whole_batches_on_the_gpu() {
     let Some(ctx) = gpu_common::gpu() else {
         return;
     };
-    // The three kernels: the column walker and the loop (rounds of a
-    // whole BATCH_CAP, the granule), and a dispatch per step (any step).
+    // The three kernels: the column walker and the loop (a round of steps
+    // per dispatch, here rounds of one step), and a dispatch per step.
     for (force_per_step, per_sphere_loop) in [(false, false), (false, true), (true, false)] {
         let make = gpu_common::maker(&ctx, force_per_step, per_sphere_loop);
         for extra in ["", VERLET, ADHESION] {
@@ -265,8 +265,8 @@ fn sigint_stops_a_run_within_a_second_at_dt_1e_8_in_bounded_memory() {
     let _g = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     for (i, be) in backends().iter().enumerate() {
-        // dt = 1e-8: ~6e7 steps between two samples (the default samples
-        // every 0.66 t0), a batch of the 2^20 steps of batch_cap.
+        // dt = 1e-8: 1e8 steps between two samples (`check`), batches of
+        // the 2^20 steps of batch_cap.
         let mut fine = vec!["run", "configs/default.toml", "-q"];
         fine.extend(be);
         fine.extend(["--set", "integrator.dt=1e-8"]);

@@ -311,11 +311,6 @@ impl<T: Real> Stepper for CpuStepper<T> {
         std::mem::size_of::<T>() == 8
     }
 
-    /// Every step is one: an advance ends on any step.
-    fn granule(&self) -> usize {
-        1
-    }
-
     /// Its advance returns when the steps are done.
     fn sync(&mut self) -> Result<()> {
         Ok(())

@@ -149,11 +149,6 @@ impl Stepper for FastStepper {
         )
     }
 
-    /// Every step is one: an advance ends on any step.
-    fn granule(&self) -> usize {
-        1
-    }
-
     /// Its advance returns when the steps are done.
     fn sync(&mut self) -> Result<()> {
         Ok(())

@@ -215,17 +215,6 @@ impl Stepper for GpuStepper {
         )
     }
 
-    /// A small slider's advance goes to the device in rounds of
-    /// `BATCH_CAP` steps from its start: pieces that end on those steps
-    /// make the rounds of one whole advance. The per-step kernel ends on
-    /// any step.
-    fn granule(&self) -> usize {
-        match self.inner {
-            Inner::PerStep(_) => 1,
-            Inner::Small { .. } => BATCH_CAP,
-        }
-    }
-
     fn sync(&mut self) -> Result<()> {
         self.ctx.wait()
     }

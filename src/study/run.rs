@@ -51,7 +51,7 @@ pub struct RunOptions {
     /// ([`RunMachine::resume`]).
     pub resume: bool,
     /// Wall time of a piece of a batch, between two looks at `interrupt`
-    /// ([`PIECE_SECONDS`]; 0: one step, or one GPU round, at a time;
+    /// ([`PIECE_SECONDS`]; 0: one step at a time;
     /// infinite: each batch in one piece, Ctrl-C seen only between batches).
     pub piece_seconds: f64,
 }
@@ -296,13 +296,12 @@ pub struct Batch {
 const BATCH_PARTICLE_STEPS: u64 = 1 << 28;
 
 /// The most steps of one batch of a slider of `n` spheres: a sample interval
-/// longer than this is observed in batches of this length (a multiple of the
-/// GPU's `BATCH_CAP`, counted from the interval's start), so that the
-/// checkpoint clock advances inside it. Shorter intervals, those of every
-/// shipped config, are one batch as before.
+/// longer than this is observed in batches of this length (counted from the
+/// interval's start), so that the checkpoint clock advances inside it.
+/// Shorter intervals, those of every shipped config, are one batch as
+/// before.
 pub fn batch_cap(n: u64) -> u64 {
-    let cap = crate::gpu::BATCH_CAP as u64;
-    ((BATCH_PARTICLE_STEPS / n.max(1)) / cap).max(1) * cap
+    (BATCH_PARTICLE_STEPS / n.max(1)).max(1)
 }
 
 /// Wall time a run aims at between two looks at the Ctrl-C flag inside a
@@ -776,11 +775,10 @@ impl Pace {
 
 /// Advances the batch `b` in pieces of about [`Pace`]'s wall time, looking
 /// at the Ctrl-C flag between them; returns the steps done (`b.len` unless
-/// interrupted). The pieces of a stepper whose results depend on where an
-/// advance ends (the GPU's rounds, [`Stepper::granule`]) end on the same
-/// steps as one whole advance's would, so the results do not depend on the
-/// pace: tests/interrupt.rs compares runs in pieces of one granule with
-/// whole ones byte for byte.
+/// interrupted). Where an advance ends changes no bit on any backend (the
+/// GPU's small-slider rounds keep state and sums in its buffers, exactly),
+/// so the results do not depend on the pace: tests/interrupt.rs compares
+/// runs in pieces of one step with whole ones byte for byte.
 fn advance_batch(
     m: &mut RunMachine,
     stepper: &mut dyn Stepper,
@@ -805,15 +803,11 @@ fn advance_batch(
         }
         m.write_frame(b.frame, &st, stepper.f64_state())?;
     }
-    let (from, granule) = (off, stepper.granule().max(1));
     while off < b.len {
         if off > 0 && m.interrupted() {
             break;
         }
-        let want = (off - from).saturating_add(pace.steps as usize);
-        let end = b
-            .len
-            .min(from.saturating_add(want.div_ceil(granule).saturating_mul(granule)));
+        let end = b.len.min(off.saturating_add(pace.steps as usize));
         let t = Instant::now();
         stepper.advance(&m.walls(b, off..end), b.sample && off == 0)?;
         stepper.sync()?;

@@ -181,9 +181,6 @@ impl Stepper for Hooked {
         }
         self.inner.advance(walls, sample)
     }
-    fn granule(&self) -> usize {
-        self.inner.granule()
-    }
     fn sync(&mut self) -> Result<()> {
         self.inner.sync()
     }
