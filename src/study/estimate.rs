@@ -60,13 +60,15 @@ pub fn proc_kib(path: &str, key: &str) -> Option<u64> {
 }
 
 /// Bytes of a CSV row of timeseries.csv and of a `Row` read back for the
-/// plots.
+/// plots: an upper estimate (20 fields of ≤ 18 characters, 20 f64), not
+/// measured.
 const ROW_BYTES: u64 = 400;
 
 /// Host bytes the end-of-run figures take at their peak: the RGB bitmap of
-/// the largest figure and its PNG encoding, the SVG and the font (measured:
-/// 7.5 MiB for the default run's, 1600 × 650 pixels), and the samples read
-/// back from timeseries.csv.
+/// the largest figure and its PNG encoding, the SVG and the font, and the
+/// samples read back from timeseries.csv. The factor 2.5 on the bitmap is
+/// fitted to one measurement: the default run's peak (14.0 MiB) less its
+/// peak before the figures (6.5 MiB) is 7.5 MiB for 1600 × 650 pixels.
 pub fn plot_bytes(p: &Params) -> u64 {
     let (w, h) = crate::output::plot::LARGEST_FIGURE;
     let samples = p.steps / p.sample_every.max(1) as u64 + 1;
@@ -77,7 +79,8 @@ pub fn plot_bytes(p: &Params) -> u64 {
 /// process (`check` prints it, tests/estimate.rs measures it): the program
 /// itself (`own`, [`own_bytes`] in that process before the run), the run's
 /// data ([`host_bytes`]) and its figures ([`plot_bytes`]). A GPU driver's
-/// own memory is not in it (lavapipe's LLVM adds ~90 MiB).
+/// own memory is not in it (lavapipe's default run peaked at 100 MiB
+/// against 14 MiB on the CPU, measured once).
 pub fn peak_bytes(p: &Params, engine: Engine, own: u64) -> u64 {
     own + host_bytes(p, engine) + plot_bytes(p)
 }
