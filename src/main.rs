@@ -495,21 +495,37 @@ fn run_cmd(
 fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
     let r = &o.results;
     let fmt = |x: Option<f64>| x.map(|v| format!("{v:.5}")).unwrap_or_else(|| "n/a".into());
+    let pm = |m: &slidefric_gpu::observe::MeanStd| {
+        format!(
+            "{} ± {}",
+            fmt(m.mean),
+            m.sem.map_or_else(|| "n/a".into(), |v| format!("{v:.5}"))
+        )
+    };
+    let blocking = |m: &slidefric_gpu::observe::MeanStd| match (m.block_samples, m.n_eff) {
+        (Some(b), Some(n)) => format!("blocks of {b} samples, n_eff {n:.0}"),
+        _ => "no blocking plateau".into(),
+    };
+    println!(
+        "µ                 {} (force gauge F_piston / N over the collection; se by {})",
+        pm(&r.mu),
+        blocking(&r.mu)
+    );
     println!("status            {:?}", o.status);
     println!(
-        "µ_d               {} ± {} (sem; std {}, {} windows of {} l0)",
+        "µ cross-checks    −F_x^base / N {}   dissipation / (N v) {}",
+        pm(&r.mu_load),
+        pm(&r.mu_dissipation)
+    );
+    println!(
+        "µ_d               {} ± {} (displacement-weighted, MODEL §8; std {}, {} windows of {} l0)",
         fmt(r.mu_d.mean),
         fmt(r.mu_d.sem),
         fmt(r.mu_d.std),
         r.mu_d.n,
         p.window
     );
-    println!(
-        "µ(t) means        load {}  normal {}  piston {}",
-        fmt(r.mu_load.mean),
-        fmt(r.mu_normal.mean),
-        fmt(r.mu_piston.mean)
-    );
+    println!("µ_normal          {}", pm(&r.mu_normal));
     println!(
         "ε                 {} l0 (ε/v = {} t0)",
         fmt(r.epsilon),

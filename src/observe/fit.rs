@@ -378,7 +378,7 @@ pub fn mean_ci(values: &[f64]) -> Option<MeanCi> {
     if n == 0 || values.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let m = super::MeanStd::of(values);
+    let m = super::MeanStd::of_independent(values);
     let mean = m.mean?;
     let (Some(std), Some(sem)) = (m.std, m.sem) else {
         return Some(MeanCi {

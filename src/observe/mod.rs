@@ -1,10 +1,15 @@
 //! The measurements of MODEL §8, fed by the backend's samples and
-//! accumulator flushes: µ(t) three ways, µ_d over slid-distance windows,
-//! ε, v_cm, A_r and the energy balance.
+//! accumulator flushes: the headline µ (the piston force over N, what a
+//! force gauge reads), µ(t) three ways, the dissipation rate over N v, µ_d
+//! over slid-distance windows, ε, v_cm, A_r and the energy balance. MODEL
+//! §8 is read this way: its µ_d is the displacement-weighted tangential
+//! force (below the force gauge in stick–slip), reported beside µ but not
+//! the headline. Every mean of a series carries its blocking standard error
+//! ([`stats`]).
 
 pub mod fit;
 pub mod protocol;
-mod stats;
+pub mod stats;
 
 pub use stats::{MeanStd, Stats};
 
@@ -71,6 +76,12 @@ pub struct Measurements {
     pub mu_load: Stats,
     pub mu_normal: Stats,
     pub mu_piston: Stats,
+    /// (ΔD + ΔE) / Δt between neighbouring collected samples.
+    pub dissipation_rate: Stats,
+    /// (t, x_p, D, E) at the previous collected sample, and x_p, t at the
+    /// first.
+    prev: Option<(f64, f64, f64, f64)>,
+    first_collected: Option<(f64, f64)>,
     pub v_cm: Stats,
     pub junctions: Stats,
     pub contact_fraction: Stats,
@@ -85,6 +96,18 @@ pub struct Measurements {
 /// The run's summary numbers (MODEL §8), reduced units.
 #[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct Results {
+    /// The headline friction coefficient: the time mean over the
+    /// collection phase of µ_piston = F_piston / N, what a force gauge on
+    /// the pusher reads, with its blocking standard error.
+    #[serde(default)]
+    pub mu: MeanStd,
+    /// The dissipation rate over N v̄: (ΔD + ΔE) / Δt between samples (D
+    /// the damping and broken junctions, E the energy, as in the energy
+    /// balance), averaged over the collection phase and divided by N and
+    /// the piston's mean velocity over it; absent when the piston did not
+    /// move. In steady sliding at constant v it equals µ.
+    #[serde(default)]
+    pub mu_dissipation: MeanStd,
     /// µ_d windows: mean, standard deviation, standard error, count, values.
     pub mu_d: MeanStd,
     pub mu_d_windows: Vec<f64>,
@@ -165,6 +188,9 @@ impl Measurements {
             mu_load: Stats::default(),
             mu_normal: Stats::default(),
             mu_piston: Stats::default(),
+            dissipation_rate: Stats::default(),
+            prev: None,
+            first_collected: None,
             v_cm: Stats::default(),
             junctions: Stats::default(),
             contact_fraction: Stats::default(),
@@ -227,6 +253,14 @@ impl Measurements {
                 self.mu_normal.push(row.mu_normal);
             }
             self.mu_piston.push(row.mu_piston);
+            if let Some((t0, _, d0, e0)) = self.prev {
+                if t > t0 {
+                    self.dissipation_rate
+                        .push((self.d_cum - d0 + e_total - e0) / (t - t0));
+                }
+            }
+            self.prev = Some((t, x_p, self.d_cum, e_total));
+            self.first_collected.get_or_insert((t, x_p));
             self.v_cm.push(row.v_cm);
             self.junctions.push(row.junctions);
             self.contact_fraction.push(row.contact_fraction);
@@ -276,6 +310,31 @@ impl Measurements {
         }
     }
 
+    /// The dissipation rate's mean and error over N v̄ (see
+    /// [`Results::mu_dissipation`]).
+    fn mu_dissipation(&self) -> MeanStd {
+        let mut m = self.dissipation_rate.summary();
+        let travel = self
+            .first_collected
+            .zip(self.prev)
+            .map(|((t0, x0), (t1, x1, _, _))| (x1 - x0, t1 - t0));
+        match travel {
+            Some((dx, dt)) if dx > 0.0 && dt > 0.0 => {
+                let scale = 1.0 / (self.normal_load * dx / dt);
+                m.mean = m.mean.map(|x| x * scale);
+                m.std = m.std.map(|x| x * scale);
+                m.sem = m.sem.map(|x| x * scale);
+            }
+            _ => {
+                m.mean = None;
+                m.std = None;
+                m.sem = None;
+                m.note = Some("the piston did not move over the collection phase".into());
+            }
+        }
+        m
+    }
+
     /// The summary numbers so far.
     pub fn results(&self, v: f64) -> Results {
         let epsilon = finite(self.trail_max - self.trail_min);
@@ -287,6 +346,8 @@ impl Measurements {
             _ => None,
         };
         Results {
+            mu: self.mu_piston.summary(),
+            mu_dissipation: self.mu_dissipation(),
             mu_d: MeanStd::of(&self.mu_d),
             mu_d_windows: self.mu_d.clone(),
             mu_load: self.mu_load.summary(),

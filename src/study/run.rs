@@ -132,6 +132,14 @@ pub fn run_warnings(p: &Params, r: &Results) -> Vec<String> {
             ));
         }
     }
+    if r.mu.n > 0 && r.mu.sem.is_none() {
+        w.push(format!(
+            "µ = {} has no standard error: {}",
+            r.mu.mean
+                .map_or_else(|| "n/a".into(), |m| format!("{m:.5}")),
+            r.mu.note.as_deref().unwrap_or("no blocking plateau")
+        ));
+    }
     if let Some(eps) = r.epsilon {
         if eps > p.nx as f64 {
             w.push(format!(
