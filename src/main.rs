@@ -513,9 +513,12 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
     );
     println!("status            {:?}", o.status);
     println!(
-        "µ cross-checks    −F_x^base / N {}   dissipation / (N v) {}",
+        "µ cross-checks    −F_x^base / N {}   dissipation / (N v̄) {}{}",
         pm(&r.mu_load),
-        pm(&r.mu_dissipation)
+        pm(&r.mu_dissipation),
+        r.mu_dissipation_integrator_error
+            .map(|e| format!(" (of which {e:+.5} the integrator's energy error)"))
+            .unwrap_or_default()
     );
     println!(
         "µ_d               {} ± {} (displacement-weighted, MODEL §8; std {}, {} windows of {} l0)",
@@ -526,6 +529,12 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         p.window
     );
     println!("µ_normal          {}", pm(&r.mu_normal));
+    if let Some(f) = r.piston_off_fraction {
+        println!(
+            "piston off        {:.0} % of the collected samples (push-only piston, MODEL §2.4)",
+            100.0 * f
+        );
+    }
     println!(
         "ε                 {} l0 (ε/v = {} t0)",
         fmt(r.epsilon),
@@ -537,8 +546,8 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         fmt(r.contact_fraction.mean)
     );
     println!(
-        "v_cm              {} ± {} (std)",
-        fmt(r.v_cm.mean),
+        "v_cm              {} (se; std {})",
+        pm(&r.v_cm),
         fmt(r.v_cm.std)
     );
     println!(

@@ -78,10 +78,13 @@ pub struct Measurements {
     pub mu_piston: Stats,
     /// (ΔD + ΔE) / Δt between neighbouring collected samples.
     pub dissipation_rate: Stats,
-    /// (t, x_p, D, E) at the previous collected sample, and x_p, t at the
+    /// (t, x_p, D, E, W_p) at the previous collected sample and at the
     /// first.
-    prev: Option<(f64, f64, f64, f64)>,
-    first_collected: Option<(f64, f64)>,
+    prev: Option<Mark>,
+    first_collected: Option<Mark>,
+    /// Collected samples at which the piston did not touch the slider.
+    #[serde(default)]
+    piston_off: u64,
     pub v_cm: Stats,
     pub junctions: Stats,
     pub contact_fraction: Stats,
@@ -91,6 +94,16 @@ pub struct Measurements {
     junction_events: Option<(crate::stepper::JunctionCounts, f64)>,
     /// With a piston protocol: the protocol and the series it is measured on.
     trace: Option<(Protocol, Trace)>,
+}
+
+/// The cumulative terms at a sample, for the rates over the collection.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+struct Mark {
+    t: f64,
+    x_p: f64,
+    d: f64,
+    e: f64,
+    w: f64,
 }
 
 /// The run's summary numbers (MODEL §8), reduced units.
@@ -108,6 +121,20 @@ pub struct Results {
     /// move. In steady sliding at constant v it equals µ.
     #[serde(default)]
     pub mu_dissipation: MeanStd,
+    /// (ΔE + ΔD − ΔW_p) / (N Δx_p) over the collection phase: the part of
+    /// µ_dissipation that is the integrator's energy error rather than
+    /// friction (euler-trapezoid creates energy, a few per cent of W_p;
+    /// velocity Verlet ~10⁻⁴). µ_dissipation agrees with µ within the
+    /// combined standard errors plus its magnitude.
+    #[serde(default)]
+    pub mu_dissipation_integrator_error: Option<f64>,
+    /// The fraction of the collected samples at which the piston force was
+    /// zero (the push-only piston off the slider, MODEL §2.4): in stick–slip
+    /// the slider slips ahead of the piston and waits for it. The time mean
+    /// of the force still balances friction; the fraction says how jerky
+    /// the loading was.
+    #[serde(default)]
+    pub piston_off_fraction: Option<f64>,
     /// µ_d windows: mean, standard deviation, standard error, count, values.
     pub mu_d: MeanStd,
     pub mu_d_windows: Vec<f64>,
@@ -191,6 +218,7 @@ impl Measurements {
             dissipation_rate: Stats::default(),
             prev: None,
             first_collected: None,
+            piston_off: 0,
             v_cm: Stats::default(),
             junctions: Stats::default(),
             contact_fraction: Stats::default(),
@@ -253,14 +281,22 @@ impl Measurements {
                 self.mu_normal.push(row.mu_normal);
             }
             self.mu_piston.push(row.mu_piston);
-            if let Some((t0, _, d0, e0)) = self.prev {
-                if t > t0 {
+            self.piston_off += u64::from(s.piston_f == 0.0);
+            let mark = Mark {
+                t,
+                x_p,
+                d: self.d_cum,
+                e: e_total,
+                w: self.w_cum,
+            };
+            if let Some(p) = self.prev {
+                if t > p.t {
                     self.dissipation_rate
-                        .push((self.d_cum - d0 + e_total - e0) / (t - t0));
+                        .push((mark.d - p.d + mark.e - p.e) / (t - p.t));
                 }
             }
-            self.prev = Some((t, x_p, self.d_cum, e_total));
-            self.first_collected.get_or_insert((t, x_p));
+            self.prev = Some(mark);
+            self.first_collected.get_or_insert(mark);
             self.v_cm.push(row.v_cm);
             self.junctions.push(row.junctions);
             self.contact_fraction.push(row.contact_fraction);
@@ -314,13 +350,9 @@ impl Measurements {
     /// [`Results::mu_dissipation`]).
     fn mu_dissipation(&self) -> MeanStd {
         let mut m = self.dissipation_rate.summary();
-        let travel = self
-            .first_collected
-            .zip(self.prev)
-            .map(|((t0, x0), (t1, x1, _, _))| (x1 - x0, t1 - t0));
-        match travel {
-            Some((dx, dt)) if dx > 0.0 && dt > 0.0 => {
-                let scale = 1.0 / (self.normal_load * dx / dt);
+        match self.first_collected.zip(self.prev) {
+            Some((a, b)) if b.x_p > a.x_p && b.t > a.t => {
+                let scale = 1.0 / (self.normal_load * (b.x_p - a.x_p) / (b.t - a.t));
                 m.mean = m.mean.map(|x| x * scale);
                 m.std = m.std.map(|x| x * scale);
                 m.sem = m.sem.map(|x| x * scale);
@@ -333,6 +365,15 @@ impl Measurements {
             }
         }
         m
+    }
+
+    /// (ΔE + ΔD − ΔW_p) / (N Δx_p) over the collection: what the
+    /// integrator's energy error adds to µ_dissipation.
+    fn integrator_error(&self) -> Option<f64> {
+        let (a, b) = self.first_collected.zip(self.prev)?;
+        (b.x_p > a.x_p).then(|| {
+            ((b.e - a.e) + (b.d - a.d) - (b.w - a.w)) / (self.normal_load * (b.x_p - a.x_p))
+        })
     }
 
     /// The summary numbers so far.
@@ -348,6 +389,9 @@ impl Measurements {
         Results {
             mu: self.mu_piston.summary(),
             mu_dissipation: self.mu_dissipation(),
+            mu_dissipation_integrator_error: self.integrator_error(),
+            piston_off_fraction: (self.mu_piston.count() > 0)
+                .then(|| self.piston_off as f64 / self.mu_piston.count() as f64),
             mu_d: MeanStd::of(&self.mu_d),
             mu_d_windows: self.mu_d.clone(),
             mu_load: self.mu_load.summary(),

@@ -128,6 +128,11 @@ impl Stats {
         }
     }
 
+    /// Values pushed.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+
     /// Mean, spread and the blocking standard error (module docs).
     pub fn summary(&self) -> MeanStd {
         let Some(l0) = self.levels.first() else {

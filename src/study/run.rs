@@ -140,6 +140,18 @@ pub fn run_warnings(p: &Params, r: &Results) -> Vec<String> {
             r.mu.note.as_deref().unwrap_or("no blocking plateau")
         ));
     }
+    if let (Some(mp), Some(sp), Some(mb), Some(sb)) =
+        (r.mu.mean, r.mu.sem, r.mu_load.mean, r.mu_load.sem)
+    {
+        let tol = 2.0 * (sp * sp + sb * sb).sqrt();
+        if (mp - mb).abs() > tol {
+            w.push(format!(
+                "the collection phase is not steady: µ = {mp:.5} from the piston force and {mb:.5} from the base's (−F_x^base / N) differ by {:.5}, more than twice their combined error {:.5}; they differ by the slider's mean acceleration M Δv_cm / (N T), so the slider was still speeding up or slowing down: raise run.distance or run.settle_distance (MODEL §8)",
+                (mp - mb).abs(),
+                tol / 2.0
+            ));
+        }
+    }
     if let Some(eps) = r.epsilon {
         if eps > p.nx as f64 {
             w.push(format!(
