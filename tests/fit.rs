@@ -1,11 +1,12 @@
 //! The study fits (MODEL §9): straight lines against known slopes, coverage of
-//! their 95% intervals on noisy data, the rate law, Amontons' law, convergence
-//! in l0, Student's t quantile, and the errors for bad input.
+//! their 95% intervals on noisy data, the χ² rule of weighted fits, the rate
+//! law, Amontons' law, convergence in l0, Student's t quantiles, and the
+//! errors for bad input.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use slidefric_gpu::observe::fit::{
-    amontons_fit, convergence, linear_fit, mean_ci, rate_fit, student_t_975,
+    amontons_fit, convergence, linear_fit, mean_ci, rate_fit, student_t_975, student_t_two_sided,
 };
 
 /// Standard normal deviates by Box–Muller, from a seeded generator so every
@@ -29,11 +30,23 @@ fn std_dev(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
 }
 
+/// The errors of a weighted fit with unit reduced χ²: se(slope)² = 1/Sxx and
+/// se(intercept)² = 1/Σw + x̄²/Sxx, from the weights alone (computed here
+/// independently of the crate).
+fn sigma_only_errors(x: &[f64], sigma: &[f64]) -> (f64, f64) {
+    let w: Vec<f64> = sigma.iter().map(|s| 1.0 / (s * s)).collect();
+    let sw: f64 = w.iter().sum();
+    let xm = x.iter().zip(&w).map(|(x, w)| w * x).sum::<f64>() / sw;
+    let sxx: f64 = x.iter().zip(&w).map(|(x, w)| w * (x - xm).powi(2)).sum();
+    ((1.0 / sxx).sqrt(), (1.0 / sw + xm * xm / sxx).sqrt())
+}
+
 #[test]
 fn exact_line_is_recovered_with_zero_errors() {
     let x: Vec<f64> = (0..8).map(|i| 0.5 * i as f64 - 1.0).collect();
     let y: Vec<f64> = x.iter().map(|x| -1.25 + 3.5 * x).collect();
-    for sigma in [None, Some(vec![0.1, 0.2, 0.3, 0.1, 0.5, 1.0, 0.1, 0.2])] {
+    let sig = vec![0.1, 0.2, 0.3, 0.1, 0.5, 1.0, 0.1, 0.2];
+    for sigma in [None, Some(sig.clone())] {
         let f = linear_fit(&x, &y, sigma.as_deref()).unwrap();
         assert!((f.slope - 3.5).abs() < 1e-12, "slope {}", f.slope);
         assert!(
@@ -41,12 +54,72 @@ fn exact_line_is_recovered_with_zero_errors() {
             "intercept {}",
             f.intercept
         );
-        assert!(f.slope_se < 1e-12, "slope_se {}", f.slope_se);
-        assert!(f.intercept_se < 1e-12, "intercept_se {}", f.intercept_se);
         assert_eq!((f.n, f.dof), (8, 6));
         let r2 = f.r2.expect("r2 defined for a sloped line");
         assert!((r2 - 1.0).abs() < 1e-12, "r2 {r2}");
         assert!(f.slope_ci95[0] <= f.slope && f.slope <= f.slope_ci95[1]);
+        match &sigma {
+            // Without σ the errors come from the scatter alone: zero.
+            None => {
+                assert!(f.slope_se < 1e-12, "slope_se {}", f.slope_se);
+                assert!(f.intercept_se < 1e-12, "intercept_se {}", f.intercept_se);
+            }
+            // With σ, χ² = 0 < 1 never shrinks the errors below the σ's.
+            Some(s) => {
+                let (slope_se, intercept_se) = sigma_only_errors(&x, s);
+                assert!(
+                    (f.slope_se / slope_se - 1.0).abs() < 1e-12,
+                    "slope_se {} vs 1/√Sxx {slope_se}",
+                    f.slope_se
+                );
+                assert!(
+                    (f.intercept_se / intercept_se - 1.0).abs() < 1e-12,
+                    "intercept_se {} vs {intercept_se}",
+                    f.intercept_se
+                );
+            }
+        }
+    }
+}
+
+/// The χ² rule (MODEL §9): the covariance 1/Sxx is scaled by
+/// max(1, χ²_red). Points much closer to the line than their σ keep the
+/// σ-based errors; points scattered far more than their σ get errors
+/// inflated by √χ²_red, here computed from the residuals independently.
+#[test]
+fn weighted_errors_scale_by_chi2_only_when_it_exceeds_one() {
+    let x: Vec<f64> = (0..10).map(|i| i as f64).collect();
+    let sigma: Vec<f64> = (0..10).map(|i| 0.1 + 0.02 * i as f64).collect();
+    let (slope_se0, intercept_se0) = sigma_only_errors(&x, &sigma);
+    let mut g = Gauss::new(11);
+    let dev: Vec<f64> = (0..10).map(|_| g.next()).collect();
+    for (scatter, inflated) in [(0.01, false), (10.0, true)] {
+        // Residuals of `scatter` × σ about the line 1 + 2x.
+        let y: Vec<f64> = (0..10)
+            .map(|i| 1.0 + 2.0 * x[i] + scatter * sigma[i] * dev[i])
+            .collect();
+        let f = linear_fit(&x, &y, Some(&sigma)).unwrap();
+        let chi2: f64 = (0..10)
+            .map(|i| ((y[i] - f.intercept - f.slope * x[i]) / sigma[i]).powi(2))
+            .sum();
+        let chi2_red = chi2 / 8.0;
+        assert_eq!(chi2_red > 1.0, inflated, "χ²_red = {chi2_red}");
+        let k = if inflated { chi2_red.sqrt() } else { 1.0 };
+        assert!(
+            (f.slope_se / (k * slope_se0) - 1.0).abs() < 1e-10,
+            "scatter {scatter}: slope_se {} vs {}",
+            f.slope_se,
+            k * slope_se0
+        );
+        assert!(
+            (f.intercept_se / (k * intercept_se0) - 1.0).abs() < 1e-10,
+            "scatter {scatter}: intercept_se {} vs {}",
+            f.intercept_se,
+            k * intercept_se0
+        );
+        if inflated {
+            assert!(f.slope_se > 5.0 * slope_se0, "not inflated: {}", f.slope_se);
+        }
     }
 }
 
@@ -225,6 +298,33 @@ fn student_t_matches_the_table() {
         assert!(t < prev && t > 1.959_96, "not decreasing at dof {dof}: {t}");
         prev = t;
     }
+}
+
+#[test]
+fn student_t_intervals_of_any_coverage() {
+    const ONE_SIGMA: f64 = 0.682_689_492_137_086;
+    // Closed forms: one degree of freedom is Cauchy, P(|T| < t) = (2/π)
+    // atan t; two give P(|T| < t) = t / √(2 + t²).
+    for c in [0.5, ONE_SIGMA, 0.9, 0.95, 0.99] {
+        let t1 = (std::f64::consts::FRAC_PI_2 * c).tan();
+        let t2 = c * (2.0 / (1.0 - c * c)).sqrt();
+        let (g1, g2) = (student_t_two_sided(c, 1), student_t_two_sided(c, 2));
+        assert!((g1 / t1 - 1.0).abs() < 1e-12, "dof 1, {c}: {g1} vs {t1}");
+        assert!((g2 / t2 - 1.0).abs() < 1e-12, "dof 2, {c}: {g2} vs {t2}");
+    }
+    // Tables: 68.27 % with 3 and 10 dof; 95 % as student_t_975.
+    assert!((student_t_two_sided(ONE_SIGMA, 3) - 1.196_8).abs() < 1e-3);
+    assert!((student_t_two_sided(ONE_SIGMA, 10) - 1.052_6).abs() < 1e-3);
+    for dof in [1, 3, 7, 30, 999, 1000, 1001, 5000] {
+        let (a, b) = (student_t_two_sided(0.95, dof), student_t_975(dof));
+        assert!((a - b).abs() < 1e-9 * b, "dof {dof}: {a} vs {b}");
+    }
+    // The normal limit: ±1 holds 68.27 %, ±1.96 holds 95 %.
+    assert!((student_t_two_sided(ONE_SIGMA, 1_000_000_000) - 1.0).abs() < 1e-8);
+    assert!((student_t_two_sided(0.95, 1_000_000_000) - 1.959_963_985).abs() < 1e-8);
+    assert!(student_t_two_sided(ONE_SIGMA, 0).is_infinite());
+    assert!(student_t_two_sided(1.0, 5).is_infinite());
+    assert_eq!(student_t_two_sided(0.0, 5), 0.0);
 }
 
 #[test]

@@ -17,11 +17,14 @@
 //! ```
 //!
 //! Without σ, `s²` is the residual variance (ordinary least squares). With σ the
-//! covariance `1/Sxx` of the weighted fit is **scaled by the reduced χ²**
-//! (`s² = χ² / (n − 2)`): the σ then set only the relative weights, and the
-//! scatter of the points about the line sets the size of the errors. That is the
-//! usual choice when the σ are standard errors of a few replicas (themselves
-//! uncertain), and it makes the t quantile the right one for the interval.
+//! covariance `1/Sxx` of the weighted fit is **scaled by max(1, χ²_red)**
+//! (`s² = max(1, χ² / (n − 2))`): when the points scatter about the line more
+//! than their σ say, the scatter sets the size of the errors (the σ, standard
+//! errors of a few replicas, are themselves uncertain, and what they miss shows
+//! as χ²_red > 1); when they scatter less, the σ set it, since a small χ² from a
+//! few points is chance and no reason to trust the line more than its points.
+//! The interval keeps the t quantile of `n − 2` degrees of freedom either way
+//! (conservative when χ²_red < 1).
 //!
 //! `r2 = 1 − Σ w r² / Σ w (y − ȳ)²`, absent when all y are equal.
 //!
@@ -186,8 +189,8 @@ fn check_positive(fit: &str, arg: &str, values: &[f64]) -> Result<()> {
 }
 
 /// Least-squares straight line through `(x, y)`, weighted by `1/σ²` when
-/// `sigma` is given (then the standard errors are scaled by the reduced χ²; see
-/// the module docs).
+/// `sigma` is given (then the standard errors are scaled by max(1, χ²_red);
+/// see the module docs).
 ///
 /// Errors for fewer than 3 points, arrays of different lengths, a NaN or
 /// infinite value, all x equal, or a σ that is not positive.
@@ -262,7 +265,12 @@ fn linear_fit_named(fit: &str, x: &[f64], y: &[f64], sigma: Option<&[f64]>) -> R
         })
         .sum();
     let dof = n - 2;
-    let s2 = chi2 / dof as f64;
+    // With σ the errors are 1/Sxx times max(1, χ²_red): a scatter larger
+    // than the σ say inflates them, a smaller one never shrinks them.
+    let s2 = match sigma {
+        None => chi2 / dof as f64,
+        Some(_) => (chi2 / dof as f64).max(1.0),
+    };
     let slope_se = (s2 / sxx).sqrt();
     let intercept_se = (s2 * (1.0 / sw + xm * xm / sxx)).sqrt();
     let t = student_t_975(dof);
@@ -309,6 +317,66 @@ fn linear_fit_named(fit: &str, x: &[f64], y: &[f64], sigma: Option<&[f64]>) -> R
 /// 1e-12. `dof = 0` has no quantile and returns `f64::INFINITY`.
 pub fn student_t_975(dof: usize) -> f64 {
     const Z_975: f64 = 1.959_963_984_540_054;
+    t_quantile(0.95, Z_975, dof)
+}
+
+/// The half-width factor of a two-sided interval of Student's t with `dof`
+/// degrees of freedom that holds the value with probability `coverage`:
+/// `P(|T| < t) = coverage` (1.837 for 68.27 % and one degree of freedom,
+/// 12.706 for 95 %; → the normal quantile for many).
+///
+/// Exact as [`student_t_975`] up to 1000 degrees of freedom, Cornish–Fisher
+/// above. `dof = 0`, or a coverage not in (0, 1), returns `f64::INFINITY` (0
+/// for a coverage of 0 or less).
+pub fn student_t_two_sided(coverage: f64, dof: usize) -> f64 {
+    if coverage.is_nan() || coverage >= 1.0 {
+        return f64::INFINITY;
+    }
+    if coverage <= 0.0 {
+        return 0.0;
+    }
+    t_quantile(coverage, normal_two_sided(coverage), dof)
+}
+
+/// The z with `P(|Z| < z) = coverage` for a standard normal Z, by bisection
+/// on erf(z/√2).
+fn normal_two_sided(coverage: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0_f64, 40.0_f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if erf(mid / std::f64::consts::SQRT_2) < coverage {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// erf(x) for x ≥ 0 by the series of positive terms
+/// `(2x/√π) e^(−x²) Σ (2x²)^k / (1·3·…·(2k + 1))` (A&S 7.1.6), no
+/// cancellation; 1 beyond x = 6, where 1 − erf is below 2e-17.
+fn erf(x: f64) -> f64 {
+    if x >= 6.0 {
+        return 1.0;
+    }
+    let (mut term, mut sum) = (1.0, 1.0);
+    let x2 = 2.0 * x * x;
+    let mut k = 0.0;
+    while term > 1e-17 * sum {
+        k += 1.0;
+        term *= x2 / (2.0 * k + 1.0);
+        sum += term;
+    }
+    2.0 * x / std::f64::consts::PI.sqrt() * (-x * x).exp() * sum
+}
+
+/// `P(|T| < t) = coverage` for Student's t, `z` the normal quantile of the
+/// same coverage (for the expansion above 1000 degrees of freedom).
+fn t_quantile(coverage: f64, z: f64, dof: usize) -> f64 {
     match dof {
         0 => f64::INFINITY,
         1..=1000 => {
@@ -319,7 +387,7 @@ pub fn student_t_975(dof: usize) -> f64 {
                 if mid <= lo || mid >= hi {
                     break;
                 }
-                if t_two_sided_prob(mid, dof) < 0.95 {
+                if t_two_sided_prob(mid, dof) < coverage {
                     lo = mid;
                 } else {
                     hi = mid;
@@ -328,7 +396,6 @@ pub fn student_t_975(dof: usize) -> f64 {
             (dof as f64).sqrt() * (0.5 * (lo + hi)).tan()
         }
         _ => {
-            let z = Z_975;
             let z2 = z * z;
             let g1 = (z2 + 1.0) * z / 4.0;
             let g2 = ((5.0 * z2 + 16.0) * z2 + 3.0) * z / 96.0;
