@@ -573,6 +573,7 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
             steps,
             rate_state,
             rate_state_note,
+            rate_state_slip,
         }) => {
             for s in steps {
                 println!(
@@ -580,13 +581,23 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
                     s.v_before, s.v_after, s.t, opt(s.direct_effect), opt(s.steady_change), opt(s.evolution_distance)
                 );
             }
+            let fit_line = |label: &str, f: &slidefric_gpu::observe::protocol::RateStateFit| {
+                println!(
+                    "{label}a = {:.4}{}, b = {:.4}{}, D_c = {:.4}{} l0, a − b = {:.4}{} (rms {:.2e}){}",
+                    f.a, se(f.a_se), f.b, se(f.b_se), f.d_c, se(f.d_c_se), f.a_minus_b, se(f.a_minus_b_se), f.rms_residual,
+                    if f.valid { "" } else { " (flagged)" }
+                );
+                for w in &f.flags {
+                    println!("warning: {w}");
+                }
+            };
             match (rate_state, rate_state_note) {
-                (Some(f), _) => println!(
-                    "rate and state    a = {:.4}{}, b = {:.4}{}, D_c = {:.4}{} l0, a − b = {:.4}{} (rms {:.2e})",
-                    f.a, se(f.a_se), f.b, se(f.b_se), f.d_c, se(f.d_c_se), f.a_minus_b, se(f.a_minus_b_se), f.rms_residual
-                ),
+                (Some(f), _) => fit_line("rate and state    ", f),
                 (None, Some(n)) => println!("rate and state    no fit: {n}"),
                 (None, None) => {}
+            }
+            if let Some(f) = rate_state_slip {
+                fit_line("  with slip law   ", f);
             }
         }
         Some(ProtocolResults::SlideHoldSlide {
@@ -603,10 +614,16 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
                 );
             }
             match (healing, healing_note) {
-                (Some(h), _) => println!(
-                    "healing           dµ_s/d log10 t_h = {:.4} ± {:.2e} (se, {} holds)",
-                    h.rate_per_decade, h.rate_se, h.n
-                ),
+                (Some(h), _) => {
+                    println!(
+                        "healing           dµ_s/d log10 t_h = {:.4} ± {:.2e} (se, {} holds; 68 % [{:.4}, {:.4}], 95 % [{:.4}, {:.4}], Student's t, {} dof){}",
+                        h.rate_per_decade, h.rate_se, h.n, h.rate_ci68[0], h.rate_ci68[1], h.rate_ci95[0], h.rate_ci95[1], h.dof,
+                        if h.valid { "" } else { " (flagged)" }
+                    );
+                    for w in &h.flags {
+                        println!("warning: {w}");
+                    }
+                }
                 (None, Some(n)) => println!("healing           {n}"),
                 (None, None) => {}
             }

@@ -5,23 +5,76 @@
 //!   since a step accelerates the slider and the piston force then carries
 //!   its inertia too. The series is averaged over blocks of B samples (B
 //!   the smallest power of two whose blocks slip forwards, see
-//!   [`fit_rate_state`]). Per step: the steady µ before and after (means
+//!   [`fit_rate_state_law`]). Per step: the steady µ before and after (means
 //!   over the second half in time of the constant-velocity stretch on each
 //!   side), the peak just after (the extremum in the first half of the
 //!   stretch after: the maximum for a step up, the minimum for a step
 //!   down), the direct effect Δµ = µ_peak − µ_ss,before, the steady change
 //!   µ_ss,after − µ_ss,before, and the evolution distance: the slip from the
 //!   peak until µ is within 1/e of the peak's excess over µ_ss,after.
-//!   Across all steps, a least-squares fit of the Dieterich–Ruina law with
-//!   the ageing law (seed eqs. 2.6–2.7), µ = µ0 + a ln(V/v0) + b ln(v0 θ/D_c),
-//!   dθ/dt = 1 − V θ / D_c, integrated along the measured slip history;
+//!   Across all steps, a least-squares fit of the Dieterich–Ruina law
+//!   µ = µ0 + a ln(V/v0) + b ln(v0 θ/D_c) integrated along the measured slip
+//!   history, once with the ageing law dθ/dt = 1 − V θ / D_c (seed eqs.
+//!   2.6–2.7) and once with the slip law dθ/dt = −(V θ / D_c) ln(V θ / D_c);
 //! * a slide–hold–slide is measured on µ = F_piston / N, what a laboratory
 //!   load cell reads (the reload is slow, the slider starts from rest): per
 //!   hold the steady µ before it, the peak µ_s in the first half (in time)
 //!   of the reload after it (a 5-sample running mean), and the healing rate
-//!   dµ_s/d log10 t_h by a straight-line fit over the holds.
+//!   dµ_s/d log10 t_h by a straight-line fit over the holds, with Student's
+//!   t intervals for its few degrees of freedom ([`Healing`]).
+//!
+//! # Errors of the rate-and-state fit
+//!
+//! The residuals r_i of a fit to a continuous series are correlated, over a
+//! few points (noise) or over a burst after each step (the block ringing on
+//! the loading spring), and the fit's information on a, b and D_c sits in
+//! the few transients after the steps. With the Jacobian J (columns ∂µ/∂µ0,
+//! ∂µ/∂a, ∂µ/∂b, ∂µ/∂D_c at the fitted points, the last by a centred
+//! difference), A = (JᵀJ)⁻¹, σ² = RSS / (n − 4), two estimates are made:
+//!
+//! ```text
+//! stationary:  C_st = τ σ² A
+//!              τ = max(1, 1 + 2 Σ_k ρ_k), the residuals' statistical inefficiency
+//!              from a Flyvbjerg–Petersen blocking: var(mean of blocks of 2^j) /
+//!              var(mean of points) at the first block 2^j = B_r with
+//!              B_r³ > 2 n τ² (Lee, Needs & Drummond 2011, the plateau's start)
+//! windowed:    C_w = A (Ω̂ + τ σ² D) A
+//!              Ω̂ = (1/L) Σ_W (Σ_{i∈W} J_i r_i)(Σ_{i∈W} J_i r_i)ᵀ
+//!              D = (1/L) Σ_W C_W A C_W,   C_W = Σ_{i∈W} J_i J_iᵀ
+//!              over every window W = [j, j + L) ∩ [0, n) that holds a point,
+//!              L = min(16 B_r, n / 8)
+//! se(cᵀp)² = max(cᵀ C_st c, cᵀ C_w c)    (for µ0, a, b, D_c and a − b)
+//! ```
+//!
+//! Ω̂ is the Newey–West (Bartlett) sandwich with bandwidth L, written as a sum
+//! over overlapping windows: a pair of points |i − k| < L apart is in L − |i −
+//! k| windows. The window is long against the correlation time (B_r is where
+//! the blocking has converged) so that a burst of correlated residual is
+//! summed whole, oscillations cancelling as they do in the fit. Its weakness is
+//! that the fit absorbs the part of the noise that looks like its own columns,
+//! most where a window holds much of a parameter's information: for
+//! uncorrelated noise of variance s², E[Ω̂] = s² (JᵀJ − D). The term τ σ² D
+//! restores that part for noise with the residuals' long-run variance τ σ².
+//! C_st alone is right for stationary noise but blind to a burst, which it
+//! averages over the whole series; C_w sees the burst. Taking the larger never
+//! reports less than either, and since τ ≥ 1, never less than the errors for
+//! uncorrelated residuals, σ² A (the χ² rule of MODEL §9: correlation can only
+//! widen the errors). The synthetic spring–slider tests (tests/protocol.rs)
+//! check that ± 1 se covers the true a, b, D_c in 55–80 % and ± 2 se in ≥ 90 %
+//! of noise seeds, for AR(1) noise of 1 to 30 samples' correlation with ringing
+//! after each step, under both laws.
+//!
+//! # Flags
+//!
+//! A fit is `valid` unless one of these holds; each raised flag is a sentence
+//! in `flags` with the numbers: a ≤ 0 (no direct effect: not rate-and-state
+//! friction); D_c shorter than two fitted points' slip (twice the median slip
+//! from one block to the next: the evolution is unresolved); D_c longer than
+//! the slip after the last velocity step (the state never reached its new
+//! steady state); D_c at an end of the searched range; standard errors
+//! undefined. A healing rate ≤ 0 is flagged as no healing measured.
 
-use super::fit::linear_fit;
+use super::fit::{linear_fit, student_t_two_sided, LinearFit};
 use crate::config::{Hold, Protocol, VelocityStep};
 use serde::{Deserialize, Serialize};
 
@@ -113,10 +166,15 @@ impl Blocks {
 pub enum ProtocolResults {
     VelocitySteps {
         steps: Vec<StepResult>,
+        /// The fit with the ageing law.
         rate_state: Option<RateStateFit>,
         /// Why there is no fit, when there is none.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         rate_state_note: Option<String>,
+        /// The same fit with the slip law (absent where the ageing law's
+        /// fit is, for the same reason; boxed to keep the enum small).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rate_state_slip: Option<Box<RateStateFit>>,
     },
     SlideHoldSlide {
         holds: Vec<HoldResult>,
@@ -151,16 +209,34 @@ pub struct StepResult {
     pub evolution_distance: Option<f64>,
 }
 
-/// The rate-and-state fit with its standard errors.
+/// The state evolution law of a rate-and-state fit.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StateLaw {
+    /// Dieterich's ageing law, dθ/dt = 1 − V θ / D_c.
+    #[default]
+    Ageing,
+    /// Ruina's slip law, dθ/dt = −(V θ / D_c) ln(V θ / D_c).
+    Slip,
+}
+
+/// The rate-and-state fit with its standard errors (module docs,
+/// "Errors" and "Flags").
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct RateStateFit {
+    /// The state law fitted (`"ageing"` or `"slip"`).
+    #[serde(default)]
+    pub law: StateLaw,
     pub mu0: f64,
     pub a: f64,
     pub b: f64,
     pub d_c: f64,
     pub a_minus_b: f64,
-    /// Standard errors (None where the fit's matrix is singular), inflated
-    /// by the residuals' lag-1 autocorrelation ρ as (1 + ρ)/(1 − ρ).
+    /// Standard errors (None where the fit's matrix is singular): the
+    /// larger of the stationary estimate, inflated by the residuals'
+    /// correlation `residual_tau`, and the windowed sandwich over
+    /// `error_window` fitted points, never below the errors for
+    /// uncorrelated residuals.
     pub mu0_se: Option<f64>,
     pub a_se: Option<f64>,
     pub b_se: Option<f64>,
@@ -175,11 +251,34 @@ pub struct RateStateFit {
     pub from_t: f64,
     pub to_t: f64,
     pub rms_residual: f64,
+    /// The residuals' lag-1 autocorrelation (informative only; the errors
+    /// use `residual_tau`).
     pub residual_autocorrelation: f64,
+    /// The residuals' statistical inefficiency τ = 1 + 2 Σ ρ_k (in fitted
+    /// points, ≥ 1) from their Flyvbjerg–Petersen blocking.
+    #[serde(default = "one")]
+    pub residual_tau: f64,
+    /// The window of the sandwich estimate, in fitted points.
+    #[serde(default)]
+    pub error_window: usize,
     /// Samples per block.
     pub block_samples: usize,
     /// D_c lies at an end of the searched range (1e-3 … 10 × the slip).
     pub d_c_at_bound: bool,
+    /// No flag was raised.
+    #[serde(default = "yes")]
+    pub valid: bool,
+    /// Why the fit is not to be trusted, each a sentence with the numbers.
+    #[serde(default)]
+    pub flags: Vec<String>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// One hold's measurements.
@@ -194,14 +293,40 @@ pub struct HoldResult {
     pub delta_mu: Option<f64>,
 }
 
-/// The healing rate: µ_s = intercept + rate · log10 t_h.
+/// The healing rate: µ_s = intercept + rate · log10 t_h, by ordinary
+/// least squares over the holds with a peak.
+///
+/// With 3 to 5 holds the line has 1 to 3 degrees of freedom, so the
+/// standard error is itself uncertain and ± 1 se covers the true rate in
+/// fewer than 68 % of cases (50 % for one degree of freedom, 61 % for
+/// three), ± 2 se in far fewer than 95 % (70 %, 86 %), for Gaussian
+/// scatter of the peaks. The intervals to quote are `rate_ci68`
+/// and `rate_ci95`: rate ± t_q(n − 2) · rate_se with Student's t quantile
+/// for a two-sided 68.27 % and 95 % interval (1.837 and 12.71 for one
+/// degree of freedom, 1.197 and 3.182 for three).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Healing {
     pub rate_per_decade: f64,
+    /// The OLS standard error of the rate, s / √Sxx with s² = RSS / (n − 2).
     pub rate_se: f64,
+    /// rate ± t_{0.8413}(n − 2) · rate_se: the 1σ-equivalent interval.
+    #[serde(default)]
+    pub rate_ci68: [f64; 2],
+    /// rate ± t_{0.975}(n − 2) · rate_se.
+    #[serde(default)]
+    pub rate_ci95: [f64; 2],
     pub intercept: f64,
     pub intercept_se: f64,
     pub n: usize,
+    /// Degrees of freedom, n − 2.
+    #[serde(default)]
+    pub dof: usize,
+    /// No flag was raised.
+    #[serde(default = "yes")]
+    pub valid: bool,
+    /// Why the rate is not to be trusted, each a sentence with the numbers.
+    #[serde(default)]
+    pub flags: Vec<String>,
 }
 
 /// The protocol's measurements on `trace`, measured from `from` (the start
@@ -221,12 +346,22 @@ fn velocity_steps(steps: &[VelocityStep], tr: &Trace, from: f64, end: f64) -> Pr
     let first = steps[0];
     let fit_from = 0.5 * (starts[0] + first.t);
     let r = tr.range(fit_from, end);
-    let fit = fit_rate_state(
-        &tr.t[r.clone()],
-        &tr.slip[r.clone()],
-        &tr.mu[r.clone()],
-        first.v_before,
-    );
+    let last = steps.last().map(|s| s.t);
+    let fit_with = |law| {
+        fit_rate_state_law(
+            &tr.t[r.clone()],
+            &tr.slip[r.clone()],
+            &tr.mu[r.clone()],
+            first.v_before,
+            law,
+            last,
+        )
+    };
+    let fit = fit_with(StateLaw::Ageing);
+    let rate_state_slip = fit
+        .is_ok()
+        .then(|| fit_with(StateLaw::Slip).ok().map(Box::new))
+        .flatten();
     // The steps are measured on the fit's blocks (or single samples).
     let b = fit.as_ref().map_or_else(
         |_| block_size(&tr.t[r.clone()], &tr.slip[r]).unwrap_or(1),
@@ -250,6 +385,7 @@ fn velocity_steps(steps: &[VelocityStep], tr: &Trace, from: f64, end: f64) -> Pr
         steps: results,
         rate_state,
         rate_state_note,
+        rate_state_slip,
     }
 }
 
@@ -339,16 +475,7 @@ fn slide_hold_slide(holds: &[Hold], tr: &Trace, from: f64, end: f64) -> Protocol
         )
     } else {
         match linear_fit(&x, &y, None) {
-            Ok(f) => (
-                Some(Healing {
-                    rate_per_decade: f.slope,
-                    rate_se: f.slope_se,
-                    intercept: f.intercept,
-                    intercept_se: f.intercept_se,
-                    n: x.len(),
-                }),
-                None,
-            ),
+            Ok(f) => (Some(healing(&f)), None),
             Err(e) => (None, Some(e.to_string())),
         }
     };
@@ -358,6 +485,38 @@ fn slide_hold_slide(holds: &[Hold], tr: &Trace, from: f64, end: f64) -> Protocol
         healing_note,
     }
 }
+
+/// The healing rate from the line through the peaks, with its Student's t
+/// intervals and flags.
+fn healing(f: &LinearFit) -> Healing {
+    let interval = |coverage: f64| {
+        let h = student_t_two_sided(coverage, f.dof) * f.slope_se;
+        [f.slope - h, f.slope + h]
+    };
+    let mut flags = Vec::new();
+    if f.slope.is_nan() || f.slope <= 0.0 {
+        flags.push(format!(
+            "the healing rate {:.4e} per decade is ≤ 0: no healing measured (the peak µ_s does not rise with the hold time)",
+            f.slope
+        ));
+    }
+    Healing {
+        rate_per_decade: f.slope,
+        rate_se: f.slope_se,
+        rate_ci68: interval(ONE_SIGMA),
+        rate_ci95: interval(0.95),
+        intercept: f.intercept,
+        intercept_se: f.intercept_se,
+        n: f.n,
+        dof: f.dof,
+        valid: flags.is_empty(),
+        flags,
+    }
+}
+
+/// The probability of |Z| < 1 for a standard normal Z, the coverage of a
+/// 1σ interval.
+const ONE_SIGMA: f64 = 0.682_689_492_137_086;
 
 /// Blocks of a fit: at least this many, and at least 90 % of them slipping
 /// forwards.
@@ -387,37 +546,57 @@ fn block_size(t: &[f64], slip: &[f64]) -> Result<usize, String> {
     ))
 }
 
-/// θ at each block for D_c along the block velocities `v`, from steady
-/// state at v0: over each interval the exact solution of dθ/dt = 1 − |V|
-/// θ / D_c for V constant at the mean of the interval's ends (θ grows as t
-/// where the velocity is unknown), stable for any step.
-fn state(t: &[f64], v: &[f64], v0: f64, d_c: f64) -> Vec<f64> {
-    let mut theta = Vec::with_capacity(t.len());
+/// The state column ψ = ln(v0 θ / D_c) at each block for D_c along the
+/// block velocities `v`, from steady state at v0 (ψ = 0). Over each interval
+/// V is taken constant at the mean of the interval's ends, and the law is
+/// solved exactly there, so the update is stable for any step:
+///
+/// * ageing, dθ/dt = 1 − V θ / D_c: θ relaxes to D_c / V as
+///   θ_ss + (θ − θ_ss) exp(−V Δt / D_c) (θ grows as t where V is unknown);
+/// * slip, dθ/dt = −(V θ / D_c) ln(V θ / D_c): ln(V θ / D_c) decays as
+///   exp(−V Δt / D_c), i.e. ψ relaxes to ψ_ss = ln(v0 / V) as
+///   ψ_ss + (ψ − ψ_ss) exp(−V Δt / D_c) (θ is constant where V is unknown
+///   or zero).
+fn state_column(law: StateLaw, t: &[f64], v: &[f64], v0: f64, d_c: f64) -> Vec<f64> {
+    let mut psi = Vec::with_capacity(t.len());
     let mut th = d_c / v0;
-    theta.push(th);
+    let mut p = 0.0;
+    psi.push(0.0);
     for i in 1..t.len() {
         let mean = 0.5 * (v[i - 1].abs() + v[i].abs());
         let vi = if mean.is_finite() { mean } else { v[i].abs() };
         let dt = t[i] - t[i - 1];
-        th = if vi > 0.0 && vi.is_finite() {
-            let ss = d_c / vi;
-            ss + (th - ss) * (-vi * dt / d_c).exp()
-        } else {
-            th + dt
-        };
-        theta.push(th);
+        let moving = vi > 0.0 && vi.is_finite();
+        match law {
+            StateLaw::Ageing => {
+                th = if moving {
+                    let ss = d_c / vi;
+                    ss + (th - ss) * (-vi * dt / d_c).exp()
+                } else {
+                    th + dt
+                };
+                psi.push((v0 * th / d_c).ln());
+            }
+            StateLaw::Slip => {
+                if moving {
+                    let ss = (v0 / vi).ln();
+                    p = ss + (p - ss) * (-vi * dt / d_c).exp();
+                }
+                psi.push(p);
+            }
+        }
     }
-    theta
+    psi
 }
 
-/// The law's design columns 1, ln(V/v0) and ln(v0 θ/D_c) at the blocks
+/// The law's design columns 1, ln(V/v0) and ψ = ln(v0 θ/D_c) at the blocks
 /// that slip forwards (`keep`).
-fn columns(b: &Blocks, keep: &[usize], v0: f64, d_c: f64) -> [Vec<f64>; 3] {
-    let theta = state(&b.t, &b.v, v0, d_c);
+fn columns(law: StateLaw, b: &Blocks, keep: &[usize], v0: f64, d_c: f64) -> [Vec<f64>; 3] {
+    let psi = state_column(law, &b.t, &b.v, v0, d_c);
     [
         vec![1.0; keep.len()],
         keep.iter().map(|&i| (b.v[i] / v0).ln()).collect(),
-        keep.iter().map(|&i| (v0 * theta[i] / d_c).ln()).collect(),
+        keep.iter().map(|&i| psi[i]).collect(),
     ]
 }
 
@@ -429,8 +608,15 @@ struct Given {
     rss: f64,
 }
 
-fn given_dc(b: &Blocks, keep: &[usize], mu: &[f64], v0: f64, d_c: f64) -> Option<Given> {
-    let cols = columns(b, keep, v0, d_c);
+fn given_dc(
+    law: StateLaw,
+    b: &Blocks,
+    keep: &[usize],
+    mu: &[f64],
+    v0: f64,
+    d_c: f64,
+) -> Option<Given> {
+    let cols = columns(law, b, keep, v0, d_c);
     let mut m = [[0.0; 3]; 3];
     let mut r = [0.0; 3];
     for (i, y) in mu.iter().enumerate() {
@@ -451,25 +637,208 @@ fn given_dc(b: &Blocks, keep: &[usize], mu: &[f64], v0: f64, d_c: f64) -> Option
     Some(Given { coef, cols, rss })
 }
 
+/// The residual sum of squares of the least-squares (µ0, a, b) for a given
+/// D_c, in one pass without the columns: from the sums of the normal
+/// equations, with µ centred on its mean so that RSS = Σ ỹ² − coefᵀ Xᵀỹ
+/// loses no digits to the mean. `x` is ln(V/v0) at the kept blocks.
+fn rss_at(
+    law: StateLaw,
+    b: &Blocks,
+    keep: &[usize],
+    x: &[f64],
+    y: &[f64],
+    v0: f64,
+    d_c: f64,
+) -> f64 {
+    let psi = state_column(law, &b.t, &b.v, v0, d_c);
+    let ym = y.iter().sum::<f64>() / y.len() as f64;
+    let mut m = [[0.0; 3]; 3];
+    let mut r = [0.0; 3];
+    let mut yy = 0.0;
+    for (k, &i) in keep.iter().enumerate() {
+        let row = [1.0, x[k], psi[i]];
+        let yc = y[k] - ym;
+        yy += yc * yc;
+        for p in 0..3 {
+            r[p] += row[p] * yc;
+            for q in p..3 {
+                m[p][q] += row[p] * row[q];
+            }
+        }
+    }
+    let m: [[f64; 3]; 3] = std::array::from_fn(|p| std::array::from_fn(|q| m[p.min(q)][p.max(q)]));
+    match invert(&m) {
+        Some(inv) => {
+            let fitted: f64 = (0..3)
+                .map(|p| r[p] * (0..3).map(|q| inv[p][q] * r[q]).sum::<f64>())
+                .sum();
+            (yy - fitted).max(0.0)
+        }
+        None => f64::INFINITY,
+    }
+}
+
+type Mat4 = [[f64; 4]; 4];
+
+fn mat_mul(a: &Mat4, b: &Mat4) -> Mat4 {
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..4).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+fn scaled(a: &Mat4, s: f64) -> Mat4 {
+    a.map(|row| row.map(|x| x * s))
+}
+
+/// Flyvbjerg–Petersen blocking of a series: for blocks of 2^k points, the
+/// variance of the mean estimated from the block means, as a ratio to the
+/// estimate for single points (the statistical inefficiency τ = 1 + 2 Σ ρ);
+/// taken at the first block B with B³ > 2 n τ_B² (Lee, Needs & Drummond,
+/// Phys. Rev. E 83, 066706, 2011: where the estimate has reached its
+/// plateau), or at the largest block that leaves 4 means. Returns
+/// (max(1, τ), B); (1, 1) for a constant series.
+fn blocking(x: &[f64]) -> (f64, usize) {
+    let n = x.len();
+    let var_mean = |b: usize| -> Option<f64> {
+        let nb = n / b;
+        if nb < 4 {
+            return None;
+        }
+        let means: Vec<f64> = (0..nb)
+            .map(|k| x[k * b..(k + 1) * b].iter().sum::<f64>() / b as f64)
+            .collect();
+        let m = means.iter().sum::<f64>() / nb as f64;
+        Some(means.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (nb * (nb - 1)) as f64)
+    };
+    let Some(v0) = var_mean(1).filter(|v| *v > 0.0) else {
+        return (1.0, 1);
+    };
+    let mut b = 1;
+    let mut last = (1.0, 1);
+    while let Some(v) = var_mean(b) {
+        let tau = v / v0;
+        last = (tau.max(1.0), b);
+        if (b as f64).powi(3) > 2.0 * n as f64 * tau * tau {
+            return last;
+        }
+        b *= 2;
+    }
+    last
+}
+
+/// The window of the fit's error estimate, in fitted points, as a multiple
+/// of the residuals' blocking length (see [`fit_errors`]).
+const WINDOW_BLOCKS: usize = 16;
+
+/// The error estimate of a rate-and-state fit (module docs, "Errors").
+struct Errors {
+    /// The stationary estimate τ σ² (JᵀJ)⁻¹.
+    stationary: Mat4,
+    /// The windowed sandwich A (Ω̂ + τ σ² D) A.
+    windowed: Mat4,
+    tau: f64,
+    window: usize,
+}
+
+impl Errors {
+    /// The standard error of cᵀ(µ0, a, b, D_c): the larger of the two
+    /// estimates (None when neither is a finite variance).
+    fn se(&self, c: [f64; 4]) -> Option<f64> {
+        let quad = |m: &Mat4| -> f64 {
+            (0..4)
+                .map(|p| (0..4).map(|q| c[p] * m[p][q] * c[q]).sum::<f64>())
+                .sum()
+        };
+        let v = quad(&self.stationary).max(quad(&self.windowed));
+        (v.is_finite() && v >= 0.0).then(|| v.sqrt())
+    }
+}
+
+/// The covariance estimates of the fitted (µ0, a, b, D_c) from the
+/// Jacobian columns `jac` and the residuals (module docs, "Errors"); None
+/// when JᵀJ is singular.
+fn fit_errors(jac: &[&[f64]; 4], resid: &[f64]) -> Option<Errors> {
+    let m = resid.len();
+    let jtj: Mat4 = std::array::from_fn(|p| {
+        std::array::from_fn(|q| jac[p].iter().zip(jac[q].iter()).map(|(x, y)| x * y).sum())
+    });
+    let a = invert(&jtj)?;
+    let rss: f64 = resid.iter().map(|r| r * r).sum();
+    let (tau, block) = blocking(resid);
+    // The long-run variance of the residuals, never below their variance.
+    let s2 = rss / (m - 4) as f64 * tau;
+    let l = (WINDOW_BLOCKS * block).min(m / 8).max(1);
+    // Prefix sums of g_i = J_i r_i and of J_i J_iᵀ: each window's sums in
+    // O(1).
+    let mut pre_g = vec![[0.0; 4]; m + 1];
+    let mut pre_c = vec![[[0.0; 4]; 4]; m + 1];
+    for i in 0..m {
+        pre_g[i + 1] = std::array::from_fn(|p| pre_g[i][p] + jac[p][i] * resid[i]);
+        pre_c[i + 1] = std::array::from_fn(|p| {
+            std::array::from_fn(|q| pre_c[i][p][q] + jac[p][i] * jac[q][i])
+        });
+    }
+    let mut omega = [[0.0; 4]; 4];
+    let mut lev = [[0.0; 4]; 4];
+    // Every window [j, j + L) that holds a point, clipped to [0, m): each
+    // pair of points |i − k| < L apart lies in L − |i − k| of them.
+    for j in (1 - l as isize)..(m as isize) {
+        let lo = j.max(0) as usize;
+        let hi = ((j + l as isize) as usize).min(m);
+        let sw: [f64; 4] = std::array::from_fn(|p| pre_g[hi][p] - pre_g[lo][p]);
+        let cw: Mat4 =
+            std::array::from_fn(|p| std::array::from_fn(|q| pre_c[hi][p][q] - pre_c[lo][p][q]));
+        let cac = mat_mul(&mat_mul(&cw, &a), &cw);
+        for p in 0..4 {
+            for q in 0..4 {
+                omega[p][q] += sw[p] * sw[q];
+                lev[p][q] += cac[p][q];
+            }
+        }
+    }
+    let total: Mat4 =
+        std::array::from_fn(|p| std::array::from_fn(|q| (omega[p][q] + s2 * lev[p][q]) / l as f64));
+    Some(Errors {
+        stationary: scaled(&a, s2),
+        windowed: mat_mul(&mat_mul(&a, &total), &a),
+        tau,
+        window: l,
+    })
+}
+
 /// Fits µ0, a, b and D_c of µ = µ0 + a ln(V/v0) + b ln(v0 θ/D_c), dθ/dt =
-/// 1 − V θ/D_c (seed eqs. 2.6–2.7) to the samples µ(t_i) along the slip
-/// history `slip(t_i)`, θ starting at steady state for v0.
-///
-/// The samples are averaged over blocks of B (the smallest power of two
-/// that leaves ≥ 20 blocks with ≥ 90 % of them slipping forwards); a
-/// block's V is its slip over its time. θ is integrated through every
-/// block; the residuals are taken at the blocks that slip forwards. For
-/// each D_c the law is linear in (µ0, a, b), solved by least squares; D_c
-/// minimises the residual over a logarithmic grid from 1e-3 to 10 × the
-/// total slip, refined by golden section. The standard errors come from
-/// the full Jacobian (∂µ/∂D_c by a centred difference), σ² = RSS/(n − 4),
-/// inflated by (1 + ρ)/(1 − ρ) for a positive lag-1 autocorrelation ρ of
-/// the residuals. An error says why no fit was possible.
+/// 1 − V θ/D_c (seed eqs. 2.6–2.7, the ageing law) to the samples µ(t_i)
+/// along the slip history `slip(t_i)`, θ starting at steady state for v0:
+/// [`fit_rate_state_law`] with [`StateLaw::Ageing`] and no step time.
 pub fn fit_rate_state(
     t: &[f64],
     slip: &[f64],
     mu: &[f64],
     v0: f64,
+) -> Result<RateStateFit, String> {
+    fit_rate_state_law(t, slip, mu, v0, StateLaw::Ageing, None)
+}
+
+/// Fits µ0, a, b and D_c of µ = µ0 + a ln(V/v0) + b ln(v0 θ/D_c) with the
+/// state law `law` to the samples µ(t_i) along the slip history
+/// `slip(t_i)`, θ starting at steady state for v0. `last_step` is the time
+/// of the last velocity step, for the flag on a D_c longer than the slip
+/// after it (without it, the slip of the whole range).
+///
+/// The samples are averaged over blocks of B (the smallest power of two
+/// that leaves ≥ 20 blocks with ≥ 90 % of them slipping forwards); a
+/// block's V is its slip over its time. θ is integrated through every
+/// block, exactly for V constant over each interval ([`StateLaw`]); the
+/// residuals are taken at the blocks that slip forwards. For each D_c the
+/// law is linear in (µ0, a, b), solved by least squares; D_c minimises the
+/// residual over a logarithmic grid from 1e-3 to 10 × the total slip,
+/// refined by golden section. The standard errors and the flags are those
+/// of the module docs. An error says why no fit was possible.
+pub fn fit_rate_state_law(
+    t: &[f64],
+    slip: &[f64],
+    mu: &[f64],
+    v0: f64,
+    law: StateLaw,
+    last_step: Option<f64>,
 ) -> Result<RateStateFit, String> {
     let n = t.len();
     if slip.len() != n || mu.len() != n {
@@ -491,8 +860,8 @@ pub fn fit_rate_state(
     if total.is_nan() || total <= 0.0 {
         return Err("no slip in the fit range".into());
     }
-    let rss =
-        |ln_dc: f64| given_dc(&b, &keep, &y, v0, ln_dc.exp()).map_or(f64::INFINITY, |g| g.rss);
+    let x: Vec<f64> = keep.iter().map(|&i| (b.v[i] / v0).ln()).collect();
+    let rss = |ln_dc: f64| rss_at(law, &b, &keep, &x, &y, v0, ln_dc.exp());
     let (lo, hi) = ((1e-3 * total).ln(), (10.0 * total).ln());
     let grid: Vec<f64> = (0..=60).map(|k| lo + (hi - lo) * k as f64 / 60.0).collect();
     let vals: Vec<f64> = grid.iter().map(|&x| rss(x)).collect();
@@ -500,23 +869,30 @@ pub fn fit_rate_state(
         .min_by(|&p, &q| vals[p].total_cmp(&vals[q]))
         .unwrap_or(0);
     let (mut lo_k, mut hi_k) = (grid[k.saturating_sub(1)], grid[(k + 1).min(grid.len() - 1)]);
+    // Golden section, each step reusing one of the two inner points.
     let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (hi_k - g * (hi_k - lo_k), lo_k + g * (hi_k - lo_k));
+    let (mut fc, mut fd) = (rss(c), rss(d));
     for _ in 0..60 {
-        let (c, d) = (hi_k - g * (hi_k - lo_k), lo_k + g * (hi_k - lo_k));
-        if rss(c) < rss(d) {
-            hi_k = d;
+        if fc < fd {
+            (hi_k, d, fd) = (d, c, fc);
+            c = hi_k - g * (hi_k - lo_k);
+            fc = rss(c);
         } else {
-            lo_k = c;
+            (lo_k, c, fc) = (c, d, fd);
+            d = lo_k + g * (hi_k - lo_k);
+            fd = rss(d);
         }
     }
     let d_c = (0.5 * (lo_k + hi_k)).exp();
-    let best = given_dc(&b, &keep, &y, v0, d_c).ok_or("the fit's normal equations are singular")?;
+    let best =
+        given_dc(law, &b, &keep, &y, v0, d_c).ok_or("the fit's normal equations are singular")?;
     let [mu0, ca, cb] = best.coef;
     // ∂µ/∂D_c at fixed (µ0, a, b).
     let h = 1e-4;
     let (up, down) = (
-        columns(&b, &keep, v0, d_c * (1.0 + h)),
-        columns(&b, &keep, v0, d_c * (1.0 - h)),
+        columns(law, &b, &keep, v0, d_c * (1.0 + h)),
+        columns(law, &b, &keep, v0, d_c * (1.0 - h)),
     );
     let d_col: Vec<f64> = up[2]
         .iter()
@@ -524,35 +900,85 @@ pub fn fit_rate_state(
         .map(|(u, d)| cb * (u - d) / (2.0 * h * d_c))
         .collect();
     let m = y.len();
+    if m <= 4 {
+        return Err(format!(
+            "{m} blocks slip forwards: the 4 parameters leave no degrees of freedom"
+        ));
+    }
     let resid: Vec<f64> = (0..m)
         .map(|i| y[i] - (mu0 + ca * best.cols[1][i] + cb * best.cols[2][i]))
         .collect();
     let r2: f64 = resid.iter().map(|r| r * r).sum();
     let r1: f64 = resid.iter().zip(&resid[1..]).map(|(p, q)| p * q).sum();
     let rho = if r2 > 0.0 { r1 / r2 } else { 0.0 };
-    let c = rho.clamp(0.0, 0.99);
-    let sigma2 = best.rss / (m - 4) as f64 * (1.0 + c) / (1.0 - c);
-    let jac = [&best.cols[0], &best.cols[1], &best.cols[2], &d_col];
-    let jtj: [[f64; 4]; 4] = std::array::from_fn(|p| {
-        std::array::from_fn(|q| jac[p].iter().zip(jac[q].iter()).map(|(x, y)| x * y).sum())
-    });
-    let cov = invert(&jtj).map(|inv| inv.map(|row| row.map(|x| x * sigma2)));
-    let se = |k: usize| cov.and_then(|c| (c[k][k] >= 0.0).then(|| c[k][k].sqrt()));
-    let amb_se = cov.and_then(|c| {
-        let v = c[1][1] + c[2][2] - 2.0 * c[1][2];
-        (v >= 0.0).then(|| v.sqrt())
-    });
+    let jac = [
+        &best.cols[0][..],
+        &best.cols[1][..],
+        &best.cols[2][..],
+        &d_col[..],
+    ];
+    let errors = fit_errors(&jac, &resid);
+    let se = |c: [f64; 4]| errors.as_ref().and_then(|e| e.se(c));
+    let at_bound = k == 0 || k == grid.len() - 1;
+
+    // The flags: a fit whose numbers do not describe rate-and-state
+    // friction, or whose D_c the data cannot tell.
+    let mut flags = Vec::new();
+    if ca.is_nan() || ca <= 0.0 {
+        flags.push(format!(
+            "a = {ca:.4e} ≤ 0: the direct effect has the wrong sign (µ falls when the slip rate rises), so the fit does not describe rate-and-state friction"
+        ));
+    }
+    let mut steps: Vec<f64> = b.slip.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let step_slip = steps.get(steps.len() / 2).copied().unwrap_or(f64::NAN);
+    if d_c < 2.0 * step_slip {
+        flags.push(format!(
+            "D_c = {d_c:.4e} is shorter than two fitted points' slip (2 × {step_slip:.4e}, the median slip from one block of {bs} sample(s) to the next): the evolution is not resolved; sample more finely"
+        ));
+    }
+    let after = last_step.filter(|&s| s > t[0] && s < t[n - 1]);
+    let (slip_after, what) = match after {
+        Some(s) => {
+            let i = t.partition_point(|&x| x < s).min(n - 1);
+            (
+                slip[n - 1] - slip[i],
+                "the slip after the last velocity step",
+            )
+        }
+        None => (total, "the slip of the whole fit range"),
+    };
+    if d_c > slip_after {
+        flags.push(format!(
+            "D_c = {d_c:.4e} is longer than {what} ({slip_after:.4e}): the state did not reach its new steady state; slide longer after the step"
+        ));
+    }
+    if at_bound {
+        flags.push(format!(
+            "D_c = {d_c:.4e} is at an end of the searched range [{:.4e}, {:.4e}] (10⁻³ to 10 × the slip): the residual has no minimum inside it",
+            lo.exp(),
+            hi.exp()
+        ));
+    }
+    let unit = |k: usize| std::array::from_fn(|p| f64::from(u8::from(p == k)));
+    let (a_se, b_se, d_c_se) = (se(unit(1)), se(unit(2)), se(unit(3)));
+    if a_se.is_none() || b_se.is_none() || d_c_se.is_none() {
+        flags.push(
+            "the standard errors are undefined (the fit's matrix is singular): a, b and D_c are not all determined by the data".into(),
+        );
+    }
     Ok(RateStateFit {
+        law,
         mu0,
         a: ca,
         b: cb,
         d_c,
         a_minus_b: ca - cb,
-        mu0_se: se(0),
-        a_se: se(1),
-        b_se: se(2),
-        d_c_se: se(3),
-        a_minus_b_se: amb_se,
+        mu0_se: se(unit(0)),
+        a_se,
+        b_se,
+        d_c_se,
+        a_minus_b_se: se([0.0, 1.0, -1.0, 0.0]),
         v0,
         n: m,
         excluded: b.v.len() - m,
@@ -560,8 +986,12 @@ pub fn fit_rate_state(
         to_t: t[n - 1],
         rms_residual: (best.rss / m as f64).sqrt(),
         residual_autocorrelation: rho,
+        residual_tau: errors.as_ref().map_or(1.0, |e| e.tau),
+        error_window: errors.as_ref().map_or(0, |e| e.window),
         block_samples: bs,
-        d_c_at_bound: k == 0 || k == grid.len() - 1,
+        d_c_at_bound: at_bound,
+        valid: flags.is_empty(),
+        flags,
     })
 }
 
@@ -576,7 +1006,7 @@ pub fn rate_state_curve(fit: &RateStateFit, tr: &Trace) -> Vec<(f64, f64)> {
     };
     let b = sub.blocks(fit.block_samples);
     let all: Vec<usize> = (0..b.v.len()).collect();
-    let cols = columns(&b, &all, fit.v0, fit.d_c);
+    let cols = columns(fit.law, &b, &all, fit.v0, fit.d_c);
     (0..b.v.len())
         .map(|i| {
             let mu = if b.v[i] > 0.0 {
