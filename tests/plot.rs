@@ -3,8 +3,8 @@
 
 use slidefric_gpu::observe::fit::{amontons_fit, rate_fit};
 use slidefric_gpu::output::plot::{
-    plot_load, plot_mu_l0, plot_mu_t, plot_mu_t_panels, plot_mu_v, ErrPoint, Labels, MuDMarks,
-    AREA_LABEL,
+    plot_load, plot_mu_l0, plot_mu_t, plot_mu_t_panels, plot_mu_v, plot_mu_v_measures,
+    plot_seed_fits, ErrPoint, Labels, MuDMarks, SeedPanel, Series, AREA_LABEL,
 };
 use std::path::{Path, PathBuf};
 
@@ -184,7 +184,127 @@ fn mu_v_draws_points_and_the_rate_law_fit() {
     // Without a fit, and with the default labels (which carry µ).
     let stem = dir.join("mu_v_no_fit");
     plot_mu_v(&stem, &Labels::MU_V, &pts, None).unwrap();
-    check_files(&stem, &[Labels::MU_V.title, "v [l0/t0]", "µ_d [-]"]);
+    check_files(&stem, &[Labels::MU_V.title, "v [l0/t0]", "µ [-]"]);
+}
+
+/// The sweep's µ(v): the headline µ with its fit, and the other measures
+/// as further series, each in the legend with its own marker.
+#[test]
+fn mu_v_draws_further_measures_beside_the_fitted_one() {
+    let (_tmp, dir) = out_dir("mu_v_draws_further_measures_beside_the_fitted_one");
+    let stem = dir.join("mu_v");
+    let pts = mu_v_points();
+    let v: Vec<f64> = pts.iter().map(|p| p.x).collect();
+    let mu: Vec<f64> = pts.iter().map(|p| p.y).collect();
+    let fit = rate_fit(&v, &mu, None, Some(1e-3)).unwrap();
+    let shifted = |dy: f64| -> Vec<ErrPoint> {
+        pts.iter()
+            .map(|p| ErrPoint {
+                y: p.y + dy,
+                lo: p.lo + dy,
+                hi: p.hi + dy,
+                ..*p
+            })
+            .collect()
+    };
+    let (load, low) = (shifted(0.01), shifted(-0.15));
+    let series = |label, points| Series { label, points };
+    plot_mu_v_measures(
+        &stem,
+        &Labels::MU_V,
+        series("headline µ", &pts),
+        Some(&fit),
+        &[
+            series("the load measure", &load),
+            series("an empty one", &[]),
+            series("half of it", &low),
+        ],
+    )
+    .unwrap();
+    check_files(
+        &stem,
+        &[
+            "headline µ",
+            "the load measure",
+            "half of it",
+            "a − b = 0.01",
+        ],
+    );
+    let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+    assert!(!svg.contains("an empty one"), "an empty series is left out");
+    let bad = [ErrPoint {
+        x: 1.0,
+        y: f64::NAN,
+        lo: 0.0,
+        hi: 0.0,
+    }];
+    let e = plot_mu_v_measures(
+        &stem,
+        &Labels::MU_V,
+        series("headline µ", &pts),
+        None,
+        &[series("broken", &bad)],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("broken"), "{e}");
+}
+
+/// Per-seed fits: one panel per parameter, the rejected seeds apart, the
+/// mean ± se in the legend.
+#[test]
+fn seed_fits_draw_a_panel_per_parameter_with_the_mean_band() {
+    let (_tmp, dir) = out_dir("seed_fits_draw_a_panel_per_parameter_with_the_mean_band");
+    let stem = dir.join("seed_fits");
+    let at = |seed: u64, y: f64, e: f64| ErrPoint {
+        x: seed as f64,
+        y,
+        lo: y - e,
+        hi: y + e,
+    };
+    let panel = |y_label, base: f64| SeedPanel {
+        y_label,
+        valid: (1..=6)
+            .map(|s| at(s, base * (1.0 + 0.1 * (s as f64).sin()), 0.05 * base))
+            .collect(),
+        rejected: vec![at(7, 3.0 * base, 0.0)],
+        mean: Some((base, Some(0.04 * base))),
+    };
+    let panels = [
+        panel("a [-]", 0.01),
+        panel("b [-]", 0.008),
+        panel("D_c [l0]", 0.5),
+        panel("a − b [-]", 0.002),
+    ];
+    plot_seed_fits(&stem, &Labels::SEED_RATE_STATE, &panels).unwrap();
+    check_files(
+        &stem,
+        &[
+            Labels::SEED_RATE_STATE.title,
+            "base seed",
+            "D_c [l0]",
+            "a − b [-]",
+            "mean ± se over the 6 valid seeds: 0.5 ± 0.02",
+            "fit not valid",
+        ],
+    );
+    // One panel (the healing rate), no rejected seed, one valid seed only.
+    let stem = dir.join("healing");
+    let one = SeedPanel {
+        y_label: Labels::SEED_HEALING.y,
+        valid: vec![at(3, 0.02, 0.004)],
+        rejected: vec![],
+        mean: Some((0.02, None)),
+    };
+    plot_seed_fits(&stem, &Labels::SEED_HEALING, &[one]).unwrap();
+    check_files(
+        &stem,
+        &[Labels::SEED_HEALING.title, "mean of the 1 valid seed"],
+    );
+    let e = plot_seed_fits(&stem, &Labels::SEED_HEALING, &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no panels"), "{e}");
 }
 
 #[test]

@@ -92,14 +92,14 @@ impl Labels<'static> {
     pub const MU_T: Labels<'static> = Labels::new("Friction coefficient µ(t)", "t [t0]", "µ [-]");
     /// µ against piston velocity.
     pub const MU_V: Labels<'static> =
-        Labels::new("Friction against velocity", "v [l0/t0]", "µ_d [-]");
+        Labels::new("Friction against velocity", "v [l0/t0]", "µ [-]");
     /// Friction force against normal load (the area panel's y title is
     /// [`AREA_LABEL`]).
     pub const LOAD: Labels<'static> =
         Labels::new("Friction against load", "N [m0 l0/t0²]", "F [m0 l0/t0²]");
     /// µ against resolution.
     pub const MU_L0: Labels<'static> =
-        Labels::new("Friction against resolution", "l0 [m]", "µ_d [-]");
+        Labels::new("Friction against resolution", "l0 [m]", "µ [-]");
     /// µ across velocity steps against the slider's slip.
     pub const MU_SLIP: Labels<'static> = Labels::new(
         "Velocity steps: friction against slip",
@@ -111,6 +111,19 @@ impl Labels<'static> {
         "Slide–hold–slide: healing",
         "hold time t_h [t0]",
         "µ_s = peak F_piston/N [-]",
+    );
+    /// Rate-and-state fits of a sweep over base seeds (the y titles are
+    /// the panels').
+    pub const SEED_RATE_STATE: Labels<'static> = Labels::new(
+        "Velocity steps: rate-and-state fit of each base seed",
+        "base seed",
+        "",
+    );
+    /// Healing rates of a sweep over base seeds.
+    pub const SEED_HEALING: Labels<'static> = Labels::new(
+        "Slide–hold–slide: healing rate of each base seed",
+        "base seed",
+        "dµ_s/d log10 t_h [per decade]",
     );
     /// Junction lifetimes.
     pub const LIFETIMES: Labels<'static> = Labels::new(
@@ -287,8 +300,45 @@ pub fn plot_mu_v(
     points: &[ErrPoint],
     fit: Option<&RateFit>,
 ) -> Result<()> {
-    check_points(stem, "µ(v)", points, true)?;
-    let x_range = log_range(points.iter().map(|p| p.x));
+    let headline = Series {
+        label: "mean ± standard error",
+        points,
+    };
+    plot_mu_v_measures(stem, labels, headline, fit, &[])
+}
+
+/// A named set of error-bar points: one measure in a plot of several.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Series<'a> {
+    pub label: &'a str,
+    pub points: &'a [ErrPoint],
+}
+
+/// [`plot_mu_v`] with further measures of µ beside the fitted one: the
+/// `headline` points with the fit and its band, and each of `others` with
+/// its error bars in its own colour and marker (triangle, square, diamond,
+/// hollow circle), each in the legend. An empty series of `others` is left
+/// out.
+///
+/// Errors as [`plot_mu_v`], for any series.
+pub fn plot_mu_v_measures(
+    stem: &Path,
+    labels: &Labels,
+    headline: Series,
+    fit: Option<&RateFit>,
+    others: &[Series],
+) -> Result<()> {
+    check_points(stem, "µ(v)", headline.points, true)?;
+    for o in others.iter().filter(|o| !o.points.is_empty()) {
+        check_points(stem, o.label, o.points, true)?;
+    }
+    let x_range = log_range(
+        headline
+            .points
+            .iter()
+            .chain(others.iter().flat_map(|o| o.points))
+            .map(|p| p.x),
+    );
     let (line, band) = fit
         .map(|f| {
             let (mut curve, mut band) = (vec![], vec![]);
@@ -308,15 +358,135 @@ pub fn plot_mu_v(
             ((curve, legend), band)
         })
         .unzip();
+    let extra = others
+        .iter()
+        .filter(|o| !o.points.is_empty())
+        .zip(EXTRA_MARKERS.iter().cycle())
+        .map(|(o, &(marker, color))| Extra {
+            label: o.label,
+            points: o.points,
+            marker,
+            color,
+        })
+        .collect();
     let panel = Panel::new(
         labels.y,
-        points,
-        "mean ± standard error",
+        headline.points,
+        headline.label,
         line,
         band,
         x_range,
-    );
+    )
+    .with_extra(extra);
     save_panel(stem, labels, panel, true)
+}
+
+/// One panel of [`plot_seed_fits`]: one fitted parameter against the base
+/// seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedPanel<'a> {
+    /// The y title, with the unit.
+    pub y_label: &'a str,
+    /// The seeds with a valid fit: the value ± its standard error.
+    pub valid: Vec<ErrPoint>,
+    /// The seeds whose fit is not valid, where they have a value (drawn
+    /// hollow, left out of the mean).
+    pub rejected: Vec<ErrPoint>,
+    /// The mean over the valid seeds and its standard error.
+    pub mean: Option<(f64, Option<f64>)>,
+}
+
+/// A protocol's fitted parameters for each base seed of a sweep: one panel
+/// per parameter (two columns), each seed's value ± its fit's standard
+/// error, the seeds whose fit is not valid hollow and grey, and the mean
+/// over the valid seeds as a line with its ± standard-error band.
+///
+/// Errors for no panels, a panel with no point, a non-finite value,
+/// `lo > hi`, or a file that cannot be written.
+pub fn plot_seed_fits(stem: &Path, labels: &Labels, panels: &[SeedPanel]) -> Result<()> {
+    if panels.is_empty() {
+        return Err(input_error(stem, "seed fits: no panels"));
+    }
+    for p in panels {
+        if p.valid.is_empty() && p.rejected.is_empty() {
+            return Err(input_error(stem, format!("{}: no points", p.y_label)));
+        }
+        for (what, pts) in [("valid", &p.valid), ("rejected", &p.rejected)] {
+            if !pts.is_empty() {
+                check_points(stem, &format!("{} ({what})", p.y_label), pts, false)?;
+            }
+        }
+    }
+    let x_range = lin_range(
+        panels
+            .iter()
+            .flat_map(|p| p.valid.iter().chain(&p.rejected))
+            .map(|p| p.x),
+    );
+    let x_range = (x_range.0 - 0.5, x_range.1 + 0.5);
+    let built: Vec<Panel> = panels
+        .iter()
+        .map(|p| {
+            let mean = p.mean.filter(|m| m.0.is_finite());
+            let line = mean.map(|(m, se)| {
+                let legend = match se.filter(|s| s.is_finite()) {
+                    Some(se) => format!(
+                        "mean ± se over the {} valid seeds: {} ± {}",
+                        p.valid.len(),
+                        fmt_num(m),
+                        fmt_num(se)
+                    ),
+                    None => format!("mean of the {} valid seed: {}", p.valid.len(), fmt_num(m)),
+                };
+                (vec![(x_range.0, m), (x_range.1, m)], legend)
+            });
+            let band = mean.and_then(|(m, se)| {
+                let se = se.filter(|s| s.is_finite())?;
+                Some(vec![
+                    (x_range.0, m - se, m + se),
+                    (x_range.1, m - se, m + se),
+                ])
+            });
+            let extra = if p.rejected.is_empty() {
+                vec![]
+            } else {
+                vec![Extra {
+                    label: "fit not valid (left out of the mean)",
+                    points: &p.rejected,
+                    marker: Marker::Hollow,
+                    color: GREY,
+                }]
+            };
+            // The rejected seeds lie at their own x: no dodge.
+            Panel {
+                caption: Some(p.y_label),
+                dodge: false,
+                ..Panel::new(
+                    p.y_label,
+                    &p.valid,
+                    "valid fit ± its se",
+                    line,
+                    band,
+                    x_range,
+                )
+                .with_extra(extra)
+            }
+        })
+        .collect();
+    let cols = built.len().min(2);
+    let rows = built.len().div_ceil(cols);
+    let size = match built.len() {
+        1 => SIZE,
+        _ => (1400, 60 + 470 * rows as u32),
+    };
+    let fig = ErrFigure {
+        labels,
+        panels: built,
+        log_x: false,
+        cols,
+        integer_x: true,
+    };
+    save(stem, size, &fig)
 }
 
 /// Friction force against normal load with the Amontons fit `F = µ N + F0`,
@@ -378,10 +548,13 @@ pub fn plot_load(
         panels.push(panel("real area of contact", area_label, area, a_line));
         SIZE_TWO_PANELS
     };
+    let cols = panels.len();
     let fig = ErrFigure {
         labels,
         panels,
         log_x: false,
+        cols,
+        integer_x: false,
     };
     save(stem, size, &fig)
 }
@@ -1087,6 +1260,53 @@ impl Figure for MuTPanels<'_> {
     }
 }
 
+/// The marker of a further series of error-bar points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Marker {
+    Triangle,
+    Square,
+    Diamond,
+    /// An unfilled circle.
+    Hollow,
+}
+
+impl Marker {
+    /// The outline in pixels about the point.
+    fn outline(self) -> Vec<(i32, i32)> {
+        match self {
+            Marker::Triangle => vec![(0, -7), (7, 5), (-7, 5)],
+            Marker::Square => vec![(-5, -5), (5, -5), (5, 5), (-5, 5)],
+            Marker::Diamond => vec![(0, -7), (7, 0), (0, 7), (-7, 0)],
+            Marker::Hollow => (0..=16)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 16.0;
+                    (
+                        (6.0 * a.cos()).round() as i32,
+                        (6.0 * a.sin()).round() as i32,
+                    )
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The markers and colours of further series, in turn: distinct from the
+/// first series' filled blue circles and from the fit's red.
+const EXTRA_MARKERS: [(Marker, RGBColor); 4] = [
+    (Marker::Triangle, PALETTE[2]),
+    (Marker::Square, PALETTE[3]),
+    (Marker::Diamond, PALETTE[4]),
+    (Marker::Hollow, PALETTE[5]),
+];
+
+/// A further series of error-bar points in a panel.
+struct Extra<'a> {
+    label: &'a str,
+    points: &'a [ErrPoint],
+    marker: Marker,
+    color: RGBColor,
+}
+
 /// One set of axes with error-bar points and an optional fitted curve.
 struct Panel<'a> {
     caption: Option<&'a str>,
@@ -1097,6 +1317,11 @@ struct Panel<'a> {
     line: Option<(Vec<(f64, f64)>, String)>,
     /// A band about the curve: (x, lo, hi).
     band: Option<Vec<(f64, f64, f64)>>,
+    /// Further series, drawn under `points`.
+    extra: Vec<Extra<'a>>,
+    /// Draw the series side by side, a few pixels apart (they share their
+    /// x values).
+    dodge: bool,
     x_range: (f64, f64),
     y_range: (f64, f64),
 }
@@ -1126,17 +1351,44 @@ impl<'a> Panel<'a> {
             points_label,
             line,
             band,
+            extra: vec![],
+            dodge: false,
             x_range,
             y_range,
         }
     }
+
+    /// The panel with the further series `extra`, drawn beside its points
+    /// (dodged), its y range widened to hold them.
+    fn with_extra(self, extra: Vec<Extra<'a>>) -> Self {
+        let y_range = lin_range(
+            [self.y_range.0, self.y_range.1]
+                .into_iter()
+                .chain(extra.iter().flat_map(|e| err_extent(e.points))),
+        );
+        // lin_range pads again: keep the first range where nothing was added.
+        let y_range = if extra.is_empty() {
+            self.y_range
+        } else {
+            y_range
+        };
+        Panel {
+            extra,
+            y_range,
+            dodge: true,
+            ..self
+        }
+    }
 }
 
-/// Panels side by side under one title, on a linear or log x axis.
+/// Panels under one title, `cols` to a row, on a linear or log x axis.
 struct ErrFigure<'a> {
     labels: &'a Labels<'a>,
     panels: Vec<Panel<'a>>,
     log_x: bool,
+    cols: usize,
+    /// Label only the whole numbers of the x axis (base seeds).
+    integer_x: bool,
 }
 
 /// Draws one panel under the plot's title, at [`SIZE`].
@@ -1149,6 +1401,8 @@ fn save_panel(stem: &Path, labels: &Labels, panel: Panel, log_x: bool) -> Result
             labels,
             panels,
             log_x,
+            cols: 1,
+            integer_x: false,
         },
     )
 }
@@ -1166,15 +1420,21 @@ impl Figure for ErrFigure<'_> {
         } else {
             root.clone()
         };
-        let areas = body.split_evenly((1, self.panels.len()));
+        let cols = self.cols.clamp(1, self.panels.len().max(1));
+        let areas = body.split_evenly((self.panels.len().div_ceil(cols), cols));
         for (area, panel) in areas.iter().zip(&self.panels) {
             let caption = if several {
                 panel.caption.unwrap_or("")
             } else {
                 self.labels.title
             };
-            let entries = 1 + usize::from(panel.line.is_some());
+            let entries = 1 + usize::from(panel.line.is_some()) + panel.extra.len();
+            // At least the room the legend's lines take of a small panel.
+            let plot_px = f64::from(area.dim_in_pixel().1).max(200.0) - 140.0;
             let (y0, y1) = with_legend_room(panel.y_range, entries);
+            let share = ((24 * entries + 16) as f64 / plot_px).min(0.6);
+            let (lo, hi) = panel.y_range;
+            let y1 = y1.max(hi + (hi - lo) * share / (1.0 - share));
             let y = y0..y1;
             let (x0, x1) = panel.x_range;
             if self.log_x {
@@ -1188,12 +1448,120 @@ impl Figure for ErrFigure<'_> {
                 let mut chart = chart_builder(area, caption)
                     .build_cartesian_2d(x0..x1, y)
                     .map_err(msg)?;
-                draw_mesh(&mut chart, self.labels.x, panel.y_label, false)?;
+                if self.integer_x {
+                    draw_integer_mesh(&mut chart, self.labels.x, panel.y_label, panel.x_range)?;
+                } else {
+                    draw_mesh(&mut chart, self.labels.x, panel.y_label, false)?;
+                }
                 draw_panel_data(&mut chart, panel)?;
             }
         }
         Ok(())
     }
+}
+
+/// [`draw_mesh`] with a label at each whole number of the x range, and
+/// none between.
+fn draw_integer_mesh<'a, DB: DrawingBackend + 'a>(
+    chart: &mut LinChart<'a, DB>,
+    x_desc: &str,
+    y_desc: &str,
+    (x0, x1): (f64, f64),
+) -> Result<(), String> {
+    let whole = |v: &f64| {
+        if (v - v.round()).abs() < 1e-6 {
+            format!("{}", v.round() as i64)
+        } else {
+            String::new()
+        }
+    };
+    let labels = ((x1 - x0).floor() as usize + 1).clamp(2, 24);
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(label_font())
+        .axis_desc_style(desc_font())
+        .x_labels(labels)
+        .x_label_formatter(&whole)
+        .y_label_formatter(&tick)
+        .light_line_style(LIGHT_GRID)
+        .bold_line_style(BOLD_GRID)
+        .draw()
+        .map_err(msg)
+}
+
+/// Error bars of `points` in `bar`, with caps a fixed number of pixels
+/// wide (so they look the same on a log axis), `dx` pixels to the right of
+/// the points (series at the same x drawn side by side).
+fn draw_error_bars<'a, DB, X>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    points: &[ErrPoint],
+    bar: ShapeStyle,
+    dx: i32,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+{
+    let bars: Vec<_> = points
+        .iter()
+        .map(|p| {
+            let py = |y: f64| chart.backend_coord(&(p.x, y)).1;
+            let (lo, hi) = (py(p.lo) - py(p.y), py(p.hi) - py(p.y));
+            EmptyElement::at((p.x, p.y))
+                + PathElement::new(vec![(dx, lo), (dx, hi)], bar)
+                + PathElement::new(vec![(dx - 6, lo), (dx + 6, lo)], bar)
+                + PathElement::new(vec![(dx - 6, hi), (dx + 6, hi)], bar)
+        })
+        .collect();
+    chart.draw_series(bars).map_err(msg)?;
+    Ok(())
+}
+
+/// A further series: its error bars, thinner than the first series', and
+/// its markers, `dx` pixels to the right, with a legend entry.
+fn draw_extra<'a, DB, X>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    e: &Extra,
+    dx: i32,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+{
+    draw_error_bars(chart, e.points, e.color.stroke_width(1), dx)?;
+    let key = e.marker.outline();
+    let outline: Vec<(i32, i32)> = key.iter().map(|&(a, b)| (a + dx, b)).collect();
+    let style = match e.marker {
+        Marker::Hollow => e.color.stroke_width(2),
+        _ => e.color.filled(),
+    };
+    let shift = |o: &[(i32, i32)], (x, y): (i32, i32)| -> Vec<(i32, i32)> {
+        o.iter().map(|&(a, b)| (x + 12 + a, y + b)).collect()
+    };
+    if e.marker == Marker::Hollow {
+        chart
+            .draw_series(
+                e.points.iter().map(|p| {
+                    EmptyElement::at((p.x, p.y)) + PathElement::new(outline.clone(), style)
+                }),
+            )
+            .map_err(msg)?
+            .label(e.label)
+            .legend(move |c| PathElement::new(shift(&key, c), style));
+    } else {
+        chart
+            .draw_series(
+                e.points
+                    .iter()
+                    .map(|p| EmptyElement::at((p.x, p.y)) + Polygon::new(outline.clone(), style)),
+            )
+            .map_err(msg)?
+            .label(e.label)
+            .legend(move |c| Polygon::new(shift(&key, c), style));
+    }
+    Ok(())
 }
 
 /// The error-bar points, the fitted curve and the legend of one panel.
@@ -1225,23 +1593,24 @@ where
             .label(legend.as_str())
             .legend(line_key(style));
     }
+    // Side by side: the first series at its x, the others 10, −10, 20, …
+    // pixels off it.
+    let dx = |k: usize| -> i32 {
+        if !panel.dodge || k == 0 {
+            return 0;
+        }
+        let step = 10 * k.div_ceil(2) as i32;
+        if k % 2 == 1 {
+            step
+        } else {
+            -step
+        }
+    };
+    for (k, e) in panel.extra.iter().enumerate() {
+        draw_extra(chart, e, dx(k + 1))?;
+    }
     let color = PALETTE[0];
-    let bar = color.stroke_width(2);
-    chart
-        .draw_series(
-            panel
-                .points
-                .iter()
-                .map(|p| PathElement::new(vec![(p.x, p.lo), (p.x, p.hi)], bar)),
-        )
-        .map_err(msg)?;
-    // Caps a fixed number of pixels wide, so they look the same on a log axis.
-    chart
-        .draw_series(panel.points.iter().flat_map(|p| {
-            [p.lo, p.hi]
-                .map(|y| EmptyElement::at((p.x, y)) + PathElement::new(vec![(-6, 0), (6, 0)], bar))
-        }))
-        .map_err(msg)?;
+    draw_error_bars(chart, panel.points, color.stroke_width(2), 0)?;
     chart
         .draw_series(
             panel
