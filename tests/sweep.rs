@@ -427,3 +427,108 @@ fn merge_checks_the_shard_set_and_never_touches_its_inputs() {
         "inputs untouched"
     );
 }
+
+fn read_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path:?}: {e}"));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// runs.csv as a header and rows of cells.
+fn read_csv(dir: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(dir.join("runs.csv")).unwrap();
+    let header = r.headers().unwrap().iter().map(String::from).collect();
+    let rows = r
+        .records()
+        .map(|rec| rec.unwrap().iter().map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+/// Mean and std/√n of independent values, computed here.
+fn mean_sem(v: &[f64]) -> (f64, Option<f64>) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+    (m, (v.len() > 1).then(|| (var / n).sqrt()))
+}
+
+fn close(a: f64, b: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= 1e-10 * b.abs().max(1e-12),
+        "{what}: {a} vs {b}"
+    );
+}
+
+/// Issue 21 item 1: the headline µ (results.mu) in runs.csv and
+/// sweep.json; a point's error is the spread over its replicas (with one
+/// replica the run's own blocking sem); the rate fit is weighted by them.
+#[test]
+fn points_carry_the_headline_mu_with_the_replica_spread_and_the_fit_uses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    run_sweep(&plan(TINY), &opts(dir.path())).unwrap();
+    let runs: Vec<serde_json::Value> = (0..6)
+        .map(|i| read_json(&dir.path().join(format!("runs/run_{i:04}/summary.json"))))
+        .collect();
+    let mu_of = |i: usize| runs[i]["results"]["mu"]["mean"].as_f64().unwrap();
+    let (header, rows) = read_csv(dir.path());
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+    };
+    assert!(col("error") < col("mu_mean") && col("mu_block_samples") < col("mu_d_mean"));
+    assert_eq!(header.last().map(String::as_str), Some("wall_time_s"));
+    for (i, row) in rows.iter().enumerate() {
+        let mu = &runs[i]["results"]["mu"];
+        assert_eq!(row[col("mu_mean")].parse::<f64>().unwrap(), mu_of(i));
+        let cell = |c: &str| row[col(c)].parse::<f64>().ok();
+        assert_eq!(cell("mu_sem"), mu["sem"].as_f64(), "row {i}");
+        assert_eq!(
+            cell("mu_block_samples"),
+            mu["block_samples"].as_f64(),
+            "row {i}"
+        );
+        assert_eq!(
+            cell("mu_d_mean"),
+            runs[i]["results"]["mu_d"]["mean"].as_f64()
+        );
+    }
+    let sweep = read_json(&dir.path().join("sweep.json"));
+    let (mut v, mut mu, mut se) = (vec![], vec![], vec![]);
+    for k in 0..3 {
+        let p = &sweep["points"][k];
+        let (m, s) = mean_sem(&[mu_of(2 * k), mu_of(2 * k + 1)]);
+        let s = s.unwrap();
+        close(p["mu"]["mean"].as_f64().unwrap(), m, "point mean");
+        close(p["mu"]["sem"].as_f64().unwrap(), s, "point sem");
+        assert!(p["mu_single_run_sem"].is_null() && p["mu_d"]["mean"].is_number());
+        assert!(p["error_bars"].as_str().unwrap().contains("replicas"));
+        v.push(p["values"][0].as_f64().unwrap());
+        mu.push(m);
+        se.push(s);
+    }
+    let rf = slidefric_gpu::observe::fit::rate_fit(&v, &mu, Some(&se), None).unwrap();
+    let got = &sweep["fits"]["rate_state"];
+    assert!(
+        (got["a_minus_b"].as_f64().unwrap() - rf.a_minus_b).abs() < 1e-9 * rf.a_minus_b.abs(),
+        "{got} vs {rf:?}"
+    );
+    assert!((got["a_minus_b_se"].as_f64().unwrap() / rf.a_minus_b_se - 1.0).abs() < 1e-9);
+
+    // One replica: the run's own blocking standard error, said so.
+    let one = tempfile::tempdir().unwrap();
+    let text = TINY.replace("replicas = 2", "replicas = 1");
+    run_sweep(&plan(&text), &opts(one.path())).unwrap();
+    let sweep = read_json(&one.path().join("sweep.json"));
+    for k in 0..3 {
+        let p = &sweep["points"][k];
+        let s = read_json(&one.path().join(format!("runs/run_{k:04}/summary.json")));
+        assert_eq!(
+            p["mu_single_run_sem"], s["results"]["mu"]["sem"],
+            "point {k}"
+        );
+        assert!(p["mu"]["sem"].is_null());
+        assert!(p["error_bars"].as_str().unwrap().contains("one replica"));
+    }
+}

@@ -265,15 +265,19 @@ enum Kind {
 }
 
 /// Whole numbers. runs.csv: `index` (the run's place in the plan),
-/// `point` (its point), `replica`, `seed` (its base seed), `mu_d_windows`
-/// (how many windows its µ_d averages) and `steps` (steps done), the last
-/// two empty for a run that failed before them; timeseries.csv:
-/// `junctions` (how many slider–base junctions at the sampled step).
-const INT_COLUMNS: [&str; 7] = [
+/// `point` (its point), `replica`, `seed` (its base seed),
+/// `mu_block_samples` (the samples per block of the headline µ's blocking
+/// standard error), `mu_d_windows` (how many windows its µ_d averages) and
+/// `steps` (steps done), the last three empty for a run that failed before
+/// them (and `mu_block_samples` for a series too short for a plateau);
+/// timeseries.csv: `junctions` (how many slider–base junctions at the
+/// sampled step).
+const INT_COLUMNS: [&str; 8] = [
     "index",
     "point",
     "replica",
     "seed",
+    "mu_block_samples",
     "mu_d_windows",
     "steps",
     "junctions",

@@ -51,7 +51,7 @@ def read_csv(path):
 # What each column holds, by its meaning (python/src/lib.rs, `Kind`):
 # counts and indices are int64, flags bool, words lists of str, the rest
 # (measurements, and a sweep's swept values) float64.
-INT_COLUMNS = {"index", "point", "replica", "seed", "mu_d_windows", "steps", "junctions"}
+INT_COLUMNS = {"index", "point", "replica", "seed", "mu_block_samples", "mu_d_windows", "steps", "junctions"}
 BOOL_COLUMNS = {"collecting"}
 TEXT_COLUMNS = {"id", "status", "error"}
 

@@ -12,7 +12,7 @@ use crate::error::{Error, Result};
 use crate::observe::fit::{self, MeanCi};
 use crate::observe::protocol::{self, ProtocolResults, RateStateFit, Trace};
 use crate::output::folder::RUNS_DIR;
-use crate::output::plot::{self, ErrPoint, Labels};
+use crate::output::plot::{self, ErrPoint, Labels, Series};
 use crate::output::{csv_error, write_atomic, write_json};
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -216,6 +216,9 @@ fn csv_row(r: &PlanRun, s: &Summary) -> Vec<String> {
     let res = s.results.as_ref();
     let m = |g: fn(&crate::observe::Results) -> Option<f64>| f(res.and_then(g));
     rec.extend([
+        m(|r| r.mu.mean),
+        m(|r| r.mu.sem),
+        m(|r| r.mu.block_samples.map(|b| b as f64)),
         m(|r| r.mu_d.mean),
         m(|r| r.mu_d.std),
         m(|r| r.mu_d.sem),
@@ -223,6 +226,7 @@ fn csv_row(r: &PlanRun, s: &Summary) -> Vec<String> {
         m(|r| r.mu_load.mean),
         m(|r| r.mu_normal.mean),
         m(|r| r.mu_piston.mean),
+        m(|r| r.mu_dissipation.mean),
         m(|r| r.epsilon),
         m(|r| r.contact_fraction.mean),
         m(|r| r.junctions.mean),
@@ -235,9 +239,14 @@ fn csv_row(r: &PlanRun, s: &Summary) -> Vec<String> {
     rec
 }
 
-const CSV_COLUMNS: [&str; 15] = [
+/// The columns after the swept values; `wall_time_s` stays last (tests
+/// compare runs.csv without it).
+const CSV_COLUMNS: [&str; 19] = [
     "status",
     "error",
+    "mu_mean",
+    "mu_sem",
+    "mu_block_samples",
     "mu_d_mean",
     "mu_d_std",
     "mu_d_sem",
@@ -245,6 +254,7 @@ const CSV_COLUMNS: [&str; 15] = [
     "mu_load_mean",
     "mu_normal_mean",
     "mu_piston_mean",
+    "mu_dissipation_mean",
     "epsilon",
     "contact_fraction_mean",
     "junctions_mean",
@@ -253,60 +263,120 @@ const CSV_COLUMNS: [&str; 15] = [
     "wall_time_s",
 ];
 
-/// Statistics of one point over its completed replicas (sweep.json).
+/// The standard errors of one run's own measurements, for the error bars
+/// of a point with a single replica (none when a point has several).
+#[derive(Debug, Clone, Copy, Default)]
+struct SingleRun {
+    mu: Option<f64>,
+    mu_d: Option<f64>,
+    mu_load: Option<f64>,
+    mu_dissipation: Option<f64>,
+    friction_force: Option<f64>,
+    contact_fraction: Option<f64>,
+}
+
+/// Statistics of one point over its completed replicas (sweep.json): each
+/// the mean over the replicas with its spread (std, and sem = std/√n over
+/// the replicas), the error bar of the plots and the fits' σ.
 #[derive(Debug, Clone, Serialize)]
 struct PointStats {
     values: Option<Vec<f64>>,
     runs: usize,
     normal_load: Option<f64>,
+    /// The headline µ (`results.mu`, the time mean of F_piston/N).
+    mu: Option<MeanCi>,
+    /// With one replica the error bar is the run's own blocking standard
+    /// error of µ (null where the run has none: no error bar).
+    mu_single_run_sem: Option<f64>,
+    /// Where the error bars come from: the spread over the replicas, or
+    /// with one replica the run's own standard errors.
+    error_bars: &'static str,
     mu_d: Option<MeanCi>,
     /// With one replica the error bar is the run's own µ_d standard error.
     mu_d_single_run_sem: Option<f64>,
     mu_load: Option<MeanCi>,
     mu_piston: Option<MeanCi>,
+    mu_dissipation: Option<MeanCi>,
+    /// µ N.
     friction_force: Option<MeanCi>,
     contact_fraction: Option<MeanCi>,
     junctions: Option<MeanCi>,
     epsilon: Option<MeanCi>,
+    #[serde(skip)]
+    single: SingleRun,
 }
 
+/// What [`PointStats::error_bars`] says.
+const BARS_REPLICAS: &str = "sem over the replicas (std/√n)";
+const BARS_SINGLE: &str =
+    "one replica: the run's own standard errors (blocking; µ_d over its windows)";
+const BARS_NONE: &str = "no completed run";
+
 impl PointStats {
-    fn of(values: Option<&Vec<f64>>, list: &[&Summary]) -> Self {
+    fn of(values: Option<&Vec<f64>>, list: &[(&PlanRun, &Summary)]) -> Self {
         let stat = |f: &dyn Fn(&Summary) -> Option<f64>| -> Option<MeanCi> {
-            let v: Vec<f64> = list.iter().filter_map(|s| f(s)).collect();
+            let v: Vec<f64> = list.iter().filter_map(|(_, s)| f(s)).collect();
             fit::mean_ci(&v)
         };
         let res = |s: &Summary| s.results.clone();
         let load = |s: &Summary| s.derived.map(|d| d.normal_load);
+        let single = match list {
+            [(_, s)] => {
+                let r = res(s);
+                let sem = |g: fn(&crate::observe::Results) -> Option<f64>| r.as_ref().and_then(g);
+                SingleRun {
+                    mu: sem(|r| r.mu.sem),
+                    mu_d: sem(|r| r.mu_d.sem),
+                    mu_load: sem(|r| r.mu_load.sem),
+                    mu_dissipation: sem(|r| r.mu_dissipation.sem),
+                    friction_force: sem(|r| r.mu.sem).zip(load(s)).map(|(e, n)| e * n.abs()),
+                    contact_fraction: sem(|r| r.contact_fraction.sem),
+                }
+            }
+            _ => SingleRun::default(),
+        };
         PointStats {
             values: values.cloned(),
             runs: list.len(),
-            normal_load: list.first().and_then(|s| load(s)),
+            normal_load: list.first().and_then(|(_, s)| load(s)),
+            mu: stat(&|s| res(s)?.mu.mean),
+            mu_single_run_sem: single.mu,
+            error_bars: match list.len() {
+                0 => BARS_NONE,
+                1 => BARS_SINGLE,
+                _ => BARS_REPLICAS,
+            },
             mu_d: stat(&|s| res(s)?.mu_d.mean),
-            mu_d_single_run_sem: (list.len() == 1).then(|| res(list[0])?.mu_d.sem).flatten(),
+            mu_d_single_run_sem: single.mu_d,
             mu_load: stat(&|s| res(s)?.mu_load.mean),
             mu_piston: stat(&|s| res(s)?.mu_piston.mean),
-            friction_force: stat(&|s| Some(res(s)?.mu_d.mean? * load(s)?)),
+            mu_dissipation: stat(&|s| res(s)?.mu_dissipation.mean),
+            friction_force: stat(&|s| Some(res(s)?.mu.mean? * load(s)?)),
             contact_fraction: stat(&|s| res(s)?.contact_fraction.mean),
             junctions: stat(&|s| res(s)?.junctions.mean),
             epsilon: stat(&|s| res(s)?.epsilon),
+            single,
         }
     }
 
-    /// The error bar's half-width sem of a statistic (for µ_d of a single
-    /// replica, the run's own), else 0.
-    fn err(&self, m: Option<&MeanCi>, is_mu_d: bool) -> f64 {
-        m.and_then(|m| m.sem)
-            .or_else(|| is_mu_d.then_some(self.mu_d_single_run_sem).flatten())
-            .unwrap_or(0.0)
+    /// The error bar's half-width of a statistic: its sem over the
+    /// replicas, with one replica the run's own standard error `single`;
+    /// None when there is neither.
+    fn err(&self, (m, single): (Option<&MeanCi>, Option<f64>)) -> Option<f64> {
+        match self.runs {
+            1 => single,
+            _ => m.and_then(|m| m.sem),
+        }
+        .filter(|e| e.is_finite())
     }
 
     /// A plotted point of a statistic at x: mean ± one standard error
     /// (issue 12: a 95 % interval of two replicas, t = 12.7, dwarfs the
-    /// trend; sweep.json keeps the intervals).
-    fn point(&self, x: f64, m: Option<&MeanCi>, is_mu_d: bool) -> Option<ErrPoint> {
-        let y = m?.mean;
-        let e = self.err(m, is_mu_d);
+    /// trend; sweep.json keeps the intervals); no bar where there is no
+    /// error.
+    fn point(&self, x: f64, s: (Option<&MeanCi>, Option<f64>)) -> Option<ErrPoint> {
+        let y = s.0?.mean;
+        let e = self.err(s).unwrap_or(0.0);
         Some(ErrPoint {
             x,
             y,
@@ -316,63 +386,89 @@ impl PointStats {
     }
 }
 
-/// One statistic of a point.
-type Stat = fn(&PointStats) -> Option<&MeanCi>;
+/// One statistic of a point, with the single-run standard error that is
+/// its error bar when the point has one replica.
+type Stat = fn(&PointStats) -> (Option<&MeanCi>, Option<f64>);
+
+const MU: Stat = |a| (a.mu.as_ref(), a.single.mu);
+const MU_D: Stat = |a| (a.mu_d.as_ref(), a.single.mu_d);
+const MU_LOAD: Stat = |a| (a.mu_load.as_ref(), a.single.mu_load);
+const MU_DISSIPATION: Stat = |a| (a.mu_dissipation.as_ref(), a.single.mu_dissipation);
+const FRICTION_FORCE: Stat = |a| (a.friction_force.as_ref(), a.single.friction_force);
+const CONTACT_FRACTION: Stat = |a| (a.contact_fraction.as_ref(), a.single.contact_fraction);
 
 /// The fit and plot of a one-parameter sweep over `key`, from the points
-/// with a µ_d.
+/// with a headline µ, weighted by the points' errors (when every point has
+/// one).
 fn fits(out: &Path, key: &str, points: &[PointStats]) -> Value {
     let pts: Vec<(f64, &PointStats)> = points
         .iter()
         .filter_map(|a| Some((*a.values.as_ref()?.first()?, a)))
-        .filter(|(_, a)| a.mu_d.is_some())
+        .filter(|(_, a)| a.mu.is_some())
         .collect();
-    let sig = |g: Stat, is_mu_d: bool| -> Option<Vec<f64>> {
-        let s: Vec<f64> = pts.iter().map(|(_, a)| a.err(g(a), is_mu_d)).collect();
+    let sig = |g: Stat| -> Option<Vec<f64>> {
+        let s: Vec<f64> = pts
+            .iter()
+            .map(|(_, a)| a.err(g(a)).unwrap_or(0.0))
+            .collect();
         s.iter().all(|v| *v > 0.0).then_some(s)
     };
-    let mu_d: Stat = |a| a.mu_d.as_ref();
     let x: Vec<f64> = pts.iter().map(|p| p.0).collect();
-    let mu: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(a.mu_d?.mean)).collect();
-    let mu_points = || -> Vec<ErrPoint> {
-        pts.iter()
-            .filter_map(|(x, a)| a.point(*x, mu_d(a), true))
-            .collect()
-    };
+    let mu: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(a.mu?.mean)).collect();
+    let at_x =
+        |g: Stat| -> Vec<ErrPoint> { pts.iter().filter_map(|(x, a)| a.point(*x, g(a))).collect() };
     match key {
         "piston.v" => {
-            let rf = fit::rate_fit(&x, &mu, sig(mu_d, true).as_deref(), None);
-            let _ = plot::plot_mu_v(
+            let rf = fit::rate_fit(&x, &mu, sig(MU).as_deref(), None);
+            let (load, diss, mu_d) = (at_x(MU_LOAD), at_x(MU_DISSIPATION), at_x(MU_D));
+            let _ = plot::plot_mu_v_measures(
                 &out.join("mu_v"),
                 &Labels::MU_V,
-                &mu_points(),
+                Series {
+                    label: "µ = F_piston/N (headline): mean ± se",
+                    points: &at_x(MU),
+                },
                 rf.as_ref().ok(),
+                &[
+                    Series {
+                        label: "µ_load = −F_x^base/N",
+                        points: &load,
+                    },
+                    Series {
+                        label: "µ_dissipation = dissipation rate/(N v)",
+                        points: &diss,
+                    },
+                    Series {
+                        label: "µ_d (work per distance, windows)",
+                        points: &mu_d,
+                    },
+                ],
             );
             json!({"rate_state": rf.as_ref().ok(), "rate_state_error": rf.as_ref().err().map(|e| e.to_string())})
         }
         "load.g" | "load.n" | "load.top_force" => {
-            let ff: Stat = |a| a.friction_force.as_ref();
-            let ar: Stat = |a| a.contact_fraction.as_ref();
             let nl: Vec<f64> = pts.iter().filter_map(|(_, a)| a.normal_load).collect();
-            let fv: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(ff(a)?.mean)).collect();
-            let av: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(ar(a)?.mean)).collect();
+            let mean = |g: Stat| -> Vec<f64> {
+                pts.iter().filter_map(|(_, a)| Some(g(a).0?.mean)).collect()
+            };
+            let (fv, av) = (mean(FRICTION_FORCE), mean(CONTACT_FRACTION));
             let af = fit::amontons_fit(
                 &nl,
                 &fv,
-                sig(ff, false).as_deref(),
-                Some((&av, sig(ar, false).as_deref())),
+                sig(FRICTION_FORCE).as_deref(),
+                Some((&av, sig(CONTACT_FRACTION).as_deref())),
             );
             let at = |g: Stat| -> Vec<ErrPoint> {
                 pts.iter()
-                    .filter_map(|(_, a)| a.point(a.normal_load?, g(a), false))
+                    .filter_map(|(_, a)| a.point(a.normal_load?, g(a)))
                     .collect()
             };
             let _ = plot::plot_load(
                 &out.join("load"),
                 &Labels::LOAD,
                 plot::AREA_LABEL,
-                &at(ff),
-                &at(ar),
+                &at(FRICTION_FORCE),
+                &at(CONTACT_FRACTION),
                 af.as_ref().ok(),
             );
             json!({"amontons": af.as_ref().ok(), "amontons_error": af.as_ref().err().map(|e| e.to_string())})
@@ -382,7 +478,7 @@ fn fits(out: &Path, key: &str, points: &[PointStats]) -> Value {
             let _ = plot::plot_mu_l0(
                 &out.join("mu_l0"),
                 &Labels::MU_L0,
-                &mu_points(),
+                &at_x(MU),
                 cv.as_ref().ok(),
             );
             json!({"convergence": cv.as_ref().ok(), "convergence_error": cv.as_ref().err().map(|e| e.to_string())})
@@ -443,7 +539,7 @@ pub fn aggregate(out: &Path) -> Result<()> {
         .chain(CSV_COLUMNS.iter().map(|s| s.to_string()));
     w.write_record(header)
         .map_err(|e| csv_error(&csv_path, e))?;
-    let mut per_point: Vec<Vec<&Summary>> = vec![vec![]; plan.points.len()];
+    let mut per_point: Vec<Vec<(&PlanRun, &Summary)>> = vec![vec![]; plan.points.len()];
     let (mut completed, mut failed) = (0, 0);
     for (r, s) in plan.runs.iter().zip(&found) {
         let Some(s) = s else { continue };
@@ -453,7 +549,7 @@ pub fn aggregate(out: &Path) -> Result<()> {
             Status::Completed => {
                 completed += 1;
                 if let Some(v) = per_point.get_mut(r.point) {
-                    v.push(s);
+                    v.push((r, s));
                 }
             }
             Status::Failed => failed += 1,
@@ -469,8 +565,9 @@ pub fn aggregate(out: &Path) -> Result<()> {
         .enumerate()
         .map(|(pi, list)| PointStats::of(plan.points.get(pi), list))
         .collect();
+    // A sweep of one point has nothing to fit across points.
     let fits = match &plan.keys[..] {
-        [key] => fits(out, key, &points),
+        [key] if points.len() > 1 => fits(out, key, &points),
         _ => json!({}),
     };
     let missing = plan.runs.len() - completed - failed;
