@@ -532,3 +532,181 @@ fn points_carry_the_headline_mu_with_the_replica_spread_and_the_fit_uses_it() {
         assert!(p["error_bars"].as_str().unwrap().contains("one replica"));
     }
 }
+
+/// A velocity-step config, small: 4 base seeds of a 32 × 8 slider with one
+/// step up and one down, a couple of seconds a run.
+const STEPS: &str = r#"
+[slider]
+x = 32
+y = 8
+[material]
+k1 = 1000.0
+q = 0.1
+[piston]
+k_p_over_k1 = 0.05
+v = 0.3
+t_a = 5.0
+[piston.velocity_steps]
+v = [1.0, 0.3]
+at_distance = [8.0, 24.0]
+[base]
+jitter = 0.2
+seed = 1
+[adhesion]
+break_length = 0.01
+beta = 0.5
+tau_c = 1.0
+[run]
+settle_distance = 1.0
+window = 2.0
+sample_interval = 0.02
+[sweep]
+replicas = 4
+[[sweep.param]]
+key = "piston.v"
+values = [0.3]
+"#;
+
+/// A slide–hold–slide config, small: 4 base seeds, holds of 1 to 30 t0.
+const HOLDS: &str = r#"
+[slider]
+x = 16
+y = 4
+[material]
+k1 = 1000.0
+q = 0.1
+[piston]
+k_p_over_k1 = 0.05
+v = 0.1
+t_a = 5.0
+[piston.slide_hold_slide]
+holds = [1.0, 3.0, 10.0, 30.0]
+slide = 2.0
+[base]
+jitter = 0.2
+seed = 3
+[adhesion]
+break_length = 0.01
+beta = 0.5
+tau_c = 1.0
+[run]
+settle_distance = 1.0
+window = 2.0
+sample_interval = 0.1
+[sweep]
+replicas = 4
+[[sweep.param]]
+key = "piston.v"
+values = [0.1]
+"#;
+
+/// Runs a seed sweep and checks its `seed_fits` against the runs'
+/// summary.json: each seed's values, its validity by the rule `valid`,
+/// and the mean ± std/√n over the valid ones of each of `params` (each
+/// (name in sweep.json, the summary's fit field, its se field)).
+fn check_seed_fits(
+    text: &str,
+    fit_key: &str,
+    params: &[(&str, &str, &str)],
+    valid: fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run_sweep(&plan(text), &opts(dir.path())).unwrap();
+    assert_eq!(o.completed, 4);
+    let sweep = read_json(&dir.path().join("sweep.json"));
+    assert_eq!(sweep["points"].as_array().unwrap().len(), 1);
+    assert_eq!(
+        sweep["fits"],
+        serde_json::json!({}),
+        "one point: no fit across points"
+    );
+    let sf = &sweep["points"][0]["seed_fits"];
+    assert_eq!(sf["runs"], 4, "{sf}");
+    let mut good: Vec<Vec<f64>> = vec![vec![]; params.len()];
+    let mut n_valid = 0;
+    for i in 0..4 {
+        let s = read_json(&dir.path().join(format!("runs/run_{i:04}/summary.json")));
+        let fit = &s["results"]["protocol"][fit_key];
+        let seed = &sf["seeds"][i];
+        assert_eq!(seed["run"], format!("run_{i:04}"));
+        assert_eq!(seed["seed"], s["params"]["base"]["seed"]);
+        let ok = !fit.is_null() && valid(fit);
+        assert_eq!(seed["valid"], ok, "seed {i}: {seed} from {fit}");
+        assert_eq!(seed["notes"].is_null(), ok, "notes say why not: {seed}");
+        for (k, (name, field, se)) in params.iter().enumerate() {
+            let want = fit.get(field).cloned().unwrap_or(serde_json::Value::Null);
+            assert_eq!(seed.get(*name), Some(&want), "{name} of seed {i}");
+            let want_se = fit.get(se).cloned().unwrap_or(serde_json::Value::Null);
+            assert_eq!(seed.get(format!("{name}_se")), Some(&want_se));
+            if ok {
+                good[k].push(want.as_f64().unwrap());
+            }
+        }
+        n_valid += usize::from(ok);
+    }
+    assert_eq!(
+        (sf["valid"].as_u64(), sf["not_valid"].as_u64()),
+        (Some(n_valid as u64), Some(4 - n_valid as u64))
+    );
+    assert_eq!(sf["notes"].as_array().unwrap().len(), 4 - n_valid);
+    for (k, (name, ..)) in params.iter().enumerate() {
+        let m = &sf["mean"][name];
+        if good[k].is_empty() {
+            assert!(m.is_null(), "{name}: {m}");
+            continue;
+        }
+        let (mean, sem) = mean_sem(&good[k]);
+        assert_eq!(m["n"].as_u64(), Some(good[k].len() as u64));
+        close(m["mean"].as_f64().unwrap(), mean, name);
+        match sem {
+            Some(sem) => close(m["sem"].as_f64().unwrap(), sem, name),
+            None => assert!(m["sem"].is_null()),
+        }
+    }
+    assert!(dir.path().join("seed_fits.png").exists() && dir.path().join("seed_fits.svg").exists());
+    assert!(!dir.path().join("mu_v.png").exists());
+    sf.clone()
+}
+
+/// Issue 21 item 5: a sweep over base seeds of a velocity-step config
+/// reports each seed's rate-and-state fit and their mean ± se over the
+/// seeds whose fit is valid, recomputed here from the runs' summary.json.
+#[test]
+fn a_seed_sweep_of_velocity_steps_reports_each_fit_and_their_mean() {
+    let valid = |f: &serde_json::Value| {
+        f["a"].as_f64().unwrap() > 0.0
+            && f["b"].as_f64().is_some_and(f64::is_finite)
+            && f["d_c_at_bound"] == false
+            && ["a_se", "b_se", "d_c_se", "a_minus_b_se"]
+                .iter()
+                .all(|k| f[k].is_number())
+    };
+    let sf = check_seed_fits(
+        STEPS,
+        "rate_state",
+        &[
+            ("a", "a", "a_se"),
+            ("b", "b", "b_se"),
+            ("d_c", "d_c", "d_c_se"),
+            ("a_minus_b", "a_minus_b", "a_minus_b_se"),
+        ],
+        valid,
+    );
+    assert_eq!(sf["protocol"], "velocity-steps");
+}
+
+/// The same for slide–hold–slide: the healing rate of each seed.
+#[test]
+fn a_seed_sweep_of_slide_hold_slide_reports_each_healing_rate_and_their_mean() {
+    let valid = |h: &serde_json::Value| h["rate_per_decade"].as_f64().unwrap() > 0.0;
+    let sf = check_seed_fits(
+        HOLDS,
+        "healing",
+        &[
+            ("rate_per_decade", "rate_per_decade", "rate_se"),
+            ("intercept", "intercept", "intercept_se"),
+        ],
+        valid,
+    );
+    assert_eq!(sf["protocol"], "slide-hold-slide");
+}

@@ -31,6 +31,8 @@ pub const SWEEP_FILES: &[&str] = &[
     "load.svg",
     "mu_l0.png",
     "mu_l0.svg",
+    "seed_fits.png",
+    "seed_fits.svg",
 ];
 
 /// The folder of runs inside a sweep folder.

@@ -10,12 +10,13 @@ use super::Status;
 use crate::config::sweep::RESOLUTION_KEY;
 use crate::error::{Error, Result};
 use crate::observe::fit::{self, MeanCi};
-use crate::observe::protocol::{self, ProtocolResults, RateStateFit, Trace};
+use crate::observe::protocol::{self, Healing, ProtocolResults, RateStateFit, Trace};
 use crate::output::folder::RUNS_DIR;
-use crate::output::plot::{self, ErrPoint, Labels, Series};
+use crate::output::plot::{self, ErrPoint, Labels, SeedPanel, Series};
 use crate::output::{csv_error, write_atomic, write_json};
 use serde::Serialize;
 use serde_json::{json, Value};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The plots of one finished run, from its timeseries.csv and
@@ -302,6 +303,9 @@ struct PointStats {
     contact_fraction: Option<MeanCi>,
     junctions: Option<MeanCi>,
     epsilon: Option<MeanCi>,
+    /// With a piston protocol: each replica's fit and their mean ± se.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    seed_fits: Option<SeedFits>,
     #[serde(skip)]
     single: SingleRun,
 }
@@ -355,6 +359,7 @@ impl PointStats {
             contact_fraction: stat(&|s| res(s)?.contact_fraction.mean),
             junctions: stat(&|s| res(s)?.junctions.mean),
             epsilon: stat(&|s| res(s)?.epsilon),
+            seed_fits: SeedFits::of(list),
             single,
         }
     }
@@ -487,6 +492,282 @@ fn fits(out: &Path, key: &str, points: &[PointStats]) -> Value {
     }
 }
 
+/// Whether a run's rate-and-state fit counts in the mean over seeds: a > 0,
+/// b finite, D_c inside its search range and every standard error given.
+/// (The one place that decides; [`fit_flags`] says why not.)
+fn fit_valid(f: &RateStateFit) -> bool {
+    f.a > 0.0
+        && f.b.is_finite()
+        && !f.d_c_at_bound
+        && [f.a_se, f.b_se, f.d_c_se, f.a_minus_b_se]
+            .iter()
+            .all(Option::is_some)
+}
+
+/// Why [`fit_valid`] refuses a fit.
+fn fit_flags(f: &RateStateFit) -> Vec<String> {
+    let mut why = vec![];
+    if f.a.is_nan() || f.a <= 0.0 {
+        why.push(format!("a = {} is not positive", plot::fmt_num(f.a)));
+    }
+    if !f.b.is_finite() {
+        why.push("b is not finite".into());
+    }
+    if f.d_c_at_bound {
+        why.push(format!(
+            "D_c = {} lies at an end of its search range",
+            plot::fmt_num(f.d_c)
+        ));
+    }
+    if [f.a_se, f.b_se, f.d_c_se, f.a_minus_b_se]
+        .iter()
+        .any(Option::is_none)
+    {
+        why.push("a standard error is missing (the fit's matrix is singular)".into());
+    }
+    why
+}
+
+/// Whether a run's healing fit counts in the mean over seeds: a positive
+/// rate. (The one place that decides; [`healing_flags`] says why not.)
+fn healing_valid(h: &Healing) -> bool {
+    h.rate_per_decade > 0.0
+}
+
+/// Why [`healing_valid`] refuses a healing fit.
+fn healing_flags(h: &Healing) -> Vec<String> {
+    if h.rate_per_decade > 0.0 {
+        vec![]
+    } else {
+        vec![format!(
+            "healing rate {} per decade is not positive",
+            plot::fmt_num(h.rate_per_decade)
+        )]
+    }
+}
+
+/// The parameters of the velocity-step fit, as sweep.json names them.
+const RATE_STATE_PARAMS: [&str; 4] = ["a", "b", "d_c", "a_minus_b"];
+/// The parameters of the healing fit.
+const HEALING_PARAMS: [&str; 2] = ["rate_per_decade", "intercept"];
+
+/// One replica's protocol fit.
+#[derive(Debug, Clone, Serialize)]
+struct SeedFit {
+    run: String,
+    seed: u64,
+    /// Whether the fit counts in the mean ([`fit_valid`], [`healing_valid`]).
+    valid: bool,
+    /// Why not, when it does not count.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    notes: Vec<String>,
+    /// Each parameter and its standard error (`a`, `a_se`, …); null where
+    /// the run has no fit.
+    #[serde(flatten)]
+    values: BTreeMap<String, Option<f64>>,
+}
+
+/// A protocol's fits over the replicas of a point (sweep.json
+/// `points[i].seed_fits`, and `seed_fits.png|svg` for a sweep of one
+/// point).
+#[derive(Debug, Clone, Serialize)]
+struct SeedFits {
+    /// "velocity-steps" (the rate-and-state fit) or "slide-hold-slide"
+    /// (the healing rate).
+    protocol: &'static str,
+    /// Completed runs with the protocol's results, those whose fit is
+    /// valid and the others.
+    runs: usize,
+    valid: usize,
+    not_valid: usize,
+    /// Why, for each run whose fit does not count: "run_0003 (seed 4): …".
+    notes: Vec<String>,
+    /// Mean ± se over the seeds with a valid fit, of each parameter: n,
+    /// mean, std, sem = std/√n over the seeds, 95 % interval.
+    mean: BTreeMap<&'static str, Option<MeanCi>>,
+    seeds: Vec<SeedFit>,
+}
+
+impl SeedFits {
+    /// The fits of the runs of `list` that ran a protocol; None when none
+    /// did.
+    fn of(list: &[(&PlanRun, &Summary)]) -> Option<Self> {
+        let mut kind = None;
+        let mut seeds = vec![];
+        for (r, s) in list {
+            let Some(p) = s.results.as_ref().and_then(|r| r.protocol.as_ref()) else {
+                continue;
+            };
+            // Every parameter and its se, null where there is no fit.
+            let mut values = BTreeMap::new();
+            let params: &[&str] = match p {
+                ProtocolResults::VelocitySteps { .. } => &RATE_STATE_PARAMS,
+                ProtocolResults::SlideHoldSlide { .. } => &HEALING_PARAMS,
+            };
+            for k in params {
+                values.insert(k.to_string(), None);
+                values.insert(format!("{k}_se"), None);
+            }
+            let (this, valid, notes) = match p {
+                ProtocolResults::VelocitySteps {
+                    rate_state,
+                    rate_state_note,
+                    ..
+                } => {
+                    if let Some(f) = rate_state {
+                        for (k, v, se) in [
+                            ("a", f.a, f.a_se),
+                            ("b", f.b, f.b_se),
+                            ("d_c", f.d_c, f.d_c_se),
+                            ("a_minus_b", f.a_minus_b, f.a_minus_b_se),
+                        ] {
+                            values.insert(k.to_string(), Some(v).filter(|v| v.is_finite()));
+                            values.insert(format!("{k}_se"), se);
+                        }
+                    }
+                    let (valid, notes) = match rate_state {
+                        Some(f) => (fit_valid(f), fit_flags(f)),
+                        None => (false, vec![no_fit(rate_state_note.as_deref())]),
+                    };
+                    ("velocity-steps", valid, notes)
+                }
+                ProtocolResults::SlideHoldSlide {
+                    healing,
+                    healing_note,
+                    ..
+                } => {
+                    if let Some(h) = healing {
+                        for (k, v, se) in [
+                            ("rate_per_decade", h.rate_per_decade, h.rate_se),
+                            ("intercept", h.intercept, h.intercept_se),
+                        ] {
+                            values.insert(k.to_string(), Some(v).filter(|v| v.is_finite()));
+                            values.insert(format!("{k}_se"), Some(se).filter(|v| v.is_finite()));
+                        }
+                    }
+                    let (valid, notes) = match healing {
+                        Some(h) => (healing_valid(h), healing_flags(h)),
+                        None => (false, vec![no_fit(healing_note.as_deref())]),
+                    };
+                    ("slide-hold-slide", valid, notes)
+                }
+            };
+            if kind.is_some_and(|k| k != this) {
+                continue;
+            }
+            kind = Some(this);
+            let notes = match (valid, notes.is_empty()) {
+                (true, _) => vec![],
+                (false, true) => vec!["the fit is not valid".into()],
+                (false, false) => notes,
+            };
+            seeds.push(SeedFit {
+                run: r.id.clone(),
+                seed: r.seed,
+                valid,
+                notes,
+                values,
+            });
+        }
+        let protocol = kind?;
+        let params: &[&'static str] = match protocol {
+            "velocity-steps" => &RATE_STATE_PARAMS,
+            _ => &HEALING_PARAMS,
+        };
+        let mean = params
+            .iter()
+            .map(|&k| {
+                let v: Vec<f64> = seeds
+                    .iter()
+                    .filter(|s| s.valid)
+                    .filter_map(|s| s.values.get(k).copied().flatten())
+                    .collect();
+                (k, fit::mean_ci(&v))
+            })
+            .collect();
+        let valid = seeds.iter().filter(|s| s.valid).count();
+        Some(SeedFits {
+            protocol,
+            runs: seeds.len(),
+            valid,
+            not_valid: seeds.len() - valid,
+            notes: seeds
+                .iter()
+                .filter(|s| !s.valid)
+                .map(|s| format!("{} (seed {}): {}", s.run, s.seed, s.notes.join("; ")))
+                .collect(),
+            mean,
+            seeds,
+        })
+    }
+
+    /// The plot of the fits against the seed (`stem.png|svg`).
+    fn plot(&self, stem: &Path) -> Result<()> {
+        let (labels, params): (&Labels, &[(&str, &str)]) = match self.protocol {
+            "velocity-steps" => (
+                &Labels::SEED_RATE_STATE,
+                &[
+                    ("a", "a [-]"),
+                    ("b", "b [-]"),
+                    ("d_c", "D_c [l0]"),
+                    ("a_minus_b", "a − b [-]"),
+                ],
+            ),
+            _ => (
+                &Labels::SEED_HEALING,
+                &[("rate_per_decade", Labels::SEED_HEALING.y)],
+            ),
+        };
+        let panels: Vec<SeedPanel> = params
+            .iter()
+            .map(|&(k, y_label)| {
+                let point = |s: &SeedFit| -> Option<ErrPoint> {
+                    let y = s.values.get(k).copied().flatten()?;
+                    let e = s
+                        .values
+                        .get(&format!("{k}_se"))
+                        .copied()
+                        .flatten()
+                        .filter(|e| e.is_finite())
+                        .unwrap_or(0.0);
+                    Some(ErrPoint {
+                        x: s.seed as f64,
+                        y,
+                        lo: y - e,
+                        hi: y + e,
+                    })
+                };
+                let pick = |valid: bool| -> Vec<ErrPoint> {
+                    self.seeds
+                        .iter()
+                        .filter(|s| s.valid == valid)
+                        .filter_map(point)
+                        .collect()
+                };
+                SeedPanel {
+                    y_label,
+                    valid: pick(true),
+                    rejected: pick(false),
+                    mean: self.mean.get(k).copied().flatten().map(|m| (m.mean, m.sem)),
+                }
+            })
+            .filter(|p| !(p.valid.is_empty() && p.rejected.is_empty()))
+            .collect();
+        if panels.is_empty() {
+            return Ok(());
+        }
+        plot::plot_seed_fits(stem, labels, &panels)
+    }
+}
+
+/// The note of a run whose protocol gave no fit.
+fn no_fit(note: Option<&str>) -> String {
+    match note {
+        Some(n) => format!("no fit: {n}"),
+        None => "no fit".into(),
+    }
+}
+
 /// sweep.json.
 #[derive(Serialize)]
 struct SweepFile<'a> {
@@ -565,11 +846,17 @@ pub fn aggregate(out: &Path) -> Result<()> {
         .enumerate()
         .map(|(pi, list)| PointStats::of(plan.points.get(pi), list))
         .collect();
-    // A sweep of one point has nothing to fit across points.
+    // A sweep of one point (an ensemble of base seeds) has nothing to fit
+    // across points; its replicas' protocol fits are plotted instead.
     let fits = match &plan.keys[..] {
         [key] if points.len() > 1 => fits(out, key, &points),
         _ => json!({}),
     };
+    if let [p] = &points[..] {
+        if let Some(sf) = &p.seed_fits {
+            let _ = sf.plot(&out.join("seed_fits"));
+        }
+    }
     let missing = plan.runs.len() - completed - failed;
     let file = SweepFile {
         keys: &plan.keys,
