@@ -10,12 +10,13 @@ use super::Status;
 use crate::config::sweep::RESOLUTION_KEY;
 use crate::error::{Error, Result};
 use crate::observe::fit::{self, MeanCi};
-use crate::observe::protocol::{self, ProtocolResults, RateStateFit, Trace};
+use crate::observe::protocol::{self, Healing, ProtocolResults, RateStateFit, Trace};
 use crate::output::folder::RUNS_DIR;
-use crate::output::plot::{self, ErrPoint, Labels};
+use crate::output::plot::{self, ErrPoint, Labels, SeedPanel, Series};
 use crate::output::{csv_error, write_atomic, write_json};
 use serde::Serialize;
 use serde_json::{json, Value};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The plots of one finished run, from its timeseries.csv and
@@ -216,6 +217,9 @@ fn csv_row(r: &PlanRun, s: &Summary) -> Vec<String> {
     let res = s.results.as_ref();
     let m = |g: fn(&crate::observe::Results) -> Option<f64>| f(res.and_then(g));
     rec.extend([
+        m(|r| r.mu.mean),
+        m(|r| r.mu.sem),
+        m(|r| r.mu.block_samples.map(|b| b as f64)),
         m(|r| r.mu_d.mean),
         m(|r| r.mu_d.std),
         m(|r| r.mu_d.sem),
@@ -223,6 +227,7 @@ fn csv_row(r: &PlanRun, s: &Summary) -> Vec<String> {
         m(|r| r.mu_load.mean),
         m(|r| r.mu_normal.mean),
         m(|r| r.mu_piston.mean),
+        m(|r| r.mu_dissipation.mean),
         m(|r| r.epsilon),
         m(|r| r.contact_fraction.mean),
         m(|r| r.junctions.mean),
@@ -235,9 +240,14 @@ fn csv_row(r: &PlanRun, s: &Summary) -> Vec<String> {
     rec
 }
 
-const CSV_COLUMNS: [&str; 15] = [
+/// The columns after the swept values; `wall_time_s` stays last (tests
+/// compare runs.csv without it).
+const CSV_COLUMNS: [&str; 19] = [
     "status",
     "error",
+    "mu_mean",
+    "mu_sem",
+    "mu_block_samples",
     "mu_d_mean",
     "mu_d_std",
     "mu_d_sem",
@@ -245,6 +255,7 @@ const CSV_COLUMNS: [&str; 15] = [
     "mu_load_mean",
     "mu_normal_mean",
     "mu_piston_mean",
+    "mu_dissipation_mean",
     "epsilon",
     "contact_fraction_mean",
     "junctions_mean",
@@ -253,60 +264,124 @@ const CSV_COLUMNS: [&str; 15] = [
     "wall_time_s",
 ];
 
-/// Statistics of one point over its completed replicas (sweep.json).
+/// The standard errors of one run's own measurements, for the error bars
+/// of a point with a single replica (none when a point has several).
+#[derive(Debug, Clone, Copy, Default)]
+struct SingleRun {
+    mu: Option<f64>,
+    mu_d: Option<f64>,
+    mu_load: Option<f64>,
+    mu_dissipation: Option<f64>,
+    friction_force: Option<f64>,
+    contact_fraction: Option<f64>,
+}
+
+/// Statistics of one point over its completed replicas (sweep.json): each
+/// the mean over the replicas with its spread (std, and sem = std/√n over
+/// the replicas), the error bar of the plots and the fits' σ.
 #[derive(Debug, Clone, Serialize)]
 struct PointStats {
     values: Option<Vec<f64>>,
     runs: usize,
     normal_load: Option<f64>,
+    /// The headline µ (`results.mu`, the time mean of F_piston/N).
+    mu: Option<MeanCi>,
+    /// With one replica the error bar is the run's own blocking standard
+    /// error of µ (null where the run has none: no error bar).
+    mu_single_run_sem: Option<f64>,
+    /// Where the error bars come from: the spread over the replicas, or
+    /// with one replica the run's own standard errors.
+    error_bars: &'static str,
     mu_d: Option<MeanCi>,
     /// With one replica the error bar is the run's own µ_d standard error.
     mu_d_single_run_sem: Option<f64>,
     mu_load: Option<MeanCi>,
     mu_piston: Option<MeanCi>,
+    mu_dissipation: Option<MeanCi>,
+    /// µ N.
     friction_force: Option<MeanCi>,
     contact_fraction: Option<MeanCi>,
     junctions: Option<MeanCi>,
     epsilon: Option<MeanCi>,
+    /// With a piston protocol: each replica's fit and their mean ± se.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    seed_fits: Option<SeedFits>,
+    #[serde(skip)]
+    single: SingleRun,
 }
 
+/// What [`PointStats::error_bars`] says.
+const BARS_REPLICAS: &str = "sem over the replicas (std/√n)";
+const BARS_SINGLE: &str =
+    "one replica: the run's own standard errors (blocking; µ_d over its windows)";
+const BARS_NONE: &str = "no completed run";
+
 impl PointStats {
-    fn of(values: Option<&Vec<f64>>, list: &[&Summary]) -> Self {
+    fn of(values: Option<&Vec<f64>>, list: &[(&PlanRun, &Summary)]) -> Self {
         let stat = |f: &dyn Fn(&Summary) -> Option<f64>| -> Option<MeanCi> {
-            let v: Vec<f64> = list.iter().filter_map(|s| f(s)).collect();
+            let v: Vec<f64> = list.iter().filter_map(|(_, s)| f(s)).collect();
             fit::mean_ci(&v)
         };
         let res = |s: &Summary| s.results.clone();
         let load = |s: &Summary| s.derived.map(|d| d.normal_load);
+        let single = match list {
+            [(_, s)] => {
+                let r = res(s);
+                let sem = |g: fn(&crate::observe::Results) -> Option<f64>| r.as_ref().and_then(g);
+                SingleRun {
+                    mu: sem(|r| r.mu.sem),
+                    mu_d: sem(|r| r.mu_d.sem),
+                    mu_load: sem(|r| r.mu_load.sem),
+                    mu_dissipation: sem(|r| r.mu_dissipation.sem),
+                    friction_force: sem(|r| r.mu.sem).zip(load(s)).map(|(e, n)| e * n.abs()),
+                    contact_fraction: sem(|r| r.contact_fraction.sem),
+                }
+            }
+            _ => SingleRun::default(),
+        };
         PointStats {
             values: values.cloned(),
             runs: list.len(),
-            normal_load: list.first().and_then(|s| load(s)),
+            normal_load: list.first().and_then(|(_, s)| load(s)),
+            mu: stat(&|s| res(s)?.mu.mean),
+            mu_single_run_sem: single.mu,
+            error_bars: match list.len() {
+                0 => BARS_NONE,
+                1 => BARS_SINGLE,
+                _ => BARS_REPLICAS,
+            },
             mu_d: stat(&|s| res(s)?.mu_d.mean),
-            mu_d_single_run_sem: (list.len() == 1).then(|| res(list[0])?.mu_d.sem).flatten(),
+            mu_d_single_run_sem: single.mu_d,
             mu_load: stat(&|s| res(s)?.mu_load.mean),
             mu_piston: stat(&|s| res(s)?.mu_piston.mean),
-            friction_force: stat(&|s| Some(res(s)?.mu_d.mean? * load(s)?)),
+            mu_dissipation: stat(&|s| res(s)?.mu_dissipation.mean),
+            friction_force: stat(&|s| Some(res(s)?.mu.mean? * load(s)?)),
             contact_fraction: stat(&|s| res(s)?.contact_fraction.mean),
             junctions: stat(&|s| res(s)?.junctions.mean),
             epsilon: stat(&|s| res(s)?.epsilon),
+            seed_fits: SeedFits::of(list),
+            single,
         }
     }
 
-    /// The error bar's half-width sem of a statistic (for µ_d of a single
-    /// replica, the run's own), else 0.
-    fn err(&self, m: Option<&MeanCi>, is_mu_d: bool) -> f64 {
-        m.and_then(|m| m.sem)
-            .or_else(|| is_mu_d.then_some(self.mu_d_single_run_sem).flatten())
-            .unwrap_or(0.0)
+    /// The error bar's half-width of a statistic: its sem over the
+    /// replicas, with one replica the run's own standard error `single`;
+    /// None when there is neither.
+    fn err(&self, (m, single): (Option<&MeanCi>, Option<f64>)) -> Option<f64> {
+        match self.runs {
+            1 => single,
+            _ => m.and_then(|m| m.sem),
+        }
+        .filter(|e| e.is_finite())
     }
 
     /// A plotted point of a statistic at x: mean ± one standard error
     /// (issue 12: a 95 % interval of two replicas, t = 12.7, dwarfs the
-    /// trend; sweep.json keeps the intervals).
-    fn point(&self, x: f64, m: Option<&MeanCi>, is_mu_d: bool) -> Option<ErrPoint> {
-        let y = m?.mean;
-        let e = self.err(m, is_mu_d);
+    /// trend; sweep.json keeps the intervals); no bar where there is no
+    /// error.
+    fn point(&self, x: f64, s: (Option<&MeanCi>, Option<f64>)) -> Option<ErrPoint> {
+        let y = s.0?.mean;
+        let e = self.err(s).unwrap_or(0.0);
         Some(ErrPoint {
             x,
             y,
@@ -316,63 +391,89 @@ impl PointStats {
     }
 }
 
-/// One statistic of a point.
-type Stat = fn(&PointStats) -> Option<&MeanCi>;
+/// One statistic of a point, with the single-run standard error that is
+/// its error bar when the point has one replica.
+type Stat = fn(&PointStats) -> (Option<&MeanCi>, Option<f64>);
+
+const MU: Stat = |a| (a.mu.as_ref(), a.single.mu);
+const MU_D: Stat = |a| (a.mu_d.as_ref(), a.single.mu_d);
+const MU_LOAD: Stat = |a| (a.mu_load.as_ref(), a.single.mu_load);
+const MU_DISSIPATION: Stat = |a| (a.mu_dissipation.as_ref(), a.single.mu_dissipation);
+const FRICTION_FORCE: Stat = |a| (a.friction_force.as_ref(), a.single.friction_force);
+const CONTACT_FRACTION: Stat = |a| (a.contact_fraction.as_ref(), a.single.contact_fraction);
 
 /// The fit and plot of a one-parameter sweep over `key`, from the points
-/// with a µ_d.
+/// with a headline µ, weighted by the points' errors (when every point has
+/// one).
 fn fits(out: &Path, key: &str, points: &[PointStats]) -> Value {
     let pts: Vec<(f64, &PointStats)> = points
         .iter()
         .filter_map(|a| Some((*a.values.as_ref()?.first()?, a)))
-        .filter(|(_, a)| a.mu_d.is_some())
+        .filter(|(_, a)| a.mu.is_some())
         .collect();
-    let sig = |g: Stat, is_mu_d: bool| -> Option<Vec<f64>> {
-        let s: Vec<f64> = pts.iter().map(|(_, a)| a.err(g(a), is_mu_d)).collect();
+    let sig = |g: Stat| -> Option<Vec<f64>> {
+        let s: Vec<f64> = pts
+            .iter()
+            .map(|(_, a)| a.err(g(a)).unwrap_or(0.0))
+            .collect();
         s.iter().all(|v| *v > 0.0).then_some(s)
     };
-    let mu_d: Stat = |a| a.mu_d.as_ref();
     let x: Vec<f64> = pts.iter().map(|p| p.0).collect();
-    let mu: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(a.mu_d?.mean)).collect();
-    let mu_points = || -> Vec<ErrPoint> {
-        pts.iter()
-            .filter_map(|(x, a)| a.point(*x, mu_d(a), true))
-            .collect()
-    };
+    let mu: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(a.mu?.mean)).collect();
+    let at_x =
+        |g: Stat| -> Vec<ErrPoint> { pts.iter().filter_map(|(x, a)| a.point(*x, g(a))).collect() };
     match key {
         "piston.v" => {
-            let rf = fit::rate_fit(&x, &mu, sig(mu_d, true).as_deref(), None);
-            let _ = plot::plot_mu_v(
+            let rf = fit::rate_fit(&x, &mu, sig(MU).as_deref(), None);
+            let (load, diss, mu_d) = (at_x(MU_LOAD), at_x(MU_DISSIPATION), at_x(MU_D));
+            let _ = plot::plot_mu_v_measures(
                 &out.join("mu_v"),
                 &Labels::MU_V,
-                &mu_points(),
+                Series {
+                    label: "µ = F_piston/N (headline): mean ± se",
+                    points: &at_x(MU),
+                },
                 rf.as_ref().ok(),
+                &[
+                    Series {
+                        label: "µ_load = −F_x^base/N",
+                        points: &load,
+                    },
+                    Series {
+                        label: "µ_dissipation = dissipation rate/(N v)",
+                        points: &diss,
+                    },
+                    Series {
+                        label: "µ_d (work per distance, windows)",
+                        points: &mu_d,
+                    },
+                ],
             );
             json!({"rate_state": rf.as_ref().ok(), "rate_state_error": rf.as_ref().err().map(|e| e.to_string())})
         }
         "load.g" | "load.n" | "load.top_force" => {
-            let ff: Stat = |a| a.friction_force.as_ref();
-            let ar: Stat = |a| a.contact_fraction.as_ref();
             let nl: Vec<f64> = pts.iter().filter_map(|(_, a)| a.normal_load).collect();
-            let fv: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(ff(a)?.mean)).collect();
-            let av: Vec<f64> = pts.iter().filter_map(|(_, a)| Some(ar(a)?.mean)).collect();
+            let mean = |g: Stat| -> Vec<f64> {
+                pts.iter().filter_map(|(_, a)| Some(g(a).0?.mean)).collect()
+            };
+            let (fv, av) = (mean(FRICTION_FORCE), mean(CONTACT_FRACTION));
             let af = fit::amontons_fit(
                 &nl,
                 &fv,
-                sig(ff, false).as_deref(),
-                Some((&av, sig(ar, false).as_deref())),
+                sig(FRICTION_FORCE).as_deref(),
+                Some((&av, sig(CONTACT_FRACTION).as_deref())),
             );
             let at = |g: Stat| -> Vec<ErrPoint> {
                 pts.iter()
-                    .filter_map(|(_, a)| a.point(a.normal_load?, g(a), false))
+                    .filter_map(|(_, a)| a.point(a.normal_load?, g(a)))
                     .collect()
             };
             let _ = plot::plot_load(
                 &out.join("load"),
                 &Labels::LOAD,
                 plot::AREA_LABEL,
-                &at(ff),
-                &at(ar),
+                &at(FRICTION_FORCE),
+                &at(CONTACT_FRACTION),
                 af.as_ref().ok(),
             );
             json!({"amontons": af.as_ref().ok(), "amontons_error": af.as_ref().err().map(|e| e.to_string())})
@@ -382,12 +483,268 @@ fn fits(out: &Path, key: &str, points: &[PointStats]) -> Value {
             let _ = plot::plot_mu_l0(
                 &out.join("mu_l0"),
                 &Labels::MU_L0,
-                &mu_points(),
+                &at_x(MU),
                 cv.as_ref().ok(),
             );
             json!({"convergence": cv.as_ref().ok(), "convergence_error": cv.as_ref().err().map(|e| e.to_string())})
         }
         _ => json!({}),
+    }
+}
+
+/// Whether a run's rate-and-state fit counts in the mean over seeds: the
+/// fit's own verdict (`valid`: no flag) and every standard error given.
+/// (The one place that decides; [`fit_flags`] says why not.)
+fn fit_valid(f: &RateStateFit) -> bool {
+    f.valid
+        && [f.a_se, f.b_se, f.d_c_se, f.a_minus_b_se]
+            .iter()
+            .all(Option::is_some)
+}
+
+/// Why [`fit_valid`] refuses a fit: the fit's flags, and a missing error.
+fn fit_flags(f: &RateStateFit) -> Vec<String> {
+    let mut why = f.flags.clone();
+    if [f.a_se, f.b_se, f.d_c_se, f.a_minus_b_se]
+        .iter()
+        .any(Option::is_none)
+    {
+        why.push("a standard error is missing (the fit's matrix is singular)".into());
+    }
+    why
+}
+
+/// Whether a run's healing fit counts in the mean over seeds: its own
+/// verdict (`valid`). (The one place that decides; [`healing_flags`] says
+/// why not.)
+fn healing_valid(h: &Healing) -> bool {
+    h.valid
+}
+
+/// Why [`healing_valid`] refuses a healing fit.
+fn healing_flags(h: &Healing) -> Vec<String> {
+    h.flags.clone()
+}
+
+/// The parameters of the velocity-step fit, as sweep.json names them.
+const RATE_STATE_PARAMS: [&str; 4] = ["a", "b", "d_c", "a_minus_b"];
+/// The parameters of the healing fit.
+const HEALING_PARAMS: [&str; 2] = ["rate_per_decade", "intercept"];
+
+/// One replica's protocol fit.
+#[derive(Debug, Clone, Serialize)]
+struct SeedFit {
+    run: String,
+    seed: u64,
+    /// Whether the fit counts in the mean ([`fit_valid`], [`healing_valid`]).
+    valid: bool,
+    /// Why not, when it does not count.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    notes: Vec<String>,
+    /// Each parameter and its standard error (`a`, `a_se`, …); null where
+    /// the run has no fit.
+    #[serde(flatten)]
+    values: BTreeMap<String, Option<f64>>,
+}
+
+/// A protocol's fits over the replicas of a point (sweep.json
+/// `points[i].seed_fits`, and `seed_fits.png|svg` for a sweep of one
+/// point).
+#[derive(Debug, Clone, Serialize)]
+struct SeedFits {
+    /// "velocity-steps" (the rate-and-state fit) or "slide-hold-slide"
+    /// (the healing rate).
+    protocol: &'static str,
+    /// Completed runs with the protocol's results, those whose fit is
+    /// valid and the others.
+    runs: usize,
+    valid: usize,
+    not_valid: usize,
+    /// Why, for each run whose fit does not count: "run_0003 (seed 4): …".
+    notes: Vec<String>,
+    /// Mean ± se over the seeds with a valid fit, of each parameter: n,
+    /// mean, std, sem = std/√n over the seeds, 95 % interval.
+    mean: BTreeMap<&'static str, Option<MeanCi>>,
+    seeds: Vec<SeedFit>,
+}
+
+impl SeedFits {
+    /// The fits of the runs of `list` that ran a protocol; None when none
+    /// did.
+    fn of(list: &[(&PlanRun, &Summary)]) -> Option<Self> {
+        let mut kind = None;
+        let mut seeds = vec![];
+        for (r, s) in list {
+            let Some(p) = s.results.as_ref().and_then(|r| r.protocol.as_ref()) else {
+                continue;
+            };
+            // Every parameter and its se, null where there is no fit.
+            let mut values = BTreeMap::new();
+            let params: &[&str] = match p {
+                ProtocolResults::VelocitySteps { .. } => &RATE_STATE_PARAMS,
+                ProtocolResults::SlideHoldSlide { .. } => &HEALING_PARAMS,
+            };
+            for k in params {
+                values.insert(k.to_string(), None);
+                values.insert(format!("{k}_se"), None);
+            }
+            let (this, valid, notes) = match p {
+                ProtocolResults::VelocitySteps {
+                    rate_state,
+                    rate_state_note,
+                    ..
+                } => {
+                    if let Some(f) = rate_state {
+                        for (k, v, se) in [
+                            ("a", f.a, f.a_se),
+                            ("b", f.b, f.b_se),
+                            ("d_c", f.d_c, f.d_c_se),
+                            ("a_minus_b", f.a_minus_b, f.a_minus_b_se),
+                        ] {
+                            values.insert(k.to_string(), Some(v).filter(|v| v.is_finite()));
+                            values.insert(format!("{k}_se"), se);
+                        }
+                    }
+                    let (valid, notes) = match rate_state {
+                        Some(f) => (fit_valid(f), fit_flags(f)),
+                        None => (false, vec![no_fit(rate_state_note.as_deref())]),
+                    };
+                    ("velocity-steps", valid, notes)
+                }
+                ProtocolResults::SlideHoldSlide {
+                    healing,
+                    healing_note,
+                    ..
+                } => {
+                    if let Some(h) = healing {
+                        for (k, v, se) in [
+                            ("rate_per_decade", h.rate_per_decade, h.rate_se),
+                            ("intercept", h.intercept, h.intercept_se),
+                        ] {
+                            values.insert(k.to_string(), Some(v).filter(|v| v.is_finite()));
+                            values.insert(format!("{k}_se"), Some(se).filter(|v| v.is_finite()));
+                        }
+                    }
+                    let (valid, notes) = match healing {
+                        Some(h) => (healing_valid(h), healing_flags(h)),
+                        None => (false, vec![no_fit(healing_note.as_deref())]),
+                    };
+                    ("slide-hold-slide", valid, notes)
+                }
+            };
+            if kind.is_some_and(|k| k != this) {
+                continue;
+            }
+            kind = Some(this);
+            let notes = match (valid, notes.is_empty()) {
+                (true, _) => vec![],
+                (false, true) => vec!["the fit is not valid".into()],
+                (false, false) => notes,
+            };
+            seeds.push(SeedFit {
+                run: r.id.clone(),
+                seed: r.seed,
+                valid,
+                notes,
+                values,
+            });
+        }
+        let protocol = kind?;
+        let params: &[&'static str] = match protocol {
+            "velocity-steps" => &RATE_STATE_PARAMS,
+            _ => &HEALING_PARAMS,
+        };
+        let mean = params
+            .iter()
+            .map(|&k| {
+                let v: Vec<f64> = seeds
+                    .iter()
+                    .filter(|s| s.valid)
+                    .filter_map(|s| s.values.get(k).copied().flatten())
+                    .collect();
+                (k, fit::mean_ci(&v))
+            })
+            .collect();
+        let valid = seeds.iter().filter(|s| s.valid).count();
+        Some(SeedFits {
+            protocol,
+            runs: seeds.len(),
+            valid,
+            not_valid: seeds.len() - valid,
+            notes: seeds
+                .iter()
+                .filter(|s| !s.valid)
+                .map(|s| format!("{} (seed {}): {}", s.run, s.seed, s.notes.join("; ")))
+                .collect(),
+            mean,
+            seeds,
+        })
+    }
+
+    /// The plot of the fits against the seed (`stem.png|svg`).
+    fn plot(&self, stem: &Path) -> Result<()> {
+        let (labels, params): (&Labels, &[(&str, &str)]) = match self.protocol {
+            "velocity-steps" => (
+                &Labels::SEED_RATE_STATE,
+                &[
+                    ("a", "a [-]"),
+                    ("b", "b [-]"),
+                    ("d_c", "D_c [l0]"),
+                    ("a_minus_b", "a − b [-]"),
+                ],
+            ),
+            _ => (
+                &Labels::SEED_HEALING,
+                &[("rate_per_decade", Labels::SEED_HEALING.y)],
+            ),
+        };
+        let panels: Vec<SeedPanel> = params
+            .iter()
+            .map(|&(k, y_label)| {
+                let point = |s: &SeedFit| -> Option<ErrPoint> {
+                    let y = s.values.get(k).copied().flatten()?;
+                    let e = s
+                        .values
+                        .get(&format!("{k}_se"))
+                        .copied()
+                        .flatten()
+                        .filter(|e| e.is_finite())
+                        .unwrap_or(0.0);
+                    Some(ErrPoint {
+                        x: s.seed as f64,
+                        y,
+                        lo: y - e,
+                        hi: y + e,
+                    })
+                };
+                let pick = |valid: bool| -> Vec<ErrPoint> {
+                    self.seeds
+                        .iter()
+                        .filter(|s| s.valid == valid)
+                        .filter_map(point)
+                        .collect()
+                };
+                SeedPanel {
+                    y_label,
+                    valid: pick(true),
+                    rejected: pick(false),
+                    mean: self.mean.get(k).copied().flatten().map(|m| (m.mean, m.sem)),
+                }
+            })
+            .filter(|p| !(p.valid.is_empty() && p.rejected.is_empty()))
+            .collect();
+        if panels.is_empty() {
+            return Ok(());
+        }
+        plot::plot_seed_fits(stem, labels, &panels)
+    }
+}
+
+/// The note of a run whose protocol gave no fit.
+fn no_fit(note: Option<&str>) -> String {
+    match note {
+        Some(n) => format!("no fit: {n}"),
+        None => "no fit".into(),
     }
 }
 
@@ -443,7 +800,7 @@ pub fn aggregate(out: &Path) -> Result<()> {
         .chain(CSV_COLUMNS.iter().map(|s| s.to_string()));
     w.write_record(header)
         .map_err(|e| csv_error(&csv_path, e))?;
-    let mut per_point: Vec<Vec<&Summary>> = vec![vec![]; plan.points.len()];
+    let mut per_point: Vec<Vec<(&PlanRun, &Summary)>> = vec![vec![]; plan.points.len()];
     let (mut completed, mut failed) = (0, 0);
     for (r, s) in plan.runs.iter().zip(&found) {
         let Some(s) = s else { continue };
@@ -453,7 +810,7 @@ pub fn aggregate(out: &Path) -> Result<()> {
             Status::Completed => {
                 completed += 1;
                 if let Some(v) = per_point.get_mut(r.point) {
-                    v.push(s);
+                    v.push((r, s));
                 }
             }
             Status::Failed => failed += 1,
@@ -469,10 +826,17 @@ pub fn aggregate(out: &Path) -> Result<()> {
         .enumerate()
         .map(|(pi, list)| PointStats::of(plan.points.get(pi), list))
         .collect();
+    // A sweep of one point (an ensemble of base seeds) has nothing to fit
+    // across points; its replicas' protocol fits are plotted instead.
     let fits = match &plan.keys[..] {
-        [key] => fits(out, key, &points),
+        [key] if points.len() > 1 => fits(out, key, &points),
         _ => json!({}),
     };
+    if let [p] = &points[..] {
+        if let Some(sf) = &p.seed_fits {
+            let _ = sf.plot(&out.join("seed_fits"));
+        }
+    }
     let missing = plan.runs.len() - completed - failed;
     let file = SweepFile {
         keys: &plan.keys,
