@@ -443,6 +443,7 @@ fn long_run_statistics_agree_with_the_reference() {
     let mut f = fast(&sys, &st, 1, None);
     let b = study::run(&sys, &mut f, &opts).unwrap().results;
     let pairs = [
+        ("µ", a.mu, b.mu),
         ("µ_d", a.mu_d, b.mu_d),
         ("A_r junctions", a.junctions, b.junctions),
         (

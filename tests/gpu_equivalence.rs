@@ -377,25 +377,22 @@ fn default_params(sets: &[&str]) -> Params {
 }
 
 #[test]
-fn long_run_mu_d_agrees_with_the_cpu_reference_within_standard_errors() {
+fn long_run_mu_agrees_with_the_cpu_reference_within_standard_errors() {
     let Some(ctx) = gpu() else { return };
     let p = default_params(&["run.distance=30"]);
     let g = run_gpu(&ctx, p.clone(), None);
     let sys = System::new(p).unwrap();
     let mut c = CpuStepper::<f64>::new(&sys, &study::start_state(&sys));
     let c = study::run(&sys, &mut c, &Default::default()).unwrap();
-    let (mg, mc) = (g.results.mu_d, c.results.mu_d);
-    assert!(
-        mg.n >= 10 && mc.n >= 10,
-        "enough windows: {} {}",
-        mg.n,
-        mc.n
-    );
+    // µ_d has ~14 windows here, too few for a blocking error: the headline
+    // µ (the piston force, blocked over its samples) carries the check.
+    assert!(g.results.mu_d.n >= 10 && c.results.mu_d.n >= 10);
+    let (mg, mc) = (g.results.mu, c.results.mu);
     let diff = (mg.mean.unwrap() - mc.mean.unwrap()).abs();
     let se = (mg.sem.unwrap().powi(2) + mc.sem.unwrap().powi(2)).sqrt();
     assert!(
         diff < 2.0 * se,
-        "µ_d gpu {:?} vs cpu {:?}: |Δ| = {diff} > 2 × {se}",
+        "µ gpu {:?} vs cpu {:?}: |Δ| = {diff} > 2 × {se}",
         mg.mean,
         mc.mean
     );
