@@ -113,9 +113,16 @@ fn run_writes_valid_files_and_measures_friction() {
             .unwrap();
     assert_eq!(summary["status"], "completed");
     assert_eq!(summary["steps_done"], p.steps);
-    let mu = summary["results"]["mu_d"]["mean"].as_f64().unwrap();
-    assert!(mu > 0.0 && mu < 1.0, "µ_d = {mu}");
-    assert!(summary["results"]["mu_d"]["sem"].as_f64().unwrap() > 0.0);
+    let mu_d = summary["results"]["mu_d"]["mean"].as_f64().unwrap();
+    assert!(mu_d > 0.0 && mu_d < 1.0, "µ_d = {mu_d}");
+    // The headline µ, with a blocking error over its samples.
+    let mu = &summary["results"]["mu"];
+    assert!(
+        mu["mean"].as_f64().unwrap() > 0.0 && mu["mean"].as_f64().unwrap() < 1.0,
+        "{mu}"
+    );
+    assert!(mu["sem"].as_f64().unwrap() > 0.0, "{mu}");
+    assert!(mu["block_samples"].as_u64().unwrap() >= 1, "{mu}");
     let text = std::fs::read_to_string(dir.path().join("timeseries.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();

@@ -817,6 +817,87 @@ pub fn fit_rate_state(
     fit_rate_state_law(t, slip, mu, v0, StateLaw::Ageing, None)
 }
 
+/// The D_c in [e^lo, e^hi] that minimises `rss` (a function of ln D_c):
+/// the best of a 61-point logarithmic grid, refined by golden section;
+/// and whether the grid's best lay at an end of the range.
+fn search_dc(rss: impl Fn(f64) -> f64, lo: f64, hi: f64) -> (f64, bool) {
+    let grid: Vec<f64> = (0..=60).map(|k| lo + (hi - lo) * k as f64 / 60.0).collect();
+    let vals: Vec<f64> = grid.iter().map(|&x| rss(x)).collect();
+    let k = (0..grid.len())
+        .min_by(|&p, &q| vals[p].total_cmp(&vals[q]))
+        .unwrap_or(0);
+    let (mut lo_k, mut hi_k) = (grid[k.saturating_sub(1)], grid[(k + 1).min(grid.len() - 1)]);
+    // Golden section, each step reusing one of the two inner points.
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut c, mut d) = (hi_k - g * (hi_k - lo_k), lo_k + g * (hi_k - lo_k));
+    let (mut fc, mut fd) = (rss(c), rss(d));
+    for _ in 0..60 {
+        if fc < fd {
+            (hi_k, d, fd) = (d, c, fc);
+            c = hi_k - g * (hi_k - lo_k);
+            fc = rss(c);
+        } else {
+            (lo_k, c, fc) = (c, d, fd);
+            d = lo_k + g * (hi_k - lo_k);
+            fd = rss(d);
+        }
+    }
+    let d_c = (0.5 * (lo_k + hi_k)).exp();
+    (d_c, k == 0 || k == grid.len() - 1)
+}
+
+/// The flags of a rate-and-state fit (a, D_c, whether D_c is at the
+/// search's end): numbers that do not describe rate-and-state friction,
+/// or a D_c the data cannot tell.
+fn fit_flags(
+    (ca, d_c, at_bound): (f64, f64, bool),
+    block_slip: &[f64],
+    bs: usize,
+    (t, slip, total): (&[f64], &[f64], f64),
+    last_step: Option<f64>,
+    (lo, hi): (f64, f64),
+) -> Vec<String> {
+    let n = t.len();
+    let mut flags = Vec::new();
+    if ca.is_nan() || ca <= 0.0 {
+        flags.push(format!(
+            "a = {ca:.4e} ≤ 0: the direct effect has the wrong sign (µ falls when the slip rate rises), so the fit does not describe rate-and-state friction"
+        ));
+    }
+    let mut steps: Vec<f64> = block_slip.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let step_slip = steps.get(steps.len() / 2).copied().unwrap_or(f64::NAN);
+    if d_c < 2.0 * step_slip {
+        flags.push(format!(
+            "D_c = {d_c:.4e} is shorter than two fitted points' slip (2 × {step_slip:.4e}, the median slip from one block of {bs} sample(s) to the next): the evolution is not resolved; sample more finely"
+        ));
+    }
+    let after = last_step.filter(|&s| s > t[0] && s < t[n - 1]);
+    let (slip_after, what) = match after {
+        Some(s) => {
+            let i = t.partition_point(|&x| x < s).min(n - 1);
+            (
+                slip[n - 1] - slip[i],
+                "the slip after the last velocity step",
+            )
+        }
+        None => (total, "the slip of the whole fit range"),
+    };
+    if d_c > slip_after {
+        flags.push(format!(
+            "D_c = {d_c:.4e} is longer than {what} ({slip_after:.4e}): the state did not reach its new steady state; slide longer after the step"
+        ));
+    }
+    if at_bound {
+        flags.push(format!(
+            "D_c = {d_c:.4e} is at an end of the searched range [{:.4e}, {:.4e}] (10⁻³ to 10 × the slip): the residual has no minimum inside it",
+            lo.exp(),
+            hi.exp()
+        ));
+    }
+    flags
+}
+
 /// Fits µ0, a, b and D_c of µ = µ0 + a ln(V/v0) + b ln(v0 θ/D_c) with the
 /// state law `law` to the samples µ(t_i) along the slip history
 /// `slip(t_i)`, θ starting at steady state for v0. `last_step` is the time
@@ -863,28 +944,7 @@ pub fn fit_rate_state_law(
     let x: Vec<f64> = keep.iter().map(|&i| (b.v[i] / v0).ln()).collect();
     let rss = |ln_dc: f64| rss_at(law, &b, &keep, &x, &y, v0, ln_dc.exp());
     let (lo, hi) = ((1e-3 * total).ln(), (10.0 * total).ln());
-    let grid: Vec<f64> = (0..=60).map(|k| lo + (hi - lo) * k as f64 / 60.0).collect();
-    let vals: Vec<f64> = grid.iter().map(|&x| rss(x)).collect();
-    let k = (0..grid.len())
-        .min_by(|&p, &q| vals[p].total_cmp(&vals[q]))
-        .unwrap_or(0);
-    let (mut lo_k, mut hi_k) = (grid[k.saturating_sub(1)], grid[(k + 1).min(grid.len() - 1)]);
-    // Golden section, each step reusing one of the two inner points.
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut c, mut d) = (hi_k - g * (hi_k - lo_k), lo_k + g * (hi_k - lo_k));
-    let (mut fc, mut fd) = (rss(c), rss(d));
-    for _ in 0..60 {
-        if fc < fd {
-            (hi_k, d, fd) = (d, c, fc);
-            c = hi_k - g * (hi_k - lo_k);
-            fc = rss(c);
-        } else {
-            (lo_k, c, fc) = (c, d, fd);
-            d = lo_k + g * (hi_k - lo_k);
-            fd = rss(d);
-        }
-    }
-    let d_c = (0.5 * (lo_k + hi_k)).exp();
+    let (d_c, at_bound) = search_dc(rss, lo, hi);
     let best =
         given_dc(law, &b, &keep, &y, v0, d_c).ok_or("the fit's normal equations are singular")?;
     let [mu0, ca, cb] = best.coef;
@@ -919,47 +979,15 @@ pub fn fit_rate_state_law(
     ];
     let errors = fit_errors(&jac, &resid);
     let se = |c: [f64; 4]| errors.as_ref().and_then(|e| e.se(c));
-    let at_bound = k == 0 || k == grid.len() - 1;
 
-    // The flags: a fit whose numbers do not describe rate-and-state
-    // friction, or whose D_c the data cannot tell.
-    let mut flags = Vec::new();
-    if ca.is_nan() || ca <= 0.0 {
-        flags.push(format!(
-            "a = {ca:.4e} ≤ 0: the direct effect has the wrong sign (µ falls when the slip rate rises), so the fit does not describe rate-and-state friction"
-        ));
-    }
-    let mut steps: Vec<f64> = b.slip.windows(2).map(|w| w[1] - w[0]).collect();
-    steps.sort_by(f64::total_cmp);
-    let step_slip = steps.get(steps.len() / 2).copied().unwrap_or(f64::NAN);
-    if d_c < 2.0 * step_slip {
-        flags.push(format!(
-            "D_c = {d_c:.4e} is shorter than two fitted points' slip (2 × {step_slip:.4e}, the median slip from one block of {bs} sample(s) to the next): the evolution is not resolved; sample more finely"
-        ));
-    }
-    let after = last_step.filter(|&s| s > t[0] && s < t[n - 1]);
-    let (slip_after, what) = match after {
-        Some(s) => {
-            let i = t.partition_point(|&x| x < s).min(n - 1);
-            (
-                slip[n - 1] - slip[i],
-                "the slip after the last velocity step",
-            )
-        }
-        None => (total, "the slip of the whole fit range"),
-    };
-    if d_c > slip_after {
-        flags.push(format!(
-            "D_c = {d_c:.4e} is longer than {what} ({slip_after:.4e}): the state did not reach its new steady state; slide longer after the step"
-        ));
-    }
-    if at_bound {
-        flags.push(format!(
-            "D_c = {d_c:.4e} is at an end of the searched range [{:.4e}, {:.4e}] (10⁻³ to 10 × the slip): the residual has no minimum inside it",
-            lo.exp(),
-            hi.exp()
-        ));
-    }
+    let mut flags = fit_flags(
+        (ca, d_c, at_bound),
+        &b.slip,
+        bs,
+        (t, slip, total),
+        last_step,
+        (lo, hi),
+    );
     let unit = |k: usize| std::array::from_fn(|p| f64::from(u8::from(p == k)));
     let (a_se, b_se, d_c_se) = (se(unit(1)), se(unit(2)), se(unit(3)));
     if a_se.is_none() || b_se.is_none() || d_c_se.is_none() {
