@@ -7,7 +7,8 @@ mod common;
 
 use slidefric_gpu::config::{resolve, Config};
 use slidefric_gpu::study::validate::{
-    self, climb_mu, rigid_contacts, rigid_mu, rigid_static_mu, ValidateOptions,
+    self, amontons, climb_mu, gauge_against_energy, rigid_contacts, rigid_mu, rigid_static_mu,
+    tilted_mu, tilted_static_mu, ValidateOptions,
 };
 use slidefric_gpu::System;
 
@@ -27,7 +28,7 @@ fn the_quick_report_holds_and_is_written() {
         stepper: None,
     })
     .unwrap();
-    assert!(checks.len() >= 12, "{} checks", checks.len());
+    assert!(checks.len() >= 18, "{} checks", checks.len());
     let failed: Vec<String> = checks
         .iter()
         .filter(|c| !c.pass)
@@ -35,6 +36,9 @@ fn the_quick_report_holds_and_is_written() {
         .collect();
     assert!(failed.is_empty(), "failed checks: {failed:#?}");
     let report = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    // The headline counts them.
+    let headline = format!("**{} of {} checks hold.**", checks.len(), checks.len());
+    assert!(report.contains(&headline), "no {headline:?} in the report");
     for c in &checks {
         assert!(report.contains(c.id), "{} missing from the report", c.id);
         // Its row of the table has the table's five cells: a | in a value
@@ -46,7 +50,12 @@ fn the_quick_report_holds_and_is_written() {
         let bars = row.replace("\\|", "").matches('|').count();
         assert_eq!(bars, 6, "{} has {} cells: {row}", c.id, bars - 1);
     }
-    for f in ["geometric_flat", "contact_area", "drift"] {
+    for f in [
+        "geometric_flat",
+        "geometric_period",
+        "contact_area",
+        "drift",
+    ] {
         for ext in ["png", "svg"] {
             let p = dir.path().join("figures").join(format!("{f}.{ext}"));
             assert!(
@@ -134,6 +143,202 @@ fn the_rigid_slider_climbs_the_sine_base_by_the_light_law_and_less_steeply_when_
     let mu_s = rigid_static_mu(&sys, n);
     assert!(mu_s < 0.95 / 3f64.sqrt(), "static µ {mu_s}");
     assert!(mu_s > climb_mu(0.5 - 0.1), "static µ {mu_s}");
+}
+
+#[test]
+fn the_tilting_rigid_slider_gives_the_climbing_law_on_an_aligned_base() {
+    // On the aligned flat base every bottom sphere climbs at the same
+    // angle: whatever the tilt the piston's moment brings, µ(s) is the
+    // climbing law of u = ½ − s (to the contacts' compression, ~1e-4 l0),
+    // and the static µ is 1/√3.
+    let sys = system(validate::GEOMETRIC_FLAT, &[]);
+    let n = sys.params.normal_load;
+    for k in 1..30 {
+        let s = k as f64 / 100.0;
+        let (mu, phi) = tilted_mu(&sys, s, n).unwrap();
+        let want = climb_mu(0.5 - s);
+        assert!((mu - want).abs() < 2e-3, "s = {s}: {mu} vs {want}");
+        assert!(phi.abs() < 1e-2, "s = {s}: tilt {phi}");
+    }
+    let mu_s = tilted_static_mu(&sys, n, 0.3);
+    assert!((mu_s / (1.0 / 3f64.sqrt()) - 1.0).abs() < 5e-3, "{mu_s}");
+}
+
+#[test]
+fn the_tilting_rigid_slider_tells_jittered_bases_apart_and_tilts_on_them() {
+    // docs/VALIDATION.md §1: on a jittered base the row rests on a few
+    // supports and tilts; its static µ falls with the jitter and differs
+    // from one base seed to the next by more than the check's tolerance
+    // (half the spread over seeds) would let a wrong base through.
+    let at = |j: f64, seed: u64| {
+        let sys = system(
+            validate::GEOMETRIC_FLAT,
+            &[
+                format!("base.jitter={j}").as_str(),
+                format!("base.seed={seed}").as_str(),
+            ],
+        );
+        let n = sys.params.normal_load;
+        let tilt = (0..30)
+            .filter_map(|k| tilted_mu(&sys, k as f64 / 100.0, n))
+            .map(|m| m.1.abs())
+            .fold(0.0, f64::max);
+        (tilted_static_mu(&sys, n, 0.3), tilt)
+    };
+    let (aligned, _) = at(0.0, 1);
+    let (j1, tilt1) = at(0.2, 1);
+    let (j2, _) = at(0.2, 2);
+    let (j45, _) = at(0.45, 1);
+    assert!(aligned > j1 && j1 > j45, "{aligned} {j1} {j45}");
+    assert!((j1 - j2).abs() > 0.01, "seeds 1 and 2: {j1} {j2}");
+    assert!(tilt1 > 1e-4, "tilt {tilt1}");
+}
+
+#[test]
+fn the_rigid_slider_on_the_period_config_repeats_after_the_base_period_only() {
+    // The expectation of geometric.period (docs/VALIDATION.md §1): the base
+    // of geometric-sine-period.toml repeats after 4 l0, so the slider's
+    // period divides 4 l0; shifted by 1 or 2 l0 its 6-column row rests on
+    // other spheres (4 contacts on the spheres at A in the first climb, 3
+    // and 2 one and two l0 on), so the period is neither: it is 4 l0.
+    // Checked on the rigid row along the first climb.
+    let sys = system(validate::GEOMETRIC_SINE_PERIOD, &[]);
+    let n = sys.params.normal_load;
+    let mut apart: f64 = f64::INFINITY;
+    for k in 1..45 {
+        let s = k as f64 / 100.0;
+        assert!((rigid_mu(&sys, s + 4.0, n) - rigid_mu(&sys, s, n)).abs() < 1e-9);
+        assert!((rigid_height_at(&sys, s + 4.0) - rigid_height_at(&sys, s)).abs() < 1e-12);
+        for d in [1.0, 2.0] {
+            apart = apart.min((rigid_height_at(&sys, s + d) - rigid_height_at(&sys, s)).abs());
+        }
+    }
+    assert!(
+        apart > 1e-5,
+        "the row's height repeats after 1 or 2 l0: {apart}"
+    );
+}
+
+/// The rigid row's height where its contacts carry the load, from the
+/// upward force at the start (validate::rigid_load) shifted by `s`.
+fn rigid_height_at(sys: &System, s: f64) -> f64 {
+    let n = sys.params.normal_load;
+    let (mut lo, mut hi) = (sys.base.max_height(), sys.base.max_height() + 1.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if validate::rigid_force(sys, s, mid).1 > n {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// A sweep.json of points (value, ε), as aggregate writes them.
+fn sweep_json(points: &[(f64, f64)]) -> serde_json::Value {
+    serde_json::json!({
+        "complete": true,
+        "points": points.iter().map(|&(x, eps)| serde_json::json!({
+            "values": [x],
+            "epsilon": {"n": 3, "mean": eps},
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// A run's summary.json: its velocity, load, seed and headline µ.
+fn run_json(v: f64, n: f64, seed: u64, mu: f64) -> serde_json::Value {
+    serde_json::json!({
+        "params": {"v": v, "normal_load": n, "nx": 16, "ny": 4, "base": {"seed": seed}},
+        "results": {"mu": {"mean": mu, "sem": 0.02}},
+    })
+}
+
+#[test]
+fn the_study_checks_fail_on_data_that_breaks_their_expectation() {
+    // studies.mu_v: per seed, µ flat in ln v over the stick–slip points
+    // (ε/v > 5 t_p) passes, whatever each base's own µ; a slope of 0.005
+    // per e-fold on every seed does not; a point outside the regime is
+    // left out.
+    let t_p = 1.0;
+    let j = sweep_json(&[(0.001, 0.8), (0.01, 0.8), (0.1, 0.8), (1.0, 0.3)]);
+    let runs = |slope: f64| -> Vec<serde_json::Value> {
+        let mut out = Vec::new();
+        for (seed, base) in [(1, 0.06), (2, 0.08), (3, 0.07)] {
+            for (k, v) in [0.001f64, 0.01, 0.1, 1.0].iter().enumerate() {
+                let wobble = 0.0005 * ((seed as usize + k) % 3) as f64;
+                let mu = if *v < 0.5 {
+                    base + slope * v.ln() + wobble
+                } else {
+                    0.01
+                };
+                out.push(run_json(*v, 64.0, seed, mu));
+            }
+        }
+        out
+    };
+    let (m, v) = validate::stick_slip_slope(&j, &runs(0.0), t_p).unwrap();
+    assert_eq!(v, vec![0.001, 0.01, 0.1]);
+    let (b, e) = (m.mean.unwrap(), m.sem.unwrap());
+    assert!(b.abs() <= 3.0 * e, "{b} ± {e}");
+    let (m, _) = validate::stick_slip_slope(&j, &runs(0.005), t_p).unwrap();
+    let (b, e) = (m.mean.unwrap(), m.sem.unwrap());
+    assert!(b.abs() > 3.0 * e, "{b} ± {e}");
+    // Too few velocities in the regime: no slope (the check fails).
+    let fast = sweep_json(&[(0.1, 0.8), (0.3, 0.8), (1.0, 0.3)]);
+    assert!(validate::stick_slip_slope(&fast, &runs(0.0), t_p).is_err());
+    // studies.load: F0 of a µ independent of N is 0; an offset of 2 (an
+    // adhesion-like force) is seen; µ at N = 64 is the µ(v) runs' at the
+    // same v, seed by seed.
+    let loads = |offset: f64| -> Vec<serde_json::Value> {
+        let mut out = Vec::new();
+        for (seed, base) in [(1, 0.06), (2, 0.08), (3, 0.07)] {
+            for (k, n) in [32.0, 106.7, 181.3, 256.0].iter().enumerate() {
+                let wobble = 0.0005 * ((seed as usize + k) % 3) as f64;
+                out.push(run_json(0.1, *n, seed, base + wobble + offset / n));
+            }
+        }
+        out
+    };
+    let [f0, ..] = amontons(&loads(0.0), 64.0).unwrap();
+    assert!(f0.mean.unwrap().abs() <= 3.0 * f0.sem.unwrap(), "{f0:?}");
+    let [f0, ..] = amontons(&loads(2.0), 64.0).unwrap();
+    assert!(f0.mean.unwrap().abs() > 3.0 * f0.sem.unwrap(), "{f0:?}");
+    let at_v: Vec<serde_json::Value> = [(1, 0.0605), (2, 0.0805), (3, 0.0708)]
+        .iter()
+        .map(|&(seed, mu)| run_json(0.1, 64.0, seed, mu))
+        .collect();
+    let d = validate::load_against_velocity(&loads(0.0), &at_v, 64.0, 0.1).unwrap();
+    assert!(d.mean.unwrap().abs() <= 3.0 * d.sem.unwrap(), "{d:?}");
+    let d = validate::load_against_velocity(&loads(4.0), &at_v, 64.0, 0.1).unwrap();
+    assert!(d.mean.unwrap().abs() > 3.0 * d.sem.unwrap(), "{d:?}");
+    // studies.resolution: each run's gauge against its dissipation rate;
+    // a run without a standard error is a reason, not a pass.
+    let run = |nx: u64, mu: f64, se: Option<f64>, md: f64, sd: f64| {
+        serde_json::json!({
+            "params": {"nx": nx, "ny": nx / 4},
+            "results": {
+                "mu": {"mean": mu, "sem": se},
+                "mu_dissipation": {"mean": md, "sem": sd},
+            },
+        })
+    };
+    let agree = [
+        run(16, 0.056, Some(0.018), 0.068, 0.022),
+        run(64, 0.046, Some(0.019), 0.052, 0.014),
+    ];
+    let (z, _) = gauge_against_energy(&agree).unwrap();
+    assert!(z <= 2.0, "{z}");
+    let apart = [
+        run(16, 0.056, Some(0.018), 0.068, 0.022),
+        run(64, 0.046, Some(0.004), 0.1, 0.004),
+    ];
+    let (z, at) = gauge_against_energy(&apart).unwrap();
+    assert!(z > 2.0 && at == "64 × 16", "{z} {at}");
+    let none = [run(16, 0.056, None, 0.068, 0.022)];
+    assert!(gauge_against_energy(&none)
+        .unwrap_err()
+        .contains("no standard error"));
 }
 
 #[test]

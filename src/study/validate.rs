@@ -5,17 +5,24 @@
 //! Markdown report and its figures; a failed check is a failed command.
 //!
 //! The checks: geometric friction of an aligned flat base against the
-//! quasi-static µ(u) = u/√(1 − u²) (MODEL §6 "flat"), its static peak and
-//! period, and how jitter lowers it; the same law on a sine base under a
-//! light load, and under a load that brings in its lower spheres against
-//! the rigid slider's equilibrium (`rigid_mu`); the junction count A_r(N) on a sine
-//! base against the rigid-slider derivation; the energy balance and the
-//! dissipation of steady sliding on both schemes (MODEL §5, §8); the
-//! non-symplectic drift of the thesis's stepper on an undamped slider;
-//! µ_d against dt.
+//! quasi-static µ(u) = u/√(1 − u²) (MODEL §6 "flat") and its static peak;
+//! on a jittered base, the static µ against the tilting rigid slider's on
+//! the same base (`tilted_mu`), to half its spread over base seeds; the
+//! same law on a sine base under a light load, and under a load that
+//! brings in its lower spheres against the rigid slider's equilibrium
+//! (`rigid_mu`); the period of µ(x) on a base of period 4 l0 against it;
+//! the junction count A_r(N) on a sine base against the rigid-slider
+//! derivation; the energy balance and the dissipation of steady sliding on
+//! both schemes (MODEL §5, §8); the headline µ against −F_x^base/N and the
+//! dissipation rate over N v; the non-symplectic drift of the thesis's
+//! stepper on an undamped slider; the headline µ at dt and dt/2 to 3 %;
+//! and in the full report a figure of each study against an expectation
+//! (µ flat in v in the stick–slip regime, Amontons' F0 = 0 and the two
+//! sweeps' common point, the energy route at every l0). Every tolerance is
+//! stated in the report with the noise that sets it.
 
 use super::run::{self as driver, RunOptions, RunOutcome};
-use crate::config::{resolve, Config, Params, PistonSchedule, Scheme};
+use crate::config::{resolve, Config, Params, PistonSchedule, Scheme, TopographyParams};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
@@ -30,6 +37,8 @@ pub const GEOMETRIC_FLAT: &str = include_str!("../../configs/validation/geometri
 pub const CONTACT_AREA_SINE: &str = include_str!("../../configs/validation/contact-area-sine.toml");
 pub const GEOMETRIC_SINE_HEAVY: &str =
     include_str!("../../configs/validation/geometric-sine-heavy.toml");
+pub const GEOMETRIC_SINE_PERIOD: &str =
+    include_str!("../../configs/validation/geometric-sine-period.toml");
 pub const DEFAULT: &str = include_str!("../../configs/default.toml");
 pub const SWEEP_VELOCITY: &str = include_str!("../../configs/sweep-velocity.toml");
 pub const SWEEP_LOAD: &str = include_str!("../../configs/sweep-load.toml");
@@ -139,8 +148,10 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
     geometric(&mut r, o.quick)?;
     geometric_sine(&mut r)?;
     geometric_sine_heavy(&mut r, o.quick)?;
+    geometric_period(&mut r)?;
     contact_area(&mut r, o.quick)?;
     energy(&mut r, o.quick)?;
+    reconciled(&mut r)?;
     drift(&mut r, o.quick)?;
     dt_convergence(&mut r, o.quick)?;
     if o.quick {
@@ -157,13 +168,32 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
         r.backend.borrow().clone().unwrap_or_default(),
         if o.quick { "" } else { "; the sweeps of §6 on the CPU reference, f64" }
     );
-    let failed = r.checks.iter().filter(|c| !c.pass).count();
+    let failed: Vec<&Check> = r.checks.iter().filter(|c| !c.pass).collect();
     let _ = writeln!(
         text,
-        "**{} of {} checks hold{}.**\n\n| check | what | obtained | tolerance | |\n|---|---|---|---|---|",
-        r.checks.len() - failed,
+        "**{} of {} checks hold{}.**\n",
+        r.checks.len() - failed.len(),
         r.checks.len(),
-        if failed > 0 { "; the others FAIL" } else { "" }
+        if failed.is_empty() {
+            ""
+        } else {
+            "; the others FAIL"
+        }
+    );
+    if !failed.is_empty() {
+        text.push_str("Failing:\n\n");
+        for c in &failed {
+            let _ = writeln!(
+                text,
+                "* `{}`: {} (tolerance {})",
+                c.id, c.obtained, c.tolerance
+            );
+        }
+        text.push('\n');
+    }
+    let _ = writeln!(
+        text,
+        "| check | what | obtained | tolerance | |\n|---|---|---|---|---|"
     );
     // A | inside a cell (|Δµ|) would end it: escaped.
     let cell = |s: &str| s.replace('|', "\\|");
@@ -346,6 +376,112 @@ fn geometric_sine_heavy(r: &mut Report, quick: bool) -> Result<()> {
     Ok(())
 }
 
+/// The grid of piston travel on which [`mu_per_l0`] is read [l0].
+const PERIOD_GRID: f64 = 2.5e-3;
+
+/// The mean µ over each l0 of the piston's travel: (W(x + 1) − W(x)) / N,
+/// W the piston's work (summed every step), x its travel from its start,
+/// on a grid of [`PERIOD_GRID`] from `skip` on. Returns (x, µ̄(x)).
+fn mu_per_l0(rows: &[crate::observe::Row], load: f64, skip: f64) -> (Vec<f64>, Vec<f64>) {
+    let x0 = rows.first().map_or(0.0, |w| w.x_p);
+    // The piston's travel and work where the travel grows (it is at rest
+    // for the first sample).
+    let mut xs: Vec<(f64, f64)> = Vec::new();
+    for w in rows {
+        let x = w.x_p - x0;
+        if xs.last().is_none_or(|l| x > l.0) {
+            xs.push((x, w.w_piston));
+        }
+    }
+    let work = |x: f64| -> f64 {
+        let k = xs.partition_point(|p| p.0 < x).clamp(1, xs.len() - 1);
+        let ((xa, wa), (xb, wb)) = (xs[k - 1], xs[k]);
+        wa + (wb - wa) * (x - xa) / (xb - xa)
+    };
+    let end = xs.last().map_or(0.0, |l| l.0) - 1.0;
+    if xs.len() < 2 || end <= skip {
+        return (Vec::new(), Vec::new());
+    }
+    let n = ((end - skip) / PERIOD_GRID) as usize;
+    (0..=n)
+        .map(|i| {
+            let x = skip + i as f64 * PERIOD_GRID;
+            (x, (work(x + 1.0) - work(x)) / load)
+        })
+        .unzip()
+}
+
+/// The period of µ(x) on the sine base of period λ = 4 l0 with a slider of
+/// 6 columns (docs/VALIDATION.md §1): the lag in 0.5–5 l0 at which the mean
+/// µ over each l0 of travel best repeats, against λ.
+fn geometric_period(r: &mut Report) -> Result<()> {
+    let p = params(GEOMETRIC_SINE_PERIOD, "geometric-sine-period", &[])?;
+    let lambda = match p.base.topography {
+        TopographyParams::Sine { wavelength, .. } => wavelength,
+        _ => f64::NAN,
+    };
+    let (load, nx) = (p.normal_load, p.nx);
+    let o = r.run(p)?;
+    // The first l0 of travel starts from rest: left out.
+    let (x, m) = mu_per_l0(&o.rows, load, 1.0);
+    let lag = |l: f64| (l / PERIOD_GRID).round() as usize;
+    let mismatch = |k: usize| -> f64 {
+        if k == 0 || k >= m.len() {
+            return f64::NAN;
+        }
+        let n = m.len() - k;
+        (m[k..]
+            .iter()
+            .zip(&m)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            / n as f64)
+            .sqrt()
+    };
+    let (best_k, best) = (lag(0.5)..=lag(5.0))
+        .map(|k| (k, mismatch(k)))
+        .filter(|(_, e)| e.is_finite())
+        .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+    let period = best_k as f64 * PERIOD_GRID;
+    let at_l0 = mismatch(lag(1.0));
+    let at_2 = mismatch(lag(2.0));
+    let contrast = best / at_l0.min(at_2);
+    r.check(
+        "geometric.period",
+        &format!("period of µ(x) (its mean over each l0 of travel) on the sine base of period {lambda} l0, a {nx}-column slider, vs {lambda} l0"),
+        format!("{period:.4} l0: rms mismatch {best:.1e} (at 1 l0 {at_l0:.1e}, at 2 l0 {at_2:.1e})"),
+        "±0.01 l0, and the mismatch below 0.1 × that at 1 and 2 l0",
+        (period - lambda).abs() <= 0.01 && contrast < 0.1,
+    );
+    let k = lag(lambda);
+    let later: Vec<f64> = (0..m.len())
+        .map(|i| m.get(i + k).copied().unwrap_or(f64::NAN))
+        .collect();
+    r.plot(
+        "geometric_period",
+        Labels::new(
+            "Mean µ over the next l0 of travel, sine base of period 4 l0, 6 × 4 slider",
+            "piston travel x [l0]",
+            "(W_piston(x + l0) − W_piston(x)) / (N l0) [-]",
+        ),
+        &x,
+        &[("at x", &m), ("at x + 4 l0", &later)],
+    )?;
+    let means: Vec<String> = (1..x.last().map_or(0, |l| *l as usize))
+        .filter_map(|i| {
+            let k = lag(i as f64 - 1.0);
+            m.get(k).map(|v| format!("{v:.4}"))
+        })
+        .collect();
+    let _ = write!(
+        r.md,
+        "### The period of µ(x) on a base whose period is not l0\n\n`configs/validation/geometric-sine-period.toml`: the stiff slider of the flat base cut to {nx} × 4, pushed at 0.01 l0/t0 over the sine base of period {lambda} l0 (A = 0.05 l0) under a light load. The mean µ over each l0 of the piston's travel (its work per l0 over N), from 1 l0 on: {}. It repeats best after {period:.4} l0 (rms mismatch {best:.1e}; at 1 l0 {at_l0:.1e}, at 2 l0 {at_2:.1e}, at 3 l0 {:.1e}): the base's period, not the lattice's.\n\n![mean µ over each l0 of travel](figures/geometric_period.png)\n\n",
+        means.join(", "),
+        mismatch(lag(3.0))
+    );
+    Ok(())
+}
+
 /// The amplitude of the sine base of §1 and §2 (configs/validation/), in l0.
 const SINE_A: f64 = 0.05;
 
@@ -448,20 +584,6 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
         peak,
         1.0 / 3f64.sqrt(),
     );
-    // Period: the climbs start (u falls through 0.45) one l0 apart.
-    let starts: Vec<f64> = (1..o.rows.len())
-        .filter(|&k| climbing[k] && u[k] < 0.45 && u[k - 1] >= 0.45)
-        .map(|k| ux[k])
-        .collect();
-    let gaps: Vec<f64> = starts.windows(2).map(|w| w[1] - w[0]).collect();
-    let worst_gap = gaps.iter().map(|g| (g - 1.0).abs()).fold(0.0, f64::max);
-    r.check(
-        "geometric.period",
-        "period of µ(x) on the aligned flat base vs l0",
-        format!("{} climbs, spacing 1 ± {worst_gap:.1e} l0", starts.len()),
-        "1e-2 l0",
-        !gaps.is_empty() && worst_gap < 1e-2,
-    );
     let derived: Vec<f64> = (0..o.rows.len())
         .map(|k| {
             if climbing[k] {
@@ -471,9 +593,8 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
             }
         })
         .collect();
-    let sim: Vec<f64> = o.rows.iter().map(|w| w.mu_load).collect();
     // The drop into each gap is an impact (µ up to ~10); clip the plot.
-    let clipped: Vec<f64> = sim.iter().map(|m| m.clamp(-1.0, 1.0)).collect();
+    let clipped: Vec<f64> = o.rows.iter().map(|w| w.mu_load.clamp(-1.0, 1.0)).collect();
     r.plot(
         "geometric_flat",
         Labels::new(
@@ -487,37 +608,73 @@ fn geometric(r: &mut Report, quick: bool) -> Result<()> {
             ("derived u/√(1 − u²) while climbing", &derived),
         ],
     )?;
-    // Jitter: an incommensurate base, the static µ (peak over the run).
-    let jitters: &[f64] = if quick {
-        &[0.2]
+    // Jitter: an incommensurate base. The quasi-static peak of each run
+    // against the tilting rigid slider's on the same base, to half the
+    // spread of that derived static µ over base seeds.
+    let runs: Vec<(f64, u64)> = if quick {
+        vec![(0.2, 1)]
     } else {
-        &[0.05, 0.1, 0.2, 0.3, 0.45]
+        [0.05, 0.1, 0.2, 0.3, 0.45]
+            .iter()
+            .map(|&j| (j, 1))
+            .chain((2..=4).map(|s| (0.2, s)))
+            .collect()
     };
     let mut rows = String::new();
-    let mut lowered = true;
-    for &j in jitters {
+    let mut worst: f64 = 0.0;
+    let mut all_ok = true;
+    let mut spreads: Vec<(f64, f64)> = Vec::new();
+    for &(j, seed) in &runs {
         let p = params(
             GEOMETRIC_FLAT,
             "geometric-flat",
-            &[format!("base.jitter={j}")],
+            &[format!("base.jitter={j}"), format!("base.seed={seed}")],
         )?;
+        let sys = System::new(p.clone())?;
+        let load = p.normal_load;
         let o = r.run(p)?;
-        let peak_j = static_mu(&o.rows);
-        let mean = o.results.mu_load.mean.unwrap_or(f64::NAN);
-        let _ = writeln!(rows, "| {j} | {peak_j:.4} | {mean:.4} |");
-        lowered &= peak_j < peak;
+        let sim = quasi_static_peak(&o.rows);
+        let derived = tilted_static_mu(&sys, load, STATIC_TRAVEL);
+        let spread = match spreads.iter().find(|s| s.0 == j) {
+            Some(s) => s.1,
+            None => {
+                let s = jitter_spread(j, load)?;
+                spreads.push((j, s));
+                s
+            }
+        };
+        // Where the bases barely differ (small jitter) the static peak's
+        // own 2 % (geometric.peak: the piston's ramp, the slider's
+        // elasticity) is the floor.
+        let tol = (0.5 * spread).max(0.02 * derived);
+        let dev = sim - derived;
+        let ok = dev.abs() < tol;
+        all_ok &= ok;
+        worst = worst.max(dev.abs() / tol);
+        let mean = o.results.mu.mean.unwrap_or(f64::NAN);
+        let _ = writeln!(
+            rows,
+            "| {j} | {seed} | {sim:.4} | {derived:.4} | {dev:+.4} | {spread:.4} | {} | {mean:.4} |",
+            if ok { "ok" } else { "**FAIL**" }
+        );
     }
     r.check(
         "geometric.jitter",
-        "jitter (an incommensurate base) lowers the static µ",
-        format!("aligned {peak:.4}; jitter {jitters:?}: see table"),
-        "every jittered µ_s < aligned",
-        lowered,
+        "jittered flat base: quasi-static static µ vs the tilting rigid slider's on the same base",
+        format!(
+            "{} run(s): max |Δ| = {worst:.2} × tolerance (table)",
+            runs.len()
+        ),
+        &format!(
+            "½ the spread of the derived µ_s over base seeds {JITTER_SEEDS:?}, at least 2 % of it"
+        ),
+        all_ok,
     );
     let _ = write!(
         r.md,
-        "## 1. Geometric friction of a flat base\n\n`configs/validation/geometric-flat.toml`: a 16 × 4 slider, k1 = 10⁴, pushed at v = 0.005 by a piston as stiff as the lattice, its bottom row starting in the gaps (`slider.offset = 0.5`), load g = −1.\n\n![µ against position](figures/geometric_flat.png)\n\nStatic µ (the peak of −F_x/N before the slider has moved 0.3 l0) and the mean µ over the collection phase, against the base's jitter (same config, `base.jitter` set):\n\n| jitter | static µ | mean µ |\n|---|---|---|\n| 0 | {peak:.4} | {:.4} |\n{rows}\n",
-        o.results.mu_load.mean.unwrap_or(f64::NAN)
+        "## 1. Geometric friction of a flat base\n\n`configs/validation/geometric-flat.toml`: a 16 × 4 slider, k1 = 10⁴, pushed at v = 0.005 by a piston as stiff as the lattice, its bottom row starting in the gaps (`slider.offset = 0.5`), load g = −1.\n\n![µ against position](figures/geometric_flat.png)\n\nThe jittered base (same config, `base.jitter` and `base.seed` set): the static µ of each run (the peak of −F_x^base/N before the slider has moved 0.3 l0, over the samples where the piston's force balances the base's to 1 % of N, which leaves out the start), the tilting rigid slider's on the same base (`validate::tilted_static_mu`, docs/VALIDATION.md §1), their difference, the standard deviation of the derived µ_s over base seeds {JITTER_SEEDS:?} at that jitter (the tolerance is half of it, at least 2 % of the derived µ_s), and the mean µ of the sliding:\n\n| jitter | seed | static µ | derived | Δ | spread over seeds | | mean µ |\n|---|---|---|---|---|---|---|---|\n| 0 | – | {peak:.4} | {:.4} | | | | {:.4} |\n{rows}\n",
+        1.0 / 3f64.sqrt(),
+        o.results.mu.mean.unwrap_or(f64::NAN)
     );
     Ok(())
 }
@@ -638,6 +795,176 @@ pub fn rigid_contacts(sys: &System, load: f64) -> (f64, f64) {
         touching += f64::from(n > 0);
     }
     (junctions, touching / sys.params.nx as f64)
+}
+
+/// How far the slider may move from its start for a peak of −F_x/N to
+/// count as its static µ [l0].
+const STATIC_TRAVEL: f64 = 0.3;
+
+/// The base seeds over which the spread of the derived static µ of a
+/// jittered base is taken (the tolerance of `geometric.jitter`).
+const JITTER_SEEDS: [u64; 8] = [1, 2, 3, 4, 5, 6, 7, 8];
+
+/// The static µ of a run measured quasi-statically: the peak of
+/// −F_x^base/N before the slider has moved [`STATIC_TRAVEL`], over the
+/// samples where the piston's force balances the base's to 1 % of N (for
+/// the sample and both its neighbours). That leaves out the start, where a
+/// slider placed on a jittered base falls onto its supports and the base's
+/// force is not yet the piston's.
+fn quasi_static_peak(rows: &[crate::observe::Row]) -> f64 {
+    let x0 = rows.first().map_or(0.0, |w| w.x_cm);
+    let balanced = |w: &crate::observe::Row| (w.mu_piston - w.mu_load).abs() < 0.01;
+    (1..rows.len().saturating_sub(1))
+        .take_while(|&k| rows[k].x_cm - x0 < STATIC_TRAVEL)
+        .filter(|&k| rows[k - 1..=k + 1].iter().all(balanced))
+        .map(|k| rows[k].mu_load)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The quasi-static equilibrium of a rigid slider that may tilt
+/// (docs/VALIDATION.md §1, the jittered base): its centre of mass moved by
+/// `shift` l0 from its start, tilted by φ, its bottom row's spheres pushed
+/// by the base's along their lines of centres, the piston's springs on its
+/// trailing column. Vertical equilibrium under `load` fixes the height at
+/// each φ, the moment about the centre of mass fixes φ, the piston takes
+/// the horizontal force. Returns (µ = −F_x^base / N, φ), or None where no
+/// tilt in ±0.2 rad balances it.
+pub fn tilted_mu(sys: &System, shift: f64, load: f64) -> Option<(f64, f64)> {
+    let p = &sys.params;
+    let (nx, ny) = (p.nx as usize, p.ny as usize);
+    let (hx, hy) = (0.5 * (nx as f64 - 1.0), 0.5 * (ny as f64 - 1.0));
+    let xc = hx + p.offset.unwrap_or(0.0) + shift;
+    let top = sys.base.max_height();
+    // The base's force and moment about the centre of mass (xc, yc).
+    let base = |yc: f64, phi: f64| -> (f64, f64, f64) {
+        let (c, s) = (phi.cos(), phi.sin());
+        let (mut fx, mut fy, mut m) = (0.0, 0.0, 0.0);
+        for col in 0..nx {
+            let a = col as f64 - hx;
+            let (px, py) = (xc + a * c + hy * s, yc + a * s - hy * c);
+            for (bx, bz) in sys.base.near(px) {
+                let (dx, dy) = (px - bx, py - bz);
+                let d = (dx * dx + dy * dy).sqrt();
+                if d < 1.0 {
+                    let f = p.k_sb * (1.0 - d) / d;
+                    fx += f * dx;
+                    fy += f * dy;
+                    m += (px - xc) * f * dy - (py - yc) * f * dx;
+                }
+            }
+        }
+        (fx, fy, m)
+    };
+    // The height at which the base carries the load at tilt φ, the lowest
+    // bottom sphere between 0.3 l0 (pressed far into the base, the upward
+    // force far above any load here) and 1 l0 (out of reach) above the
+    // highest base sphere.
+    let height = |phi: f64| -> Option<f64> {
+        let drop = hy * phi.cos() + hx * phi.sin().abs();
+        let (mut lo, mut hi) = (top + 0.3 + drop, top + 1.0 + drop);
+        if base(lo, phi).1 < load {
+            return None;
+        }
+        for _ in 0..45 {
+            let mid = 0.5 * (lo + hi);
+            if base(mid, phi).1 > load {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
+    };
+    // The piston's moment about the centre of mass when its springs push
+    // the trailing column with the force f in all (a wall at w: each
+    // sphere within x_p0 of it pushed by k_p (w − x)).
+    let piston = |yc: f64, phi: f64, f: f64| -> f64 {
+        if f <= 0.0 {
+            return 0.0;
+        }
+        let (c, s) = (phi.cos(), phi.sin());
+        let mut col: Vec<(f64, f64)> = (0..ny)
+            .map(|row| {
+                let b = row as f64 - hy;
+                (xc - hx * c - b * s, yc - hx * s + b * c)
+            })
+            .collect();
+        col.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // The wall's position: the force is piecewise linear in it.
+        let mut sum = 0.0;
+        let mut w = f64::NAN;
+        for k in 0..ny {
+            sum += col[k].0;
+            w = (f / p.k_p + sum) / (k + 1) as f64;
+            if k + 1 == ny || w <= col[k + 1].0 {
+                break;
+            }
+        }
+        col.iter()
+            .map(|&(x, y)| -(y - yc) * p.k_p * (w - x).max(0.0))
+            .sum()
+    };
+    let moment = |phi: f64| -> Option<(f64, f64)> {
+        let yc = height(phi)?;
+        let (fx, _, m) = base(yc, phi);
+        Some((m + piston(yc, phi, -fx), -fx / load))
+    };
+    let (mut a, mut b) = (-0.2, 0.2);
+    let ma = moment(a)?.0;
+    if ma * moment(b)?.0 > 0.0 {
+        return None;
+    }
+    for _ in 0..40 {
+        let mid = 0.5 * (a + b);
+        if (moment(mid)?.0 > 0.0) == (ma > 0.0) {
+            a = mid;
+        } else {
+            b = mid;
+        }
+    }
+    let phi = 0.5 * (a + b);
+    Some((moment(phi)?.1, phi))
+}
+
+/// The static µ of the tilting rigid slider ([`tilted_mu`]): the peak of
+/// µ over shifts 0 to `travel` (a grid of 2 × 10⁻³ l0, refined to 2 × 10⁻⁴
+/// around its best point).
+pub fn tilted_static_mu(sys: &System, load: f64, travel: f64) -> f64 {
+    let mu = |s: f64| tilted_mu(sys, s, load).map_or(f64::NEG_INFINITY, |m| m.0);
+    let n = (travel / 2e-3).round() as usize;
+    let (mut best, mut at) = (f64::NEG_INFINITY, 0.0);
+    for k in 0..=n {
+        let s = k as f64 * 2e-3;
+        let m = mu(s);
+        if m > best {
+            (best, at) = (m, s);
+        }
+    }
+    for k in -10i32..=10 {
+        let s = at + k as f64 * 2e-4;
+        if (0.0..=travel).contains(&s) {
+            best = best.max(mu(s));
+        }
+    }
+    best
+}
+
+/// The standard deviation over [`JITTER_SEEDS`] of the tilting rigid
+/// slider's static µ on the flat base of `configs/validation/
+/// geometric-flat.toml` at jitter `j`.
+fn jitter_spread(j: f64, load: f64) -> Result<f64> {
+    let mut v = Vec::new();
+    for seed in JITTER_SEEDS {
+        let p = params(
+            GEOMETRIC_FLAT,
+            "geometric-flat",
+            &[format!("base.jitter={j}"), format!("base.seed={seed}")],
+        )?;
+        v.push(tilted_static_mu(&System::new(p)?, load, STATIC_TRAVEL));
+    }
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    Ok((v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
 }
 
 /// §2: A_r(N) on a sine base against the rigid slider.
@@ -818,6 +1145,78 @@ fn energy(r: &mut Report, quick: bool) -> Result<()> {
     Ok(())
 }
 
+/// The difference of two means and its combined error √(se₁² + se₂²), or
+/// why there is none.
+fn combined(
+    a: &crate::observe::MeanStd,
+    b: &crate::observe::MeanStd,
+    names: [&str; 2],
+) -> std::result::Result<(f64, f64), String> {
+    let part = |m: &crate::observe::MeanStd, name: &str| match (m.mean, m.sem) {
+        (Some(x), Some(e)) => Ok((x, e)),
+        (None, _) => Err(format!("{name} has no mean")),
+        (Some(_), None) => Err(format!(
+            "{name} has no standard error ({})",
+            m.note.as_deref().unwrap_or("no blocking plateau")
+        )),
+    };
+    let ((xa, ea), (xb, eb)) = (part(a, names[0])?, part(b, names[1])?);
+    Ok((xa - xb, (ea * ea + eb * eb).sqrt()))
+}
+
+/// §3: the headline µ (the piston's force over N) against the base's force
+/// over N and the dissipation rate over N v, on a run of the shipped
+/// default config: in steady sliding at constant piston velocity all three
+/// are one number (docs/VALIDATION.md §3).
+fn reconciled(r: &mut Report) -> Result<()> {
+    let p = params(DEFAULT, "default", &[])?;
+    let distance = p.travel;
+    let o = r.run(p)?;
+    let res = &o.results;
+    let mut cells = vec![format!("µ = {}", pm(&res.mu, 4))];
+    let mut ok = true;
+    let mut rows = String::new();
+    for (other, name) in [
+        (&res.mu_load, "µ_load"),
+        (&res.mu_dissipation, "µ_dissipation"),
+    ] {
+        match combined(&res.mu, other, ["µ", name]) {
+            Ok((d, e)) => {
+                ok &= d.abs() <= e;
+                cells.push(format!(
+                    "{name} = {}: Δ = {d:+.4} ({:.2} combined se)",
+                    pm(other, 4),
+                    d.abs() / e
+                ));
+                let _ = writeln!(
+                    rows,
+                    "| {name} | {} | {d:+.4} | {e:.4} | {:.2} |",
+                    pm(other, 4),
+                    d.abs() / e
+                );
+            }
+            Err(why) => {
+                ok = false;
+                cells.push(format!("{name}: {why}"));
+                let _ = writeln!(rows, "| {name} | {} | – | – | {why} |", pm(other, 4));
+            }
+        }
+    }
+    r.check(
+        "friction.reconciled",
+        "default config: the headline µ (F_piston/N) vs −F_x^base/N and vs the dissipation rate over N v",
+        cells.join("; "),
+        "each |Δ| ≤ √(se₁² + se₂²) (blocking errors)",
+        ok,
+    );
+    let _ = write!(
+        r.md,
+        "### The headline µ and its cross-checks\n\n`configs/default.toml` as shipped ({distance:.0} l0 of piston travel, the thesis's stepper): the headline µ = ⟨F_piston⟩/N = {} against the two other routes to the same number in steady sliding at constant piston velocity (`friction.reconciled`), each within the combined blocking error √(se₁² + se₂²):\n\n| measure | value ± se | Δ from µ | combined se | Δ / combined se |\n|---|---|---|---|---|\n{rows}\n",
+        pm(&res.mu, 4)
+    );
+    Ok(())
+}
+
 /// §3: the thesis's stepper drifts on an undamped slider; Verlet does not.
 fn drift(r: &mut Report, quick: bool) -> Result<()> {
     let steps = if quick { 20_000 } else { 60_000 };
@@ -897,66 +1296,233 @@ fn drift(r: &mut Report, quick: bool) -> Result<()> {
     Ok(())
 }
 
-/// §5: µ_d and ε against dt, halving dt_safety.
+/// Sampling of the dt runs: every `DT_SAMPLE_STEPS` steps at dt_safety 0.1,
+/// as many more as dt is smaller, so that runs at dt and dt/2 are sampled
+/// at the same times (0.6 t0 at the default dt).
+const DT_SAMPLE_STEPS: f64 = 400.0;
+
+/// The headline µ's tolerance against dt: a halving of dt may change it by
+/// less than this (relative), and the error of the change must be below a
+/// third of it, so that the check could see such a change.
+const DT_TOL: f64 = 0.03;
+
+/// A run of the dt study: the collected (t, µ_piston) samples, the headline
+/// µ with its blocking error, dt and ε.
+struct DtRun {
+    safety: f64,
+    dt: f64,
+    samples: Vec<(f64, f64)>,
+    mu: crate::observe::MeanStd,
+    epsilon: f64,
+}
+
+fn dt_run(r: &Report, scheme: &str, safety: f64, extra: &[String]) -> Result<DtRun> {
+    let mut s = sets(&[
+        &format!("integrator.scheme=\"{scheme}\""),
+        &format!("integrator.dt_safety={safety}"),
+        &format!(
+            "run.sample_every={}",
+            (DT_SAMPLE_STEPS * 0.1 / safety).round()
+        ),
+    ]);
+    s.extend_from_slice(extra);
+    let p = params(DEFAULT, "default", &s)?;
+    let dt = p.dt;
+    let o = r.run(p)?;
+    Ok(DtRun {
+        safety,
+        dt,
+        samples: o
+            .rows
+            .iter()
+            .filter(|w| w.collecting)
+            .map(|w| (w.t, w.mu_piston))
+            .collect(),
+        mu: o.results.mu.clone(),
+        epsilon: o.results.epsilon.unwrap_or(f64::NAN),
+    })
+}
+
+/// The change of the headline µ from run `b` (dt/2) to run `a` (dt): the
+/// mean of the paired difference µ_a(t) − µ_b(t) over the samples both took
+/// at the same time, with its blocking error (the runs start from the same
+/// state on the same base, so their noise is correlated: the difference's
+/// own series carries that, as the two errors would not).
+fn dt_change(a: &DtRun, b: &DtRun) -> crate::observe::MeanStd {
+    let tol = 0.25 * a.dt.min(b.dt);
+    let mut d = Vec::new();
+    let mut j = 0;
+    for &(t, m) in &a.samples {
+        while j < b.samples.len() && b.samples[j].0 < t - tol {
+            j += 1;
+        }
+        if let Some(&(tb, mb)) = b.samples.get(j) {
+            if (tb - t).abs() <= tol {
+                d.push(m - mb);
+            }
+        }
+    }
+    let mut m = crate::observe::MeanStd::of(&d);
+    if m.sem.is_none() && d.len() >= 2 * DT_BATCHES {
+        // No blocking plateau: the thesis's stepper's runs dephase slowly
+        // on the aligned base, so the difference is not stationary noise.
+        // The error of its mean from the scatter of the means of
+        // DT_BATCHES consecutive stretches (a drift between them shows in
+        // it).
+        let k = d.len() / DT_BATCHES;
+        let means: Vec<f64> = (0..DT_BATCHES)
+            .map(|b| {
+                let part = &d[b * k..if b + 1 == DT_BATCHES {
+                    d.len()
+                } else {
+                    (b + 1) * k
+                }];
+                part.iter().sum::<f64>() / part.len() as f64
+            })
+            .collect();
+        m.sem = crate::observe::MeanStd::of_independent(&means).sem;
+        m.note = Some(format!(
+            "no blocking plateau: error from {DT_BATCHES} batch means"
+        ));
+    }
+    m
+}
+
+/// Batches of the paired dt difference when its blocking has no plateau.
+const DT_BATCHES: usize = 8;
+
+fn pm(m: &crate::observe::MeanStd, digits: usize) -> String {
+    match (m.mean, m.sem) {
+        (Some(x), Some(e)) => format!("{x:.digits$} ± {e:.digits$}"),
+        (Some(x), None) => format!("{x:.digits$} ± –"),
+        _ => "–".to_string(),
+    }
+}
+
+/// §5: the headline µ against dt. The default slider on an aligned base
+/// (its motion is not chaotic, so that runs at dt and dt/2 stay on one
+/// trajectory and their difference is resolved far below 3 %), dt_safety
+/// halved; the check: 0.1 against 0.05. The full report adds the shipped
+/// (jittered) default, whose difference is not resolved.
+/// What a dt check says when its paired difference found no blocking
+/// plateau.
+const BATCH_NOTE: &str = " (no blocking plateau: error from 8 batch means)";
+
 fn dt_convergence(r: &mut Report, quick: bool) -> Result<()> {
     let (distance, safeties): (&str, &[f64]) = if quick {
-        ("run.distance=12", &[0.2, 0.1, 0.05])
+        ("run.distance=12", &[0.1, 0.05])
     } else {
         ("run.distance=40", &[0.4, 0.2, 0.1, 0.05, 0.025])
     };
+    let aligned = sets(&[distance, "base.jitter=0"]);
     let mut table = String::new();
     for (name, id) in [
         ("velocity-verlet", "convergence.dt.verlet"),
         ("euler-trapezoid", "convergence.dt.thesis"),
     ] {
-        let mut prev: Option<(f64, f64)> = None;
-        let mut converged_at = None;
-        let mut pts = Vec::new();
-        for &s in safeties {
-            let p = params(
-                DEFAULT,
-                "default",
-                &sets(&[
-                    distance,
-                    &format!("integrator.scheme=\"{name}\""),
-                    &format!("integrator.dt_safety={s}"),
-                ]),
-            )?;
-            let dt = p.dt;
-            let o = r.run(p)?;
-            let m = o.results.mu_d.mean.unwrap_or(f64::NAN);
-            let se = o.results.mu_d.sem.unwrap_or(f64::NAN);
-            let eps = o.results.epsilon.unwrap_or(f64::NAN);
-            let change = prev.map(|(pm, _)| (m - pm).abs() / pm.abs());
-            if let (Some(c), Some((_, pse))) = (change, prev) {
-                let limit = (0.01 * m.abs()).max(2.0 * (se * se + pse * pse).sqrt());
-                if converged_at.is_none() && (c * m.abs()) <= limit {
-                    converged_at = Some(s);
-                }
+        let runs = safeties
+            .iter()
+            .map(|&s| dt_run(r, name, s, &aligned))
+            .collect::<Result<Vec<_>>>()?;
+        let mut check = None;
+        for (k, a) in runs.iter().enumerate() {
+            let change = runs.get(k + 1).map(|b| {
+                let d = dt_change(a, b);
+                let rel = |x: Option<f64>| x.zip(b.mu.mean).map(|(x, m)| x / m);
+                (rel(d.mean), rel(d.sem), d.note.is_some())
+            });
+            let cell = match change {
+                Some((Some(rel), se, batches)) => format!(
+                    "{:+.3} % ± {}{}",
+                    100.0 * rel,
+                    se.map_or("– (no error)".to_string(), |e| format!(
+                        "{:.3} %",
+                        100.0 * e
+                    )),
+                    if batches { " (batch means)" } else { "" }
+                ),
+                _ => "–".to_string(),
+            };
+            if a.safety == 0.1 {
+                check = change.map(|c| (c.0, c.1, c.2));
             }
             let _ = writeln!(
                 table,
-                "| {name} | {s} | {dt:.3e} | {m:.4} ± {se:.4} | {} | {eps:.4} |",
-                change.map_or("–".to_string(), |c| format!("{:.2} %", 100.0 * c))
+                "| {name} | aligned | {} | {:.3e} | {} | {cell} | {:.3} |",
+                a.safety,
+                a.dt,
+                pm(&a.mu, 5),
+                a.epsilon
             );
-            pts.push((s, m));
-            prev = Some((m, se));
         }
-        let default_ok = converged_at.is_some_and(|s| s >= 0.1);
+        let (rel, se, batches) = check.unwrap_or((None, None, false));
+        let obtained = match (rel, se) {
+            (Some(c), Some(e)) => format!(
+                "µ(0.1) − µ(0.05) = {:+.3} % ± {:.3} % of µ{}",
+                100.0 * c,
+                100.0 * e,
+                if batches { BATCH_NOTE } else { "" }
+            ),
+            (Some(c), None) => format!(
+                "{:+.3} % of µ, but the difference has no error (no blocking plateau, too few samples for batches)",
+                100.0 * c
+            ),
+            _ => "no µ at dt_safety 0.1 or 0.05".to_string(),
+        };
         r.check(
             id,
-            &format!("µ_d against dt ({name}): halving dt changes µ_d by < 1 % or < 2 combined se"),
-            format!(
-                "converged at dt_safety {}",
-                converged_at.map_or("– (not in range)".to_string(), |s| s.to_string())
+            &format!("headline µ at the default dt_safety 0.1 vs 0.05 ({name}; default slider, aligned base)"),
+            obtained,
+            &format!(
+                "{:.0} %, its error (blocking se of the paired difference) below {:.0} %",
+                100.0 * DT_TOL,
+                100.0 * DT_TOL / 3.0
             ),
-            "at or above the default dt_safety 0.1",
-            default_ok,
+            matches!((rel, se), (Some(c), Some(e)) if c.abs() < DT_TOL && e < DT_TOL / 3.0),
         );
+    }
+    if !quick {
+        // The shipped default (jittered base), for comparison: chaotic, so
+        // its difference carries the sampling error of each run.
+        let jittered = sets(&[distance]);
+        for name in ["velocity-verlet", "euler-trapezoid"] {
+            let a = dt_run(r, name, 0.1, &jittered)?;
+            let b = dt_run(r, name, 0.05, &jittered)?;
+            let d = dt_change(&a, &b);
+            let m = b.mu.mean.unwrap_or(f64::NAN);
+            for (x, cell) in [
+                (
+                    &a,
+                    format!(
+                        "{:+.1} % ± {}",
+                        100.0 * d.mean.unwrap_or(f64::NAN) / m,
+                        d.sem
+                            .map_or("–".to_string(), |e| format!("{:.1} %", 100.0 * e / m))
+                    ),
+                ),
+                (&b, "–".to_string()),
+            ] {
+                let _ = writeln!(
+                    table,
+                    "| {name} | jitter 0.2 | {} | {:.3e} | {} | {cell} | {:.3} |",
+                    x.safety,
+                    x.dt,
+                    pm(&x.mu, 5),
+                    x.epsilon
+                );
+            }
+        }
     }
     let _ = write!(
         r.md,
-        "## 5. Convergence in dt\n\n`configs/default.toml` ({distance}), dt_safety halved (dt = dt_safety × the stability limit). The change is against the row above; a change is converged when it is below 1 % or below twice the combined standard error of the two µ_d (the runs are chaotic, so µ_d at two dt differs by its sampling error whatever the dt).\n\n| scheme | dt_safety | dt [t0] | µ_d ± se | change | ε [l0] |\n|---|---|---|---|---|---|\n{table}\n"
+        "## 5. Convergence in dt\n\n`configs/default.toml` ({distance}) on an aligned base (`base.jitter = 0`), dt_safety halved (dt = dt_safety × the stability limit), sampled at the same times at every dt. The change is the headline µ (the piston force over N) at this dt against the next row's (dt/2), relative to the latter, with the blocking standard error of the paired difference µ(t; dt) − µ(t; dt/2): both runs start from the same state on the same base, their noise is correlated, and the difference's own series carries that (where its blocking finds no plateau, the thesis's stepper's runs dephasing slowly, the error is that of the means of 8 consecutive stretches, marked \"batch means\"). On the aligned base the motion is not chaotic, the two runs stay on one trajectory and the change is resolved to a few 10⁻⁴; the check (`convergence.dt.*`) asks that from 0.1 to 0.05 it be below {:.0} % with an error below {:.0} %. {}\n\n| scheme | base | dt_safety | dt [t0] | µ ± se | change to dt/2 ± se | ε [l0] |\n|---|---|---|---|---|---|---|\n{table}\n",
+        100.0 * DT_TOL,
+        100.0 * DT_TOL / 3.0,
+        if quick {
+            "The quick set runs 12 l0 at 0.1 and 0.05 only, to the same tolerance: the paired error is far below it already."
+        } else {
+            "The rows \"jitter 0.2\" are the shipped default: its sliding is chaotic, the runs at dt and dt/2 part within a few l0, and their difference carries each run's sampling error (~10 % of µ over 40 l0); a 3 % change would need ~100 times the sliding to be seen there. They are shown, not checked."
+        }
     );
     Ok(())
 }
@@ -970,7 +1536,7 @@ fn sweep(
     name: &str,
     sets: &[String],
     plot: &str,
-) -> Result<serde_json::Value> {
+) -> Result<(serde_json::Value, Vec<serde_json::Value>)> {
     use super::sweep::SweepPlan;
     use super::sweep_exec::{run_sweep, Executor, SweepOptions};
     let dir =
@@ -996,8 +1562,25 @@ fn sweep(
             let to = r.figure(&format!("{name}.{ext}"));
             std::fs::copy(&from, &to).map_err(|e| Error::write(&to, e))?;
         }
-        serde_json::from_str::<serde_json::Value>(&text)
-            .map_err(|e| Error::Validation(format!("{}: {e}", path.display())))
+        let json = |path: &std::path::Path, text: &str| {
+            serde_json::from_str::<serde_json::Value>(text)
+                .map_err(|e| Error::Validation(format!("{}: {e}", path.display())))
+        };
+        // Each run's summary.json, in the plan's order.
+        let mut runs = Vec::new();
+        let runs_dir = dir.join(crate::output::folder::RUNS_DIR);
+        let mut ids: Vec<_> = std::fs::read_dir(&runs_dir)
+            .map_err(|e| Error::write(&runs_dir, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        ids.sort();
+        for run in ids {
+            let path = run.join("summary.json");
+            if let Ok(t) = std::fs::read_to_string(&path) {
+                runs.push(json(&path, &t)?);
+            }
+        }
+        Ok((json(&path, &text)?, runs))
     });
     let _ = std::fs::remove_dir_all(&dir);
     result
@@ -1011,16 +1594,42 @@ fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// The headline µ of a sweep.json point and its standard error over the
+/// point's replicas. sweep.json's `mu_piston` is the replica mean of each
+/// run's `results.mu_piston`, which is `results.mu` (the force gauge); read
+/// here alone, so that a sweep.json with its own `mu` needs one change.
+pub fn point_mu(p: &serde_json::Value) -> (f64, f64) {
+    (
+        num(p, &["mu_piston", "mean"]),
+        num(p, &["mu_piston", "sem"]),
+    )
+}
+
+/// The points of a sweep.json with their swept value.
+fn points(j: &serde_json::Value) -> Vec<(f64, &serde_json::Value)> {
+    j["points"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|p| (p["values"][0].as_f64().unwrap_or(f64::NAN), p))
+        .collect()
+}
+
 /// The table rows of a sweep.json's points: the swept value's cell and the
-/// last one from `cells(value, ε)`, µ_d ± se and ε between them.
-fn point_rows(j: &serde_json::Value, cells: impl Fn(f64, f64) -> (String, String)) -> String {
+/// last one from `cells(value, ε)`, the headline µ ± se, µ_d ± se and ε
+/// between them.
+fn point_rows(
+    j: &serde_json::Value,
+    cells: impl Fn(f64, f64, &serde_json::Value) -> (String, String),
+) -> String {
     let mut table = String::new();
-    for p in j["points"].as_array().into_iter().flatten() {
+    for (x, p) in points(j) {
         let eps = num(p, &["epsilon", "mean"]);
-        let (first, last) = cells(p["values"][0].as_f64().unwrap_or(f64::NAN), eps);
+        let (first, last) = cells(x, eps, p);
+        let (mu, se) = point_mu(p);
         let _ = writeln!(
             table,
-            "| {first} | {:.4} ± {:.4} | {eps:.3} | {last} |",
+            "| {first} | {mu:.4} ± {se:.4} | {:.4} ± {:.4} | {eps:.3} | {last} |",
             num(p, &["mu_d", "mean"]),
             num(p, &["mu_d", "sem"]),
         );
@@ -1028,73 +1637,409 @@ fn point_rows(j: &serde_json::Value, cells: impl Fn(f64, f64) -> (String, String
     table
 }
 
-/// §6: the thesis's studies from the shipped sweeps: µ(v) of geometric
-/// friction over three decades with ε/v, µ against load, µ_d against l0.
+/// The headline µ of a run's summary.json (`results.mu`, the force
+/// gauge), NaN without one.
+pub fn run_mu(run: &serde_json::Value) -> f64 {
+    run["results"]["mu"]["mean"].as_f64().unwrap_or(f64::NAN)
+}
+
+/// Per base seed of a sweep's runs (summary.json), the least-squares line
+/// y = a + b x through the runs `keep` selects: (seed, b, a). The seeds
+/// are the independent replicas; on one seed's base the runs at different
+/// swept values share the base's own µ, which the line's slope and
+/// intercept do not carry (docs/VALIDATION.md §5).
+fn per_seed_lines(
+    runs: &[serde_json::Value],
+    x: impl Fn(&serde_json::Value) -> f64,
+    y: impl Fn(&serde_json::Value) -> f64,
+    keep: impl Fn(&serde_json::Value) -> bool,
+) -> std::result::Result<Vec<(u64, f64, f64)>, String> {
+    let mut seeds: Vec<u64> = runs
+        .iter()
+        .filter_map(|r| r["params"]["base"]["seed"].as_u64())
+        .collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let mut out = Vec::new();
+    for seed in seeds {
+        let pts: Vec<(f64, f64)> = runs
+            .iter()
+            .filter(|r| r["params"]["base"]["seed"].as_u64() == Some(seed) && keep(r))
+            .map(|r| (x(r), y(r)))
+            .collect();
+        if let Some(p) = pts.iter().find(|p| !(p.0.is_finite() && p.1.is_finite())) {
+            return Err(format!("seed {seed}: a run without a value ({p:?})"));
+        }
+        let n = pts.len() as f64;
+        let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+        let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
+        let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        if pts.len() < 2 || sxx <= 0.0 {
+            return Err(format!(
+                "seed {seed}: {} runs, too few for a line",
+                pts.len()
+            ));
+        }
+        let b = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
+        out.push((seed, b, my - b * mx));
+    }
+    if out.len() < 2 {
+        return Err(format!(
+            "{} seed(s): a spread over seeds needs two or more",
+            out.len()
+        ));
+    }
+    Ok(out)
+}
+
+/// Mean ± standard error over seeds of one number per seed.
+fn over_seeds(v: impl Iterator<Item = f64>) -> crate::observe::MeanStd {
+    crate::observe::MeanStd::of_independent(&v.collect::<Vec<_>>())
+}
+
+/// Base seeds of the full report's µ(v) sweep and load sweep: the study
+/// checks take their errors from the spread over seeds.
+const MU_V_SEEDS: u32 = 6;
+const LOAD_SEEDS: u32 = 8;
+
+/// `studies.mu_v`'s figure (docs/VALIDATION.md §5): over the velocities of
+/// a µ(v) sweep in the stick–slip regime (its sweep.json points with
+/// ε/v > 5 `t_p`, t_p the period of the slider on the piston spring),
+/// where µ is expected not to depend on v, the slope dµ/d ln v of each
+/// seed's runs, and its mean ± se over seeds. Returns it and the
+/// velocities.
+pub fn stick_slip_slope(
+    j: &serde_json::Value,
+    runs: &[serde_json::Value],
+    t_p: f64,
+) -> std::result::Result<(crate::observe::MeanStd, Vec<f64>), String> {
+    let v: Vec<f64> = points(j)
+        .into_iter()
+        .filter(|(v, p)| num(p, &["epsilon", "mean"]) / v > 5.0 * t_p)
+        .map(|p| p.0)
+        .collect();
+    if v.len() < 2 {
+        return Err(format!(
+            "{} velocities in the stick–slip regime, too few for a slope",
+            v.len()
+        ));
+    }
+    let lines = per_seed_lines(
+        runs,
+        |r| num(r, &["params", "v"]).ln(),
+        run_mu,
+        |r| {
+            let x = num(r, &["params", "v"]);
+            v.iter().any(|v| (x / v - 1.0).abs() < 1e-9)
+        },
+    )?;
+    Ok((over_seeds(lines.iter().map(|l| l.1)), v))
+}
+
+/// `studies.load`'s figures: per seed of a load sweep's runs the line
+/// F = µ N + F0 through the headline µ × N of its loads; the mean ± se over
+/// seeds of F0, of µ and of F(n)/n at the load `n`.
+pub fn amontons(
+    runs: &[serde_json::Value],
+    n: f64,
+) -> std::result::Result<[crate::observe::MeanStd; 3], String> {
+    let load = |r: &serde_json::Value| num(r, &["params", "normal_load"]);
+    let lines = per_seed_lines(runs, load, |r| run_mu(r) * load(r), |_| true)?;
+    Ok([
+        over_seeds(lines.iter().map(|l| l.2)),
+        over_seeds(lines.iter().map(|l| l.1)),
+        over_seeds(lines.iter().map(|l| l.1 + l.2 / n)),
+    ])
+}
+
+/// The load sweep's µ at the load `n` against the µ(v) sweep's runs at
+/// velocity `v`, paired by seed: the mean ± se over the seeds both have of
+/// F(n)/n − µ(v).
+pub fn load_against_velocity(
+    load_runs: &[serde_json::Value],
+    v_runs: &[serde_json::Value],
+    n: f64,
+    v: f64,
+) -> std::result::Result<crate::observe::MeanStd, String> {
+    let load = |r: &serde_json::Value| num(r, &["params", "normal_load"]);
+    let lines = per_seed_lines(load_runs, load, |r| run_mu(r) * load(r), |_| true)?;
+    let d: Vec<f64> = lines
+        .iter()
+        .filter_map(|&(seed, b, a)| {
+            v_runs
+                .iter()
+                .find(|r| {
+                    r["params"]["base"]["seed"].as_u64() == Some(seed)
+                        && (num(r, &["params", "v"]) / v - 1.0).abs() < 1e-9
+                })
+                .map(|r| b + a / n - run_mu(r))
+        })
+        .collect();
+    if d.len() < 2 {
+        return Err(format!("{} seed(s) in both sweeps", d.len()));
+    }
+    Ok(over_seeds(d.into_iter()))
+}
+
+/// `studies.resolution`'s figure: per run of a sweep (its summary.json),
+/// the headline µ against the dissipation rate over N v of the same run,
+/// in units of their combined blocking error √(se₁² + se₂²). Returns the
+/// largest ratio and its run's slider (X × Y), or why a run has none.
+pub fn gauge_against_energy(
+    runs: &[serde_json::Value],
+) -> std::result::Result<(f64, String), String> {
+    let mut worst = (f64::NEG_INFINITY, String::new());
+    for (k, run) in runs.iter().enumerate() {
+        let slider = format!(
+            "{} × {}",
+            run["params"]["nx"].as_u64().unwrap_or(0),
+            run["params"]["ny"].as_u64().unwrap_or(0)
+        );
+        let part = |key: &str| {
+            let m = &run["results"][key];
+            match (m["mean"].as_f64(), m["sem"].as_f64()) {
+                (Some(x), Some(e)) => Ok((x, e)),
+                _ => Err(format!(
+                    "run {} ({slider}): {key} has no mean or no standard error ({})",
+                    k + 1,
+                    m["note"].as_str().unwrap_or("null")
+                )),
+            }
+        };
+        let ((mu, se), (md, sd)) = (part("mu")?, part("mu_dissipation")?);
+        let z = (mu - md).abs() / (se * se + sd * sd).sqrt();
+        // A NaN (no spread at all) is kept: it fails the check.
+        if worst.0.is_nan() {
+            continue;
+        }
+        if z.is_nan() || z > worst.0 {
+            worst = (z, slider);
+        }
+    }
+    if runs.is_empty() {
+        return Err("no runs".into());
+    }
+    Ok(worst)
+}
+
+/// §6: the thesis's studies from the shipped sweeps, each with a figure
+/// against an expectation (docs/VALIDATION.md §5): µ(v) of geometric
+/// friction over three decades, flat in v in its stick–slip regime; µ
+/// against load, Amontons' F0 = 0 and its µ that of the µ(v) sweep at the
+/// same v; µ against l0, the force gauge against the energy dissipated.
 fn studies(r: &mut Report) -> Result<()> {
+    let (v_runs, pv) = studies_mu_v(r)?;
+    studies_load(r, &v_runs, &pv)?;
+    studies_resolution(r)
+}
+
+/// The µ(v) study's check and section; its runs and params for the load
+/// study's comparison.
+fn studies_mu_v(r: &mut Report) -> Result<(Vec<serde_json::Value>, Params)> {
     let sv = sets(&[
         "sweep.param=[{key=\"piston.v\", log={from=0.001, to=1.0, points=7}}]",
-        "sweep.replicas=3",
+        &format!("sweep.replicas={MU_V_SEEDS}"),
     ]);
-    let j = sweep(r, SWEEP_VELOCITY, "sweep_mu_v", &sv, "mu_v")?;
-    let table = point_rows(&j, |v, eps| (format!("{v:.4}"), format!("{:.1}", eps / v)));
-    let complete = j["complete"].as_bool().unwrap_or(false);
-    let ab = num(&j, &["fits", "rate_state", "a_minus_b"]);
-    let ab_se = num(&j, &["fits", "rate_state", "a_minus_b_se"]);
+    let (jv, v_runs) = sweep(r, SWEEP_VELOCITY, "sweep_mu_v", &sv, "mu_v")?;
+    let table = point_rows(&jv, |v, eps, _| {
+        (format!("{v:.4}"), format!("{:.1}", eps / v))
+    });
+    let complete = jv["complete"].as_bool().unwrap_or(false);
+    let ab = num(&jv, &["fits", "rate_state", "a_minus_b"]);
+    let ab_se = num(&jv, &["fits", "rate_state", "a_minus_b_se"]);
+    // The period of the slider (mass X Y m0) on the piston spring.
+    let pv = params(SWEEP_VELOCITY, "sweep-velocity", &[])?;
+    let t_p = 2.0 * std::f64::consts::PI * ((pv.nx * pv.ny) as f64 / pv.k_p).sqrt();
+    let (obtained, pass) = match stick_slip_slope(&jv, &v_runs, t_p) {
+        Ok((m, v)) => {
+            let vs: Vec<String> = v.iter().map(|v| format!("{v:.4}")).collect();
+            match (m.mean, m.sem) {
+                (Some(b), Some(e)) if e > 0.0 => (
+                    format!(
+                        "dµ/d ln v = {b:+.5} ± {e:.5} ({:.1} se, {} seeds) over v = {}",
+                        b.abs() / e,
+                        m.n,
+                        vs.join(", ")
+                    ),
+                    complete && b.abs() <= 3.0 * e,
+                ),
+                _ => ("no spread over seeds".to_string(), false),
+            }
+        }
+        Err(why) => (format!("no slope: {why}"), false),
+    };
     r.check(
         "studies.mu_v",
-        "µ(v) of geometric friction over three decades (configs/sweep-velocity.toml, 7 points × 3 seeds)",
-        format!("complete: {complete}, a − b = {ab:.4} ± {ab_se:.4}"),
-        "every run completes and the fit is defined",
-        complete && ab.is_finite(),
+        &format!("µ(v) of geometric friction (configs/sweep-velocity.toml, 7 points × {MU_V_SEEDS} seeds): the slope of the headline µ against ln v in the stick–slip regime (ε/v > 5 t_p), per seed, vs 0"),
+        format!("complete: {complete}; {obtained}"),
+        "|mean slope| ≤ 3 se over seeds",
+        pass,
     );
     let _ = write!(
         r.md,
-        "## 6. Studies\n\n### µ(v), geometric friction\n\n`configs/sweep-velocity.toml` (16 × 4, default material, jitter 0.2), 7 velocities from 0.001 to 1, 3 base seeds each. ε/v is the time the piston takes to cross the gap ε it opens (MODEL §8): where it is long against the slider's own response the slider comes to rest between piston contacts and slides in slips, the thesis's §7.3 piston–slider oscillation.\n\n| v [l0/t0] | µ_d ± se | ε [l0] | ε/v [t0] |\n|---|---|---|---|\n{table}\nFit µ0 + (a − b) ln(v/v0): a − b = {ab:.4} ± {ab_se:.4}.\n\n![µ(v)](figures/sweep_mu_v.png)\n\n"
+        "## 6. Studies\n\n### µ(v), geometric friction\n\n`configs/sweep-velocity.toml` (16 × 4, default material, jitter 0.2), 7 velocities from 0.001 to 1, {MU_V_SEEDS} base seeds each; µ is the headline (the piston force over N), µ_d the displacement-weighted measure, each ± its standard error over the seeds. ε/v is the time the piston takes to cross the gap ε it opens (MODEL §8): where it is long against the period t_p = 2π √(M/k_p) = {t_p:.1} t0 of the slider on the piston spring the slider comes to rest between piston contacts and slides in slips, the thesis's §7.3 piston–slider oscillation; there µ is expected to be independent of v (docs/VALIDATION.md §5). The check (`studies.mu_v`) fits µ against ln v for each seed over the points with ε/v > 5 t_p = {:.0} t0, on its own base (the bases' own µ, which differs from seed to seed by more than µ changes with v, drops out): {obtained}.\n\n| v [l0/t0] | µ ± se | µ_d ± se | ε [l0] | ε/v [t0] |\n|---|---|---|---|---|\n{table}\nThe sweep's own fit over all points (sweep.json, of µ_d): a − b = {ab:.4} ± {ab_se:.4}.\n\n![µ(v)](figures/sweep_mu_v.png)\n\n",
+        5.0 * t_p
     );
-    let j = sweep(
+    Ok((v_runs, pv))
+}
+
+/// The load study's checks and section, compared with the µ(v) runs.
+fn studies_load(r: &mut Report, v_runs: &[serde_json::Value], pv: &Params) -> Result<()> {
+    let (jl, l_runs) = sweep(
         r,
         SWEEP_LOAD,
         "sweep_load",
-        &sets(&["sweep.replicas=3"]),
+        &sets(&[&format!("sweep.replicas={LOAD_SEEDS}")]),
         "load",
     )?;
-    let complete = j["complete"].as_bool().unwrap_or(false);
-    let mu = num(&j, &["fits", "amontons", "friction", "slope"]);
-    let mu_se = num(&j, &["fits", "amontons", "friction", "slope_se"]);
-    let f0 = num(&j, &["fits", "amontons", "friction", "intercept"]);
-    let f0_se = num(&j, &["fits", "amontons", "friction", "intercept_se"]);
+    let complete = jl["complete"].as_bool().unwrap_or(false);
+    let pl = params(SWEEP_LOAD, "sweep-load", &[])?;
+    // The µ(v) sweep's load (g = −1), within the load sweep's range.
+    let n_v = pv.normal_load;
+    let fmt = |m: &crate::observe::MeanStd, d: usize| match (m.mean, m.sem) {
+        (Some(x), Some(e)) => (
+            format!("{x:+.d$} ± {e:.d$}"),
+            (e > 0.0).then(|| x.abs() / e),
+        ),
+        (Some(x), None) => (format!("{x:+.d$} ± –"), None),
+        _ => ("–".to_string(), None),
+    };
+    let (f0_text, f0_pass, mu_text, mu_pass) = match (
+        amontons(&l_runs, n_v),
+        load_against_velocity(&l_runs, v_runs, n_v, pl.v),
+    ) {
+        (Ok([f0, mu, at]), d) => {
+            let (f0s, z0) = fmt(&f0, 3);
+            let (d_text, d_pass) = match d {
+                Ok(d) => {
+                    let (ds, z) = fmt(&d, 4);
+                    (
+                        format!(
+                            "F(N)/N at N = {n_v} (the line's, per seed) {} against µ(v = {}) of the µ(v) sweep on the same seed: Δ = {ds}{}",
+                            fmt(&at, 4).0,
+                            pl.v,
+                            z.map_or(String::new(), |z| format!(" ({z:.1} se, {} seeds)", d.n))
+                        ),
+                        z.is_some_and(|z| z <= 3.0),
+                    )
+                }
+                Err(why) => (format!("no comparison: {why}"), false),
+            };
+            (
+                format!(
+                    "F0 = {f0s}{}, µ = {}",
+                    z0.map_or(String::new(), |z| format!(" ({z:.1} se, {} seeds)", f0.n)),
+                    fmt(&mu, 4).0
+                ),
+                z0.is_some_and(|z| z <= 3.0),
+                d_text,
+                d_pass,
+            )
+        }
+        (Err(why), _) => (
+            format!("no fit: {why}"),
+            false,
+            format!("no fit: {why}"),
+            false,
+        ),
+    };
     r.check(
         "studies.load",
-        "µ against load: Amontons F = µ N + F0 (configs/sweep-load.toml, 3 seeds)",
-        format!("complete: {complete}, µ = {mu:.4} ± {mu_se:.4}, F0 = {f0:.3} ± {f0_se:.3}"),
-        "every run completes and the fit is defined",
-        complete && mu.is_finite(),
+        &format!("µ against load (configs/sweep-load.toml, 4 loads × {LOAD_SEEDS} seeds): Amontons F = µ N + F0 through the headline µ × N per seed, F0 vs 0 (no adhesion)"),
+        format!("complete: {complete}; {f0_text}"),
+        "|mean F0| ≤ 3 se over seeds",
+        complete && f0_pass,
     );
-    let _ = write!(
-        r.md,
-        "### µ against load\n\n`configs/sweep-load.toml`, 3 base seeds: F = µ N + F0 with µ = {mu:.4} ± {mu_se:.4}, F0 = {f0:.3} ± {f0_se:.3}.\n\n![friction and A_r against load](figures/sweep_load.png)\n\n"
-    );
-    let j = sweep(r, SWEEP_RESOLUTION, "sweep_mu_l0", &[], "mu_l0")?;
-    let complete = j["complete"].as_bool().unwrap_or(false);
-    let change = num(&j, &["fits", "convergence", "relative_change"]);
     r.check(
-        "studies.resolution",
-        "µ_d against l0 for a fixed physical slider (configs/sweep-resolution.toml)",
-        format!(
-            "complete: {complete}, change between the two finest l0 {:.1} %",
-            100.0 * change
-        ),
-        "every run completes (the change is reported, not bounded)",
-        complete && change.is_finite(),
+        "studies.load.mu",
+        "the load sweep's µ at the µ(v) sweep's load vs the µ(v) sweep's headline µ at the same v, paired by seed",
+        mu_text.clone(),
+        "|mean Δ| ≤ 3 se over seeds",
+        complete && mu_pass,
     );
-    let table = point_rows(&j, |l0, eps| {
-        // resolution.l0 is in metres; ε in each point's own l0.
-        let l0_mm = 1e3 * l0;
-        (format!("{l0_mm}"), format!("{:.3}", eps * l0_mm))
+    let lrows = point_rows(&jl, |g, _, p| {
+        (
+            format!("{g:.3}"),
+            format!("{:.1}", num(p, &["normal_load"])),
+        )
     });
     let _ = write!(
         r.md,
-        "### µ_d against l0\n\n`configs/sweep-resolution.toml` (a 16 mm × 4 mm slider at l0 = 1, 0.5 and 0.25 mm, 2 seeds): µ_d changes by {:.1} % between the two finest l0. A finer l0 (and more seeds) needs a GPU or a night.\n\n| l0 [mm] | µ_d ± se | ε [l0] | ε [mm] |\n|---|---|---|---|\n{table}\n![µ_d against l0](figures/sweep_mu_l0.png)\n\n",
+        "### µ against load\n\n`configs/sweep-load.toml` (v = {}), 4 loads, {LOAD_SEEDS} base seeds. Per seed, the line F = µ N + F0 through the headline µ × N of its four loads; over the seeds (`studies.load`): {f0_text}. And (`studies.load.mu`) {mu_text}. The sweep's own fit (sweep.json, of µ_d × N): µ = {:.4} ± {:.4}, F0 = {:.3} ± {:.3}.\n\n| g [l0/t0²] | µ ± se | µ_d ± se | ε [l0] | N |\n|---|---|---|---|---|\n{lrows}\n![friction and A_r against load](figures/sweep_load.png)\n\n",
+        pl.v,
+        num(&jl, &["fits", "amontons", "friction", "slope"]),
+        num(&jl, &["fits", "amontons", "friction", "slope_se"]),
+        num(&jl, &["fits", "amontons", "friction", "intercept"]),
+        num(&jl, &["fits", "amontons", "friction", "intercept_se"]),
+    );
+    Ok(())
+}
+
+/// The resolution study's check and section.
+fn studies_resolution(r: &mut Report) -> Result<()> {
+    let (j, runs) = sweep(r, SWEEP_RESOLUTION, "sweep_mu_l0", &[], "mu_l0")?;
+    let complete = j["complete"].as_bool().unwrap_or(false);
+    let change = num(&j, &["fits", "convergence", "relative_change"]);
+    let (obtained, pass) = match gauge_against_energy(&runs) {
+        Ok((z, at)) => (
+            format!(
+                "complete: {complete}; largest |µ − µ_dissipation| {z:.2} combined se (the {at} slider), over {} runs",
+                runs.len()
+            ),
+            complete && z <= 2.0,
+        ),
+        Err(why) => (format!("complete: {complete}; {why}"), false),
+    };
+    r.check(
+        "studies.resolution",
+        "µ against l0 (configs/sweep-resolution.toml, 3 l0 × 2 seeds): per run the headline µ (the force gauge) vs the dissipation rate over N v (energy)",
+        obtained.clone(),
+        "every run |Δ| ≤ 2 √(se₁² + se₂²) (blocking errors)",
+        pass,
+    );
+    let mut per_run = String::new();
+    for run in &runs {
+        let cell = |key: &str| {
+            let m = &run["results"][key];
+            let (x, e) = (m["mean"].as_f64(), m["sem"].as_f64());
+            (
+                x.map_or("–".to_string(), |x| {
+                    format!(
+                        "{x:.4} ± {}",
+                        e.map_or("–".to_string(), |e| format!("{e:.4}"))
+                    )
+                }),
+                x.zip(e),
+            )
+        };
+        let ((a, ma), (b, mb)) = (cell("mu"), cell("mu_dissipation"));
+        let z = ma.zip(mb).map_or("–".to_string(), |((x, e), (y, f))| {
+            format!("{:.2}", (x - y).abs() / (e * e + f * f).sqrt())
+        });
+        let _ = writeln!(
+            per_run,
+            "| {} × {} | {} | {a} | {b} | {z} |",
+            run["params"]["nx"].as_u64().unwrap_or(0),
+            run["params"]["ny"].as_u64().unwrap_or(0),
+            run["params"]["base"]["seed"].as_u64().unwrap_or(0),
+        );
+    }
+    let table = point_rows(&j, |l0, eps, p| {
+        // resolution.l0 is in metres; ε in each point's own l0.
+        let l0_mm = 1e3 * l0;
+        (
+            format!("{l0_mm}"),
+            format!(
+                "{:.3} | {:.4} ± {:.4}",
+                eps * l0_mm,
+                num(p, &["mu_load", "mean"]),
+                num(p, &["mu_load", "sem"])
+            ),
+        )
+    });
+    let _ = write!(
+        r.md,
+        "### µ against l0\n\n`configs/sweep-resolution.toml` (a 16 mm × 4 mm slider at l0 = 1, 0.5 and 0.25 mm, 2 seeds): µ_d changes by {:.1} % between the two finest l0 (sweep.json's convergence, of µ_d). A finer l0 (and more seeds) needs a GPU or a night. The check (`studies.resolution`): each run's headline µ against its dissipation rate over N v, the energy route to the same number ({obtained}). The base's own force −F_x^base/N, sampled, is shown beside them.\n\n| l0 [mm] | µ ± se | µ_d ± se | ε [l0] | ε [mm] | µ_load ± se |\n|---|---|---|---|---|---|\n{table}\nPer run (blocking errors):\n\n| slider | seed | µ ± se | µ_dissipation ± se | \\|Δ\\| / combined se |\n|---|---|---|---|---|\n{per_run}\n![µ_d against l0](figures/sweep_mu_l0.png)\n\n",
         100.0 * change
     );
     Ok(())
