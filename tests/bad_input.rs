@@ -175,7 +175,7 @@ const CASES: &[Case] = &[
     case("log range through zero", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.param=[{key = \"piston.v\", log = {from = 0.0, to = 1.0, points = 3}}]"], &["sweep.param[piston.v].log", "> 0"]),
     case("range of no points", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.param=[{key = \"piston.v\", lin = {from = 0.1, to = 1.0, points = 0}}]"], &["sweep.param[piston.v].points", "0"]),
     case("values and a range", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.param=[{key = \"piston.v\", values = [0.1], lin = {from = 0.1, to = 1.0, points = 2}}]"], &["sweep.param[piston.v]", "exactly one of values, log, lin"]),
-    case("nothing swept", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.param=[]"], &["sweep.param", "nothing to sweep"]),
+    case("nothing swept", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.param=[]", "--set", "sweep.replicas=1"], &["sweep.param", "nothing to sweep", "sweep.replicas ≥ 2"]),
     case("zero replicas", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.replicas=0"], &["sweep.replicas", "0"]),
     case("a sweep too large", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.param=[{key = \"piston.v\", lin = {from = 0.1, to = 1.0, points = 10001}}]"], &["points", "10000"]),
     case("a product of sweeps too large", &["sweep", "{dir}/sweep.toml", "--backend", "cpu", "--set", "sweep.replicas=200", "--set", "sweep.param=[{key = \"piston.v\", lin = {from = 0.1, to = 1.0, points = 100}}]"], &["sweep", "20000 runs", "at most 10000"]),

@@ -59,6 +59,17 @@ fn expansion_of_ranges_replicas_and_products() {
             .collect::<Vec<_>>(),
         [1, 5]
     );
+    // No swept key: one point, an ensemble over base seeds.
+    let ens = plan(&TINY.replace("replicas = 2", "replicas = 3").replace(
+        "[[sweep.param]]\nkey = \"piston.v\"\nlog = { from = 0.05, to = 0.5, points = 3 }\n",
+        "",
+    ));
+    assert!(ens.keys.is_empty());
+    assert_eq!(ens.points, [Vec::<f64>::new()]);
+    assert_eq!(
+        ens.runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        [11, 12, 13]
+    );
 }
 
 #[test]
@@ -562,9 +573,6 @@ window = 2.0
 sample_interval = 0.02
 [sweep]
 replicas = 4
-[[sweep.param]]
-key = "piston.v"
-values = [0.3]
 "#;
 
 /// A slide–hold–slide config, small: 4 base seeds, holds of 1 to 30 t0.
@@ -595,9 +603,6 @@ window = 2.0
 sample_interval = 0.1
 [sweep]
 replicas = 4
-[[sweep.param]]
-key = "piston.v"
-values = [0.1]
 "#;
 
 /// Runs a seed sweep and checks its `seed_fits` against the runs'

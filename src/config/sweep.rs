@@ -11,7 +11,9 @@ pub struct SweepCfg {
     /// Independent base seeds per point (base.seed + r). Default
     /// [`super::defaults::REPLICAS`].
     pub replicas: Option<u32>,
-    /// The swept parameters; several give their Cartesian product.
+    /// The swept parameters; several give their Cartesian product. None
+    /// (with replicas ≥ 2): one point, an ensemble over base seeds.
+    #[serde(default)]
     pub param: Vec<SweepParam>,
 }
 

@@ -76,14 +76,6 @@ impl SweepPlan {
             ));
         };
         table.remove("sweep");
-        if sweep.param.is_empty() {
-            return Err(Error::config(
-                "sweep.param",
-                "[]",
-                "at least one [[sweep.param]]",
-                "nothing to sweep",
-            ));
-        }
         let replicas = sweep.replicas.unwrap_or(crate::config::defaults::REPLICAS);
         if replicas < 1 {
             return Err(Error::config(
@@ -91,6 +83,15 @@ impl SweepPlan {
                 replicas,
                 "≥ 1",
                 "each point needs a run",
+            ));
+        }
+        // No swept key: one point, its replicas an ensemble over base seeds.
+        if sweep.param.is_empty() && replicas < 2 {
+            return Err(Error::config(
+                "sweep.param",
+                "[]",
+                "at least one [[sweep.param]], or sweep.replicas ≥ 2 for an ensemble over base seeds",
+                "nothing to sweep",
             ));
         }
         let keys: Vec<String> = sweep.param.iter().map(|p| p.key.clone()).collect();
