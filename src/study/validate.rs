@@ -1884,93 +1884,115 @@ fn studies_mu_v(r: &mut Report) -> Result<(Vec<serde_json::Value>, Params)> {
 }
 
 /// The load study's checks and section, compared with the µ(v) runs.
-fn studies_load(r: &mut Report, v_runs: &[serde_json::Value], pv: &Params) -> Result<()> {
-    let (jl, l_runs) = sweep(
-        r,
-        SWEEP_LOAD,
-        "sweep_load",
-        &sets(&[&format!("sweep.replicas={LOAD_SEEDS}")]),
-        "load",
-    )?;
-    let complete = jl["complete"].as_bool().unwrap_or(false);
-    let pl = params(SWEEP_LOAD, "sweep-load", &[])?;
-    // The µ(v) sweep's load (g = −1), within the load sweep's range.
-    let n_v = pv.normal_load;
-    let fmt = |m: &crate::observe::MeanStd, d: usize| match (m.mean, m.sem) {
+/// The rigid limit of the load sweep (docs/VALIDATION.md §5): the slider
+/// 100× stiffer, so that neither it nor its contacts change shape with
+/// the load, and a piston 10× slower, so that the slider follows the base
+/// quasi-statically. There the friction is set by the contact angles
+/// alone and Amontons' law holds with F0 = 0.
+const LOAD_RIGID: [&str; 3] = ["material.k1=1.0e5", "piston.v=0.01", "run.distance=6.0"];
+
+/// Per seed the Amontons line through a load sweep's runs, over seeds: the
+/// text of F0 and µ, and whether |F0| ≤ 3 se.
+fn amontons_text(runs: &[serde_json::Value], n_v: f64) -> (String, bool) {
+    match amontons(runs, n_v) {
+        Ok([f0, mu, _]) => {
+            let (f0s, z0) = signed_pm(&f0, 3);
+            (
+                format!(
+                    "F0 = {f0s}{}, µ = {}",
+                    z0.map_or(String::new(), |z| format!(" ({z:.1} se, {} seeds)", f0.n)),
+                    signed_pm(&mu, 4).0
+                ),
+                z0.is_some_and(|z| z <= 3.0),
+            )
+        }
+        Err(why) => (format!("no fit: {why}"), false),
+    }
+}
+
+/// A signed mean ± se with `d` decimals, and |mean| / se when there is
+/// an se.
+fn signed_pm(m: &crate::observe::MeanStd, d: usize) -> (String, Option<f64>) {
+    match (m.mean, m.sem) {
         (Some(x), Some(e)) => (
             format!("{x:+.d$} ± {e:.d$}"),
             (e > 0.0).then(|| x.abs() / e),
         ),
         (Some(x), None) => (format!("{x:+.d$} ± –"), None),
         _ => ("–".to_string(), None),
-    };
-    let (f0_text, f0_pass, mu_text, mu_pass) = match (
+    }
+}
+
+fn studies_load(r: &mut Report, v_runs: &[serde_json::Value], pv: &Params) -> Result<()> {
+    let replicas = format!("sweep.replicas={LOAD_SEEDS}");
+    let (jl, l_runs) = sweep(r, SWEEP_LOAD, "sweep_load", &sets(&[&replicas]), "load")?;
+    let mut rigid_sets = sets(&LOAD_RIGID);
+    rigid_sets.push(replicas);
+    let (jr, r_runs) = sweep(r, SWEEP_LOAD, "sweep_load_rigid", &rigid_sets, "load")?;
+    let complete = jl["complete"].as_bool().unwrap_or(false);
+    let rigid_complete = jr["complete"].as_bool().unwrap_or(false);
+    let pl = params(SWEEP_LOAD, "sweep-load", &[])?;
+    // The µ(v) sweep's load (g = −1), within the load sweep's range.
+    let n_v = pv.normal_load;
+    let (rigid_text, rigid_pass) = amontons_text(&r_runs, n_v);
+    let (elastic_text, _) = amontons_text(&l_runs, n_v);
+    let (mu_text, mu_pass) = match (
         amontons(&l_runs, n_v),
         load_against_velocity(&l_runs, v_runs, n_v, pl.v),
     ) {
-        (Ok([f0, mu, at]), d) => {
-            let (f0s, z0) = fmt(&f0, 3);
-            let (d_text, d_pass) = match d {
-                Ok(d) => {
-                    let (ds, z) = fmt(&d, 4);
-                    (
-                        format!(
-                            "F(N)/N at N = {n_v} (the line's, per seed) {} against µ(v = {}) of the µ(v) sweep on the same seed: Δ = {ds}{}",
-                            fmt(&at, 4).0,
-                            pl.v,
-                            z.map_or(String::new(), |z| format!(" ({z:.1} se, {} seeds)", d.n))
-                        ),
-                        z.is_some_and(|z| z <= 3.0),
-                    )
-                }
-                Err(why) => (format!("no comparison: {why}"), false),
-            };
+        (Ok([_, _, at]), Ok(d)) => {
+            let (ds, z) = signed_pm(&d, 4);
             (
                 format!(
-                    "F0 = {f0s}{}, µ = {}",
-                    z0.map_or(String::new(), |z| format!(" ({z:.1} se, {} seeds)", f0.n)),
-                    fmt(&mu, 4).0
+                    "F(N)/N at N = {n_v} (the line's, per seed) {} against µ(v = {}) of the µ(v) sweep on the same seed: Δ = {ds}{}",
+                    signed_pm(&at, 4).0,
+                    pl.v,
+                    z.map_or(String::new(), |z| format!(" ({z:.1} se, {} seeds)", d.n))
                 ),
-                z0.is_some_and(|z| z <= 3.0),
-                d_text,
-                d_pass,
+                z.is_some_and(|z| z <= 3.0),
             )
         }
-        (Err(why), _) => (
-            format!("no fit: {why}"),
-            false,
-            format!("no fit: {why}"),
-            false,
-        ),
+        (Err(why), _) | (_, Err(why)) => (format!("no comparison: {why}"), false),
     };
     r.check(
         "studies.load",
-        &format!("µ against load (configs/sweep-load.toml, 4 loads × {LOAD_SEEDS} seeds): Amontons F = µ N + F0 through the headline µ × N per seed, F0 vs 0 (no adhesion)"),
-        format!("complete: {complete}; {f0_text}"),
+        &format!("Amontons in the rigid limit (configs/sweep-load.toml with {}, 4 loads × {LOAD_SEEDS} seeds): the line F = µ N + F0 through the headline µ × N per seed, F0 vs 0 (no adhesion, contact angles fixed)", LOAD_RIGID.join(", ")),
+        format!("complete: {rigid_complete}; {rigid_text}"),
         "|mean F0| ≤ 3 se over seeds",
-        complete && f0_pass,
+        rigid_complete && rigid_pass,
     );
     r.check(
         "studies.load.mu",
         "the load sweep's µ at the µ(v) sweep's load vs the µ(v) sweep's headline µ at the same v, paired by seed",
-        mu_text.clone(),
+        format!("complete: {complete}; {mu_text}"),
         "|mean Δ| ≤ 3 se over seeds",
         complete && mu_pass,
     );
-    let lrows = point_rows(&jl, |g, _, p| {
-        (
-            format!("{g:.3}"),
-            format!("{:.1}", num(p, &["normal_load"])),
-        )
-    });
+    let rows = |j: &serde_json::Value| {
+        point_rows(j, |g, _, p| {
+            (
+                format!("{g:.3}"),
+                format!(
+                    "{:.1} | {:.3}",
+                    num(p, &["normal_load"]),
+                    num(p, &["contact_fraction", "mean"])
+                ),
+            )
+        })
+    };
+    let head = "| g [l0/t0²] | µ ± se | µ_d ± se | ε [l0] | N | A_r |\n|---|---|---|---|---|---|";
     let _ = write!(
         r.md,
-        "### µ against load\n\n`configs/sweep-load.toml` (v = {}), 4 loads, {LOAD_SEEDS} base seeds. Per seed, the line F = µ N + F0 through the headline µ × N of its four loads; over the seeds (`studies.load`): {f0_text}. And (`studies.load.mu`) {mu_text}. The sweep's own fit (sweep.json, of µ_d × N): µ = {:.4} ± {:.4}, F0 = {:.3} ± {:.3}.\n\n| g [l0/t0²] | µ ± se | µ_d ± se | ε [l0] | N |\n|---|---|---|---|---|\n{lrows}\n![friction and A_r against load](figures/sweep_load.png)\n\n",
+        "### µ against load\n\nAmontons' law, F = µ N, is expected where the contacts keep their shape under load. `studies.load` runs `configs/sweep-load.toml` in that limit ({}), 4 loads, {LOAD_SEEDS} base seeds; per seed, the line F = µ N + F0 through the headline µ × N of its four loads; over the seeds: {rigid_text}.\n\n{head}\n{}\n![friction and A_r against load, rigid limit](figures/sweep_load_rigid.png)\n\nThe shipped sweep as it is (k1 = {}, v = {}), an elastic slider whose bottom row conforms to the base as the load grows (A_r rises), is not Amontonian, and no check expects it to be: {elastic_text} (the sweep's own fit, sweep.json: µ = {:.4} ± {:.4}, F0 = {:.3} ± {:.3}). `studies.load.mu`: {mu_text}.\n\n{head}\n{}\n![friction and A_r against load](figures/sweep_load.png)\n\n",
+        LOAD_RIGID.join(", "),
+        rows(&jr),
+        pl.k1,
         pl.v,
         num(&jl, &["fits", "amontons", "friction", "slope"]),
         num(&jl, &["fits", "amontons", "friction", "slope_se"]),
         num(&jl, &["fits", "amontons", "friction", "intercept"]),
         num(&jl, &["fits", "amontons", "friction", "intercept_se"]),
+        rows(&jl),
     );
     Ok(())
 }
