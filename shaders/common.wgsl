@@ -173,32 +173,44 @@ struct MotionTerms {
     pad: f32,
 }
 
+// Two vec4s: the work terms, then the impulses F dt (impulse_pad is 0).
 struct AccTerms {
     piston_work: f32,
     dissipation: f32,
     bottom_work: f32,
     bottom_dx: f32,
+    piston_impulse: f32,
+    base_impulse_x: f32,
+    base_impulse_y: f32,
+    impulse_pad: f32,
 }
 
 fn no_acc() -> AccTerms {
-    return AccTerms(0.0, 0.0, 0.0, 0.0);
+    return AccTerms(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
 }
 
-// AccTerms as a vec4 and back, for the column walker's workgroup array:
-// llvmpipe ran an array of these structs in workgroup memory 12 % slower
-// than one of vec4 at 32 × 8 (BENCHMARKS.md).
-fn acc_vec(a: AccTerms) -> vec4<f32> {
+// AccTerms as two vec4s (work, impulses) and back, for the column walker's
+// workgroup arrays and the reductions: llvmpipe ran an array of these
+// structs in workgroup memory 12 % slower than one of vec4 at 32 × 8
+// (BENCHMARKS.md).
+fn acc_work(a: AccTerms) -> vec4<f32> {
     return vec4<f32>(a.piston_work, a.dissipation, a.bottom_work, a.bottom_dx);
 }
 
-fn vec_acc(v: vec4<f32>) -> AccTerms {
-    return AccTerms(v.x, v.y, v.z, v.w);
+fn acc_impulse(a: AccTerms) -> vec4<f32> {
+    return vec4<f32>(a.piston_impulse, a.base_impulse_x, a.base_impulse_y, a.impulse_pad);
+}
+
+fn vec_acc(w: vec4<f32>, i: vec4<f32>) -> AccTerms {
+    return AccTerms(w.x, w.y, w.z, w.w, i.x, i.y, i.z, i.w);
 }
 
 // Field by field a + b, one addition each (src/stepper.rs: AccTerms::add).
 fn add_acc(a: AccTerms, b: AccTerms) -> AccTerms {
     return AccTerms(a.piston_work + b.piston_work, a.dissipation + b.dissipation,
-                    a.bottom_work + b.bottom_work, a.bottom_dx + b.bottom_dx);
+                    a.bottom_work + b.bottom_work, a.bottom_dx + b.bottom_dx,
+                    a.piston_impulse + b.piston_impulse, a.base_impulse_x + b.base_impulse_x,
+                    a.base_impulse_y + b.base_impulse_y, a.impulse_pad + b.impulse_pad);
 }
 
 struct Step {
@@ -329,7 +341,7 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, ct: Contacts, wa
     if (ADHESION) {
         diss = diss + ct.lost;
     }
-    out.acc = AccTerms(fp * wx, diss, fbx * wx, wx);
+    out.acc = AccTerms(fp * wx, diss, fbx * wx, wx, fp * P.dt, fbx * P.dt, fby * P.dt, 0.0);
     out.forces = ForceTerms(0.0, 0.0, 0.0, 0.0);
     out.energies = EnergyTerms(0.0, 0.0, 0.0, 0.0);
     out.motion = MotionTerms(0.0, 0.0, 0.0, 0.0);

@@ -10,8 +10,8 @@
 //   @binding(4–6) obs0–2 storage rw  Force/Energy/MotionTerms per sphere
 //   @binding(7) trail  storage rw    vec2 per row, system s at s·ny
 //   @binding(8) walls  storage read  f32, system s at s·WALLS_CAP
-//   @binding(9) out    storage rw    per system: 4 sums, nx bottom-row
-//                      accumulators, ny trail extremes (vec4 each)
+//   @binding(9) out    storage rw    per system: 5 sums, nx bottom-row
+//                      work terms, ny trail extremes (vec4 each)
 //   @binding(10) jslots, @binding(11) jstats: junctions (junctions.wgsl),
 //                      each system's from P.slot_start / P.stats_start
 

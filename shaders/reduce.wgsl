@@ -6,7 +6,8 @@
 // workgroup index = wid.x + wid.y · R.grid_x).
 // Mirrors src/cpu/reduce.rs.
 //
-//   @binding(0) R    uniform ReduceParams (count, in_offset, out_offset, grid_x)
+//   @binding(0) R    uniform ReduceParams (count, in_offset, out_offset,
+//                    grid_x, in_stride: element e is src[in_offset + e · in_stride])
 //   @binding(1) src  storage read  array<vec4<f32>>
 //   @binding(2) dst  storage rw    array<vec4<f32>>
 
@@ -15,6 +16,10 @@ struct ReduceParams {
     in_offset: u32,
     out_offset: u32,
     grid_x: u32,
+    in_stride: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> R: ReduceParams;
@@ -29,7 +34,7 @@ fn reduce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index
     let e = w * 256u + t;
     var v = vec4<f32>(0.0);
     if (e < R.count) {
-        v = src[R.in_offset + e];
+        v = src[R.in_offset + e * R.in_stride];
     }
     part[t] = v;
     workgroupBarrier();

@@ -75,7 +75,8 @@ fn element(seg: u32, e: u32) -> vec4<f32> {
         case 0u: { let f = obs0[e]; return vec4<f32>(f.base_fx, f.base_fy, f.piston_f, f.junctions); }
         case 1u: { let g = obs1[e]; return vec4<f32>(g.kinetic, g.lattice, g.contact, g.gravity); }
         case 2u: { let m = obs2[e]; return vec4<f32>(m.ux, m.vx, m.bottom_contact, m.pad); }
-        default: { let a = acc[e]; return vec4<f32>(a.piston_work, a.dissipation, a.bottom_work, a.bottom_dx); }
+        case 3u: { return acc_work(acc[e]); }
+        default: { return acc_impulse(acc[e]); }
     }
 }
 
@@ -85,11 +86,11 @@ fn reduce_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
     let p = PS[sys];
     let n = p.n;
     let off = sys * n;
-    let stride_out = 4u + p.nx + p.ny;
+    let stride_out = 5u + p.nx + p.ny;
     let o = sys * stride_out;
     let blocks = (n + 255u) / 256u;
     let observe = p.observe != 0u;
-    for (var seg = 0u; seg < 4u; seg++) {
+    for (var seg = 0u; seg < 5u; seg++) {
         for (var b = 0u; b < blocks; b++) {
             let e = b * 256u + t;
             var v = vec4<f32>(0.0);
@@ -124,11 +125,11 @@ fn reduce_ensemble(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
     }
     if (observe) {
         for (var c = t; c < p.nx; c += 256u) {
-            out[o + 4u + c] = element(3u, off + c);
+            out[o + 5u + c] = element(3u, off + c);
         }
         for (var r = t; r < p.ny; r += 256u) {
             let tr = trail[sys * p.ny + r];
-            out[o + 4u + p.nx + r] = vec4<f32>(tr.x, tr.y, 0.0, 0.0);
+            out[o + 5u + p.nx + r] = vec4<f32>(tr.x, tr.y, 0.0, 0.0);
         }
     }
     workgroupBarrier();

@@ -32,10 +32,15 @@ fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_i
     for (var i = lid; i < n; i += WG) {
         let s = state[off + i];
         cur[i] = vec4<f32>(s.x - P.shift, s.y, s.z, s.w);
-        accs[i] = acc_vec(acc[off + i]);
+        accs[i] = acc_work(acc[off + i]);
     }
     for (var r = lid; r < ROWS; r += WG) {
         trails[r] = trail[sys * ROWS + r];
+    }
+    // Column lid's impulses so far, kept at its row-0 sphere (walk_wg.wgsl).
+    col_imp = vec4<f32>(0.0);
+    if (lid < NX) {
+        col_imp = acc_impulse(acc[off + lid]);
     }
     workgroupBarrier();
 
@@ -45,7 +50,12 @@ fn step_ensemble_columns(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_i
     let last = (n_steps & 1u) * CAP;
     for (var i = lid; i < n; i += WG) {
         state[off + i] = cur[last + i];
-        acc[off + i] = vec_acc(accs[i]);
+        // i < NX: row 0, sphere lid itself (WG ≥ NX).
+        var imp = vec4<f32>(0.0);
+        if (i < NX) {
+            imp = col_imp;
+        }
+        acc[off + i] = vec_acc(accs[i], imp);
     }
     for (var r = lid; r < ROWS; r += WG) {
         trail[sys * ROWS + r] = trails[r];

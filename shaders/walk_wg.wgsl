@@ -29,8 +29,13 @@ override REST_CONTACTS: bool = false;
 
 // The state, twice: step k reads half k % 2 and writes the other.
 var<workgroup> cur: array<vec4<f32>, CAP2>;
-// Running accumulators per sphere, and column 0's trail per row.
+// Running work terms per sphere, and column 0's trail per row.
 var<workgroup> accs: array<vec4<f32>, CAP>;
+// The running impulses of this invocation's column, summed over its rows
+// in the walk's order (kept at the column's row-0 sphere in `acc`, the
+// rows above holding 0): they are sums only, like step.wgsl's strips, and
+// a workgroup array of them would not leave room for the largest sliders.
+var<private> col_imp: vec4<f32>;
 var<workgroup> trails: array<vec2<f32>, ROWS>;
 
 // One row of the window: columns c − 1, c, c + 1 (zero where absent).
@@ -82,7 +87,8 @@ fn walk_finish(dst: u32, oi: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wal
     let ct = sphere_contacts(c, row, me, step, sample, contacts);
     let o = finish_particle(c, row, me, b, ct, wall, sample);
     cur[dst + i] = o.state;
-    accs[i] = acc_vec(add_acc(vec_acc(accs[i]), o.acc));
+    accs[i] = acc_work(add_acc(vec_acc(accs[i], vec4<f32>(0.0)), o.acc));
+    col_imp = col_imp + acc_impulse(o.acc);
     if (c == 0u) {
         let t = trails[row];
         trails[row] = vec2<f32>(max(t.x, o.trail), min(t.y, o.trail));

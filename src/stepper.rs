@@ -38,6 +38,12 @@ pub struct Flush {
     pub piston_work: f64,
     /// Energy dissipated by lattice damping, −Σ F_damp · Δr.
     pub dissipation: f64,
+    /// Impulses Σ F dt of the piston (along +x) and of the base (x, y) on
+    /// the slider: over the batch, the time integral of the forces that
+    /// the samples see at one step only (MODEL §8).
+    pub piston_impulse: f64,
+    pub base_impulse_x: f64,
+    pub base_impulse_y: f64,
     /// Per bottom-row sphere: work of the base's horizontal force Σ F_x Δx,
     /// and horizontal displacement Σ Δx (for µ_d, MODEL §8).
     pub bottom_work: Vec<f64>,
@@ -77,31 +83,29 @@ impl JunctionCounts {
     }
 }
 
-/// A `#[repr(C)]` group of four per-sphere terms with named fields, generic
-/// over the precision (the CPU twin's f64 or f32; the f32 instance is the
-/// element of a GPU buffer, Pod, with a WGSL twin of the same name in
-/// shaders/common.wgsl whose field offsets tests/shaders.rs checks).
-macro_rules! four_terms {
-    ($(#[$doc:meta])* $name:ident { $a:ident, $b:ident, $c:ident, $d:ident }) => {
+/// A `#[repr(C)]` group of per-sphere terms with named fields (four, or
+/// eight for the accumulators), generic over the precision (the CPU twin's
+/// f64 or f32; the f32 instance is the element of a GPU buffer, Pod, with a
+/// WGSL twin of the same name in shaders/common.wgsl whose field offsets
+/// tests/shaders.rs checks).
+macro_rules! terms {
+    ($(#[$doc:meta])* $name:ident { $($f:ident),+ $(,)? } = $bytes:expr) => {
         $(#[$doc])*
         #[repr(C)]
         #[derive(Debug, Clone, Copy, Default, PartialEq)]
         pub struct $name<T> {
-            pub $a: T,
-            pub $b: T,
-            pub $c: T,
-            pub $d: T,
+            $(pub $f: T,)+
         }
 
         impl<T: Copy> $name<T> {
             /// Each field converted by `f`.
             pub fn map<U>(self, f: impl Fn(T) -> U) -> $name<U> {
-                $name { $a: f(self.$a), $b: f(self.$b), $c: f(self.$c), $d: f(self.$d) }
+                $name { $($f: f(self.$f),)+ }
             }
 
-            /// The fields in order, as the kernels' vec4.
-            pub fn to_array(self) -> [T; 4] {
-                [self.$a, self.$b, self.$c, self.$d]
+            /// The fields in order, as the kernels' vec4s.
+            pub fn to_array(self) -> [T; $bytes / 4] {
+                [$(self.$f,)+]
             }
         }
 
@@ -109,37 +113,50 @@ macro_rules! four_terms {
         impl<T: std::ops::Add<Output = T>> std::ops::Add for $name<T> {
             type Output = Self;
             fn add(self, o: Self) -> Self {
-                $name { $a: self.$a + o.$a, $b: self.$b + o.$b, $c: self.$c + o.$c, $d: self.$d + o.$d }
+                $name { $($f: self.$f + o.$f,)+ }
             }
         }
 
-        // SAFETY: repr(C), four f32 fields, no padding (asserted).
+        // SAFETY: repr(C), f32 fields only, no padding (asserted).
         unsafe impl bytemuck::Zeroable for $name<f32> {}
         unsafe impl bytemuck::Pod for $name<f32> {}
-        const _: () = assert!(std::mem::size_of::<$name<f32>>() == 16);
+        const _: () = assert!(std::mem::size_of::<$name<f32>>() == $bytes);
     };
 }
 
-four_terms!(
+terms!(
     /// A sphere's forces at a sampled step (MODEL §8; buffer obs0): base
     /// force, piston force, junctions.
-    ForceTerms { base_fx, base_fy, piston_f, junctions }
+    ForceTerms { base_fx, base_fy, piston_f, junctions } = 16
 );
-four_terms!(
+terms!(
     /// A sphere's energies at a sampled step (obs1): kinetic, its half of its
     /// bonds', its junctions', gravity's and the top load's potential.
-    EnergyTerms { kinetic, lattice, contact, gravity }
+    EnergyTerms { kinetic, lattice, contact, gravity } = 16
 );
-four_terms!(
+terms!(
     /// A sphere's motion at a sampled step (obs2): ux, vx (synchronous),
     /// whether it is a bottom sphere in contact; `pad` is 0.
-    MotionTerms { ux, vx, bottom_contact, pad }
+    MotionTerms { ux, vx, bottom_contact, pad } = 16
 );
-four_terms!(
+terms!(
     /// What a sphere adds to the accumulators each step (MODEL §8): piston
     /// work F_p w_x, damping dissipation −F_d·w, base work F_bx w_x and
-    /// displacement w_x, with w the displacement the step's force acts over.
-    AccTerms { piston_work, dissipation, bottom_work, bottom_dx }
+    /// displacement w_x, with w the displacement the step's force acts over;
+    /// and the impulses F dt of the piston and of the base (x, y), whose
+    /// sums over a sample interval give the forces' exact time means
+    /// (`impulse_pad` is 0). Two vec4s in the kernels: the work terms, then
+    /// the impulses.
+    AccTerms {
+        piston_work,
+        dissipation,
+        bottom_work,
+        bottom_dx,
+        piston_impulse,
+        base_impulse_x,
+        base_impulse_y,
+        impulse_pad,
+    } = 32
 );
 
 /// A sphere's sample terms, the three groups; summed over the slider they
@@ -219,6 +236,9 @@ impl Observation {
             flush: Flush {
                 piston_work: acc.piston_work,
                 dissipation: acc.dissipation,
+                piston_impulse: acc.piston_impulse,
+                base_impulse_x: acc.base_impulse_x,
+                base_impulse_y: acc.base_impulse_y,
                 bottom_work,
                 bottom_dx,
                 trail_max,

@@ -115,6 +115,9 @@ fn scalars(o: &Observation) -> Vec<(&'static str, f64)> {
     let mut v = vec![
         ("piston_work", f.piston_work),
         ("dissipation", f.dissipation),
+        ("piston_impulse", f.piston_impulse),
+        ("base_impulse_x", f.base_impulse_x),
+        ("base_impulse_y", f.base_impulse_y),
         ("trail_max", f.trail_max),
         ("trail_min", f.trail_min),
         ("bottom_work", f.bottom_work.iter().sum()),

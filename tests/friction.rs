@@ -52,8 +52,15 @@ fn agree(r: &Value, a: &str, b: &str, extra: f64, what: &str) {
 fn check(config: &str, sets: &[&str], backend: &str, constant_v: bool) {
     let r = run(config, sets, backend);
     let what = format!("{config} {sets:?}");
-    // The headline is the piston's.
-    assert_eq!(r["mu"], r["mu_piston"], "{what}");
+    // The headline is the piston's time mean over the intervals between
+    // samples (tests/impulse.rs checks the impulses themselves); the force
+    // at the sampled steps estimates the same.
+    assert_eq!(
+        r["mu"]["n"].as_u64().unwrap() + 1,
+        r["mu_piston"]["n"].as_u64().unwrap(),
+        "{what}"
+    );
+    agree(&r, "mu", "mu_piston", 0.0, &what);
     agree(&r, "mu", "mu_load", 0.0, &what);
     if constant_v {
         let e = r["mu_dissipation_integrator_error"].as_f64().unwrap();

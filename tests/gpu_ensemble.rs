@@ -85,10 +85,14 @@ fn members_match(ctx: &std::sync::Arc<slidefric_gpu::gpu::GpuContext>, per_spher
                     og.sample.unwrap().junctions,
                     "system {s} round {round} (per-sphere kernel {per_sphere_loop})"
                 );
-                assert!(
-                    (oc.flush.piston_work - og.flush.piston_work).abs()
-                        <= 1e-5 * (1.0 + oc.flush.piston_work.abs())
-                );
+                for (a, b) in [
+                    (oc.flush.piston_work, og.flush.piston_work),
+                    (oc.flush.piston_impulse, og.flush.piston_impulse),
+                    (oc.flush.base_impulse_x, og.flush.base_impulse_x),
+                    (oc.flush.base_impulse_y, og.flush.base_impulse_y),
+                ] {
+                    assert!((a - b).abs() <= 1e-5 * (1.0 + a.abs()), "{a} vs {b}");
+                }
                 assert_eq!(oc.flush.trail_max as f32, og.flush.trail_max as f32);
             }
         }

@@ -172,12 +172,26 @@ fn forty_steps_match(
             "{what}: lattice energy cpu {a} vs gpu {b}"
         );
         // The flush sums: the per-step kernel adds the rows above 0 per
-        // strip, the CPU per sphere, so only the order of the f32 sums
-        // differs; a strip left out or added twice would not be close.
-        for (name, a, b) in [
-            ("piston work", oc.flush.piston_work, og.flush.piston_work),
-            ("dissipation", oc.flush.dissipation, og.flush.dissipation),
-        ] {
+        // strip and the column walker its impulses per column, the CPU per
+        // sphere, so only the order of the f32 sums differs; a strip or a
+        // row left out or added twice would not be close.
+        let f = |o: &slidefric_gpu::stepper::Observation| {
+            [
+                o.flush.piston_work,
+                o.flush.dissipation,
+                o.flush.piston_impulse,
+                o.flush.base_impulse_x,
+                o.flush.base_impulse_y,
+            ]
+        };
+        let names = [
+            "piston work",
+            "dissipation",
+            "piston impulse",
+            "base impulse x",
+            "base impulse y",
+        ];
+        for ((name, a), b) in names.iter().zip(f(&oc)).zip(f(&og)) {
             assert!(
                 (a - b).abs() <= 1e-5 * a.abs() && a != 0.0,
                 "{what}: {name} cpu {a} vs gpu {b}"

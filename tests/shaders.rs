@@ -116,7 +116,16 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
         same(
             m,
             "AccTerms",
-            rust_layout!(AccTerms<f32> { piston_work, dissipation, bottom_work, bottom_dx }),
+            rust_layout!(AccTerms<f32> {
+                piston_work,
+                dissipation,
+                bottom_work,
+                bottom_dx,
+                piston_impulse,
+                base_impulse_x,
+                base_impulse_y,
+                impulse_pad
+            }),
         );
     }
     // Walls: an array of vec4 in WGSL, of f32 in Rust; the sizes agree.
@@ -138,7 +147,11 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
             count,
             in_offset,
             out_offset,
-            grid_x
+            grid_x,
+            in_stride,
+            pad0,
+            pad1,
+            pad2
         }),
     );
     same(

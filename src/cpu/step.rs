@@ -404,6 +404,10 @@ pub fn finish_particle<T: Real>(
         dissipation: diss,
         bottom_work: fbx * wx,
         bottom_dx: wx,
+        piston_impulse: fp * c.dt,
+        base_impulse_x: fbx * c.dt,
+        base_impulse_y: fby * c.dt,
+        impulse_pad: zero,
     };
 
     let obs = if sample {

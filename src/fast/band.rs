@@ -202,6 +202,7 @@ impl Band {
                 ct,
                 acc: &mut self.acc,
                 bottom: g == 0,
+                contact,
                 sums: &mut self.bsum,
                 cols: &env.cols,
                 wall,

@@ -111,14 +111,18 @@ impl ContactRow {
 }
 
 /// The accumulators of a band, per column (stride long, zeros past nx), in
-/// f64 (MODEL §8): piston work and dissipation summed over the band's
-/// rows, base work and displacement of row 0.
+/// f64 (MODEL §8): piston work, dissipation and the impulses of the piston
+/// and the base summed over the band's rows, base work and displacement of
+/// row 0.
 #[derive(Clone, Debug)]
 pub struct Acc {
     pub piston_work: Vec<f64>,
     pub dissipation: Vec<f64>,
     pub bottom_work: Vec<f64>,
     pub bottom_dx: Vec<f64>,
+    pub piston_impulse: Vec<f64>,
+    pub base_impulse_x: Vec<f64>,
+    pub base_impulse_y: Vec<f64>,
 }
 
 impl Acc {
@@ -128,7 +132,10 @@ impl Acc {
             piston_work: z.clone(),
             dissipation: z.clone(),
             bottom_work: z.clone(),
-            bottom_dx: z,
+            bottom_dx: z.clone(),
+            piston_impulse: z.clone(),
+            base_impulse_x: z.clone(),
+            base_impulse_y: z,
         }
     }
 
@@ -138,6 +145,9 @@ impl Acc {
             &mut self.dissipation,
             &mut self.bottom_work,
             &mut self.bottom_dx,
+            &mut self.piston_impulse,
+            &mut self.base_impulse_x,
+            &mut self.base_impulse_y,
         ] {
             v.iter_mut().for_each(|x| *x = 0.0);
         }
@@ -198,6 +208,9 @@ pub struct RowArgs<'a> {
     pub acc: &'a mut Acc,
     /// Row 0: book the base's work and the displacement per column.
     pub bottom: bool,
+    /// The row meets the base (row 0, or every row with contacts "all"):
+    /// book the base's impulse.
+    pub contact: bool,
     /// Sampled steps: the bond sums, per sphere.
     pub sums: &'a mut Sums,
     pub cols: &'a Columns,
@@ -452,7 +465,12 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
     let acc = &mut *a.acc;
     let (pw_p, diss_p) = (acc.piston_work.as_mut_ptr(), acc.dissipation.as_mut_ptr());
     let (bw_p, bdx_p) = (acc.bottom_work.as_mut_ptr(), acc.bottom_dx.as_mut_ptr());
-    let (cur, next, bottom) = (a.cur, a.next, a.bottom);
+    let pi_p = acc.piston_impulse.as_mut_ptr();
+    let (bix_p, biy_p) = (
+        acc.base_impulse_x.as_mut_ptr(),
+        acc.base_impulse_y.as_mut_ptr(),
+    );
+    let (cur, next, bottom, contact) = (a.cur, a.next, a.bottom, a.contact);
     for cu in (0..stride(c.nx)).step_by(L::N) {
         let ci = cu as isize;
         let valid = L::load(valid_p.add(cu));
@@ -486,6 +504,12 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
         // work is +0 (adding it would change no bit of the sum).
         if !fp.all_zero() {
             (fp * wx).and(valid).add_to_f64(pw_p.add(cu));
+            (fp * dt).and(valid).add_to_f64(pi_p.add(cu));
+        }
+        // And the impulses F dt, whose sums give the forces' time means.
+        if contact {
+            (fbx * dt).and(valid).add_to_f64(bix_p.add(cu));
+            (fby * dt).and(valid).add_to_f64(biy_p.add(cu));
         }
         ((zero - f[2] * wx) - f[3] * wy)
             .and(valid)

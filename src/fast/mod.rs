@@ -175,6 +175,9 @@ impl Stepper for FastStepper {
         for b in &self.bands {
             acc.piston_work += b.acc.piston_work[..nx].iter().sum::<f64>();
             acc.dissipation += b.acc.dissipation[..nx].iter().sum::<f64>();
+            acc.piston_impulse += b.acc.piston_impulse[..nx].iter().sum::<f64>();
+            acc.base_impulse_x += b.acc.base_impulse_x[..nx].iter().sum::<f64>();
+            acc.base_impulse_y += b.acc.base_impulse_y[..nx].iter().sum::<f64>();
             sample = sample + b.sums;
         }
         let b0 = &self.bands[0];

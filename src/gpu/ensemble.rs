@@ -62,14 +62,14 @@ fn needs(mode: Mode, (nx, ny): (u32, u32), count: u64, base_len: u64, slots: u64
         storage_buffers: 12,
         storage: vec![
             ("state (16 B per sphere)", per_system),
-            ("accumulators and sample terms", per_system),
+            ("accumulators (32 B per sphere)", 2 * per_system),
             (
                 "parameters",
                 count * std::mem::size_of::<StepParams>() as u64,
             ),
             ("bases (8 B per base sphere)", base_len * 8),
             ("walls", BATCH_CAP as u64 * 4 * count),
-            ("observables", (4 + nx + ny) as u64 * 16 * count),
+            ("observables", (5 + nx + ny) as u64 * 16 * count),
             ("junction slots (8 B per slot)", slots * 8),
         ],
         workgroups: count,
@@ -154,7 +154,7 @@ impl Buffers {
             params: mk("ensemble params", bytemuck::cast_slice(params)),
             base: mk("ensemble bases", bytemuck::cast_slice(base)),
             state: mk("ensemble state", bytemuck::cast_slice(state)),
-            acc: mk("ensemble accumulators", bytemuck::cast_slice(&zeros)),
+            acc: mk("ensemble accumulators", &vec![0u8; state.len() * 32]),
             obs: [0, 1, 2].map(|k| {
                 mk(
                     &format!("ensemble sample terms {k}"),
@@ -286,7 +286,7 @@ impl Ensemble {
             ),
         )?;
         let dev = &ctx.device;
-        let out_size = (4 + nx + ny) as u64 * 16 * count as u64;
+        let out_size = (5 + nx + ny) as u64 * 16 * count as u64;
         let bufs = Buffers::new(dev, &params, &base, &state, ny, out_size, jb);
         let entries: Vec<_> = [
             true, true, false, false, false, false, false, false, true, false, false, false,
@@ -487,7 +487,7 @@ impl Ensemble {
         let any_observe = self.upload(reqs);
         let observed: Vec<bool> = reqs.iter().map(|r| r.is_some_and(|r| r.observe)).collect();
         let adhesion = self.bufs.junctions.on();
-        let stride = (4 + self.nx + self.ny) as usize;
+        let stride = (5 + self.nx + self.ny) as usize;
         let size = (stride * count * 16) as u64;
         self.ctx.submit("ensemble round", |enc| {
             {
@@ -522,10 +522,10 @@ impl Ensemble {
             .map(|(s, r)| {
                 r.as_ref().filter(|r| r.observe)?;
                 let o = &bytes[s * stride * 16..(s + 1) * stride * 16];
-                let trail: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&o[(4 + nx) * 16..]);
+                let trail: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&o[(5 + nx) * 16..]);
                 let trail: Vec<[f32; 2]> = trail.iter().take(ny).map(|t| [t[0], t[1]]).collect();
                 let sampled = std::mem::take(&mut self.sampled[s]);
-                let mut obs = observation(&o[..64], &o[64..(4 + nx) * 16], &trail, sampled);
+                let mut obs = observation(&o[..80], &o[80..(5 + nx) * 16], &trail, sampled);
                 obs.flush.junctions = counts[s];
                 Some(obs)
             })

@@ -123,14 +123,20 @@ const _: () = assert!(std::mem::size_of::<StepIndex>() == 16);
 
 /// `ReduceParams` in reduce.wgsl.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+#[derive(Debug, Clone, Copy, Default, Pod, Zeroable)]
 pub struct ReduceParams {
     pub count: u32,
     pub in_offset: u32,
     pub out_offset: u32,
     pub grid_x: u32,
+    /// Elements between two summed ones in the input (1, or 2 for one
+    /// half of the AccTerms pairs of vec4).
+    pub in_stride: u32,
+    pub pad0: u32,
+    pub pad1: u32,
+    pub pad2: u32,
 }
-const _: () = assert!(std::mem::size_of::<ReduceParams>() == 16);
+const _: () = assert!(std::mem::size_of::<ReduceParams>() == 32);
 
 /// `RebaseParams` in rebase.wgsl.
 #[repr(C)]

@@ -25,6 +25,9 @@ struct Plan {
 /// Invocations per workgroup of reduce.wgsl (and elements each sums).
 const WORKGROUP: u64 = 256;
 
+/// Segments summed at most: obs0–2 and the accumulators' two halves.
+const SLOTS: u64 = 5;
+
 /// What the reduction needs: workgroups of 256 with 4 KiB of workgroup
 /// memory, 2 storage buffers and a dynamic uniform offset.
 pub(crate) fn needs(n: u64, max_dim: u32) -> Needs {
@@ -35,13 +38,14 @@ pub(crate) fn needs(n: u64, max_dim: u32) -> Needs {
         storage_buffers: 2,
         uniform_buffers: 1,
         dynamic_uniforms: 1,
-        storage: vec![("reduction scratch", 4 * n.div_ceil(WORKGROUP) * 16)],
+        storage: vec![("reduction scratch", SLOTS * n.div_ceil(WORKGROUP) * 16)],
         workgroups: (gx as u64).max(gy),
         ..Default::default()
     }
 }
 
-/// The reduction of `obs0`–`obs2` (n elements each) and `acc` (n_acc).
+/// The reduction of `obs0`–`obs2` (n elements each) and `acc` (n_acc
+/// AccTerms, each two vec4: its work terms and its impulses, two segments).
 pub(crate) struct ReduceStage {
     pipe: wgpu::ComputePipeline,
     bind_groups: Vec<wgpu::BindGroup>,
@@ -62,25 +66,31 @@ impl ReduceStage {
     ) -> Self {
         let dev = &ctx.device;
         let max_dim = ctx.limits.max_compute_workgroups_per_dimension;
-        // Segments obs0, obs1, obs2, acc; each level's partials go to the
-        // segment's slot of the other scratch buffer.
-        let p1 = n.div_ceil(WORKGROUP).max(1);
+        // Segments obs0, obs1, obs2, acc's work terms (seg 4), acc's
+        // impulses (seg 7); each level's partials go to the segment's slot
+        // of the other scratch buffer.
+        let p1 = n.max(n_acc).div_ceil(WORKGROUP).max(1);
         let scratch = [0, 1].map(|k| {
             dev.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(["reduce scratch 0", "reduce scratch 1"][k]),
-                size: 4 * p1 * 16,
+                size: SLOTS * p1 * 16,
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
                 mapped_at_creation: false,
             })
         });
         let mut params: Vec<ReduceParams> = Vec::new();
         // Bind groups: 0..3 = obs0..2 → scratch0, 4 = acc → scratch0,
-        // 5 = scratch0 → scratch1, 6 = scratch1 → scratch0.
+        // 5 = scratch0 → scratch1, 6 = scratch1 → scratch0; segment 7 is
+        // bind group 4 read from the second vec4 of each AccTerms.
         let mut plan = |segments: &[usize]| {
             let mut dispatches = Vec::new();
             let mut finals = Vec::new();
             for (slot, &seg) in segments.iter().enumerate() {
-                let (mut count, mut src, mut in_off) = (if seg == 4 { n_acc } else { n }, seg, 0);
+                let (mut count, mut src, mut in_off, mut in_stride) = match seg {
+                    4 => (n_acc, 4, 0, 2),
+                    7 => (n_acc, 4, 1, 2),
+                    _ => (n, seg, 0, 1),
+                };
                 for level in 0.. {
                     let out_buf = level % 2;
                     let out_off = slot as u64 * p1;
@@ -90,6 +100,8 @@ impl ReduceStage {
                         in_offset: in_off as u32,
                         out_offset: out_off as u32,
                         grid_x: gx,
+                        in_stride,
+                        ..Default::default()
                     });
                     dispatches.push(Dispatch {
                         bind_group: src,
@@ -101,24 +113,25 @@ impl ReduceStage {
                         finals.push((out_buf, out_off as u32));
                         break;
                     }
-                    (count, in_off, src) = (groups, out_off, 5 + out_buf);
+                    (count, in_off, src, in_stride) = (groups, out_off, 5 + out_buf, 1);
                 }
             }
             Plan { dispatches, finals }
         };
-        let full = plan(&[0, 1, 2, 4]);
-        let acc_only = plan(&[4]);
+        let full = plan(&[0, 1, 2, 4, 7]);
+        let acc_only = plan(&[4, 7]);
+        let size = std::mem::size_of::<ReduceParams>();
         let mut bytes = vec![0u8; stride as usize * params.len().max(1)];
         for (k, rp) in params.iter().enumerate() {
             let o = k * stride as usize;
-            bytes[o..o + 16].copy_from_slice(bytemuck::bytes_of(rp));
+            bytes[o..o + size].copy_from_slice(bytemuck::bytes_of(rp));
         }
         let params = init_buffer(dev, "reduce params", &bytes, wgpu::BufferUsages::UNIFORM);
         let layout = bind_layout(
             dev,
             "reduce layout",
             &[
-                uniform_entry(0, Some(16)),
+                uniform_entry(0, Some(size as u64)),
                 storage_entry(1, true),
                 storage_entry(2, false),
             ],
@@ -139,7 +152,7 @@ impl ReduceStage {
                     dev,
                     "reduce bind group",
                     &layout,
-                    &[sized(0, &params, 16), whole(1, src), whole(2, dst)],
+                    &[sized(0, &params, size as u64), whole(1, src), whole(2, dst)],
                 )
             })
             .collect();

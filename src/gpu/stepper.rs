@@ -50,9 +50,17 @@ pub struct GpuOptions {
     pub per_sphere_loop: bool,
 }
 
+/// Bytes of the reduced segments obs0, obs1, obs2 and acc's two halves: a
+/// SampleTerms and an AccTerms.
+pub(crate) const SUMS_BYTES: u64 = 80;
+
+/// Bytes of one AccTerms (two vec4).
+pub(crate) const ACC_BYTES: u64 = 32;
+
 /// An observation from the device's bytes: `sums` the reduced segments
-/// obs0, obs1, obs2 and acc (64 B: a SampleTerms and an AccTerms), `row0`
-/// the bottom row's AccTerms, `trail` each row's (max, min) of x − wall.
+/// ([`SUMS_BYTES`]), `row0` the bottom row's work terms (the first vec4 of
+/// its AccTerms: piston work, dissipation, base work, displacement),
+/// `trail` each row's (max, min) of x − wall.
 pub(crate) fn observation(
     sums: &[u8],
     row0: &[u8],
@@ -60,12 +68,18 @@ pub(crate) fn observation(
     with_sample: bool,
 ) -> Observation {
     let terms: SampleTerms<f32> = bytemuck::pod_read_unaligned(&sums[..48]);
-    let acc: AccTerms<f32> = bytemuck::pod_read_unaligned(&sums[48..64]);
-    let row0: Vec<AccTerms<f32>> = bytemuck::pod_collect_to_vec(row0);
+    let acc: AccTerms<f32> = bytemuck::pod_read_unaligned(&sums[48..80]);
+    let row0: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(row0);
     Observation::from_sums(
         with_sample.then(|| terms.map(f64::from)),
         acc.map(f64::from),
-        row0.iter().map(|a| a.map(f64::from)),
+        row0.iter().map(|a| AccTerms {
+            piston_work: a[0] as f64,
+            dissipation: a[1] as f64,
+            bottom_work: a[2] as f64,
+            bottom_dx: a[3] as f64,
+            ..Default::default()
+        }),
         trail.iter().map(|t| (t[0] as f64, t[1] as f64)),
         Default::default(),
     )
@@ -384,7 +398,7 @@ impl Buffers {
             state: ["state A", "state B"].map(|l| mk(l, bytemuck::cast_slice(&st), rw)),
             acc: mk(
                 "accumulators",
-                bytemuck::cast_slice(&zeros[..n_acc as usize]),
+                &vec![0u8; n_acc as usize * ACC_BYTES as usize],
                 rw,
             ),
             obs: [0, 1, 2].map(|k| {
@@ -400,7 +414,11 @@ impl Buffers {
                 bytemuck::cast_slice(&trail),
                 wgpu::BufferUsages::COPY_SRC,
             ),
-            staging: staging_buffer(dev, "observables staging", 64 + nx * 16 + ny * 8),
+            staging: staging_buffer(
+                dev,
+                "observables staging",
+                SUMS_BYTES + nx * ACC_BYTES + ny * 8,
+            ),
             state_staging: staging_buffer(dev, "state staging", n as u64 * 16),
             junctions: JunctionBuffers::new(ctx, &[system])?,
         })
@@ -474,7 +492,7 @@ impl PerStep {
         ));
         check(lim, &subject, &needs)?;
         let p = StepParams::from_params(&system.params, base_len as u32, -system.base.j_min as i32);
-        let stride = lim.min_uniform_buffer_offset_alignment.max(16) as u64;
+        let stride = lim.min_uniform_buffer_offset_alignment.max(32) as u64;
         let bufs = Buffers::new(ctx, system, state, &p, n_acc, stride)?;
         let bindings = StepBindings {
             params: &bufs.params,
@@ -543,26 +561,32 @@ impl PerStep {
         let b = &self.bufs;
         ctx.submit("observe", |enc| {
             self.reduce.encode(enc, with_sample, &b.staging);
-            enc.copy_buffer_to_buffer(&b.acc, 0, &b.staging, 64, nx * 16);
-            enc.copy_buffer_to_buffer(&b.trail, 0, &b.staging, 64 + nx * 16, ny * 8);
+            let row0 = nx * ACC_BYTES;
+            enc.copy_buffer_to_buffer(&b.acc, 0, &b.staging, SUMS_BYTES, row0);
+            enc.copy_buffer_to_buffer(&b.trail, 0, &b.staging, SUMS_BYTES + row0, ny * 8);
             enc.clear_buffer(&b.acc, 0, None);
             enc.copy_buffer_to_buffer(&b.trail_init, 0, &b.trail, 0, ny * 8);
             if b.junctions.on() {
                 b.junctions.encode_take(enc, &[true]);
             }
         });
-        let bytes = ctx.read_buffer(&b.staging, 64 + nx * 16 + ny * 8)?;
-        let (sums, rest) = bytes.split_at(64);
-        let (row0, trail) = rest.split_at(nx as usize * 16);
+        let bytes = ctx.read_buffer(&b.staging, SUMS_BYTES + nx * ACC_BYTES + ny * 8)?;
+        let (sums, rest) = bytes.split_at(SUMS_BYTES as usize);
+        let (row0, trail) = rest.split_at((nx * ACC_BYTES) as usize);
         let trail: Vec<[f32; 2]> = bytemuck::pod_collect_to_vec(trail);
-        // Without a sample only the accumulators were reduced (slot 0).
-        let mut all = [0u8; 64];
+        let row0: Vec<AccTerms<f32>> = bytemuck::pod_collect_to_vec(row0);
+        let row0: Vec<[f32; 4]> = row0
+            .iter()
+            .map(|a| [a.piston_work, a.dissipation, a.bottom_work, a.bottom_dx])
+            .collect();
+        // Without a sample only the accumulators were reduced (slots 0, 1).
+        let mut all = [0u8; SUMS_BYTES as usize];
         if with_sample {
             all.copy_from_slice(sums);
         } else {
-            all[48..].copy_from_slice(&sums[..16]);
+            all[48..].copy_from_slice(&sums[..32]);
         }
-        let mut o = observation(&all, row0, &trail, with_sample);
+        let mut o = observation(&all, bytemuck::cast_slice(&row0), &trail, with_sample);
         if b.junctions.on() {
             o.flush.junctions = b.junctions.read(ctx, &[true])?.swap_remove(0);
         }

@@ -64,6 +64,8 @@ pub struct Measurements {
     sum_col: f64,
     w_cum: f64,
     d_cum: f64,
+    /// Impulses since t = 0 of the piston and of the base (x, y).
+    imp_cum: Impulses,
     e0: Option<f64>,
     collecting: bool,
     window_start: f64,
@@ -73,8 +75,13 @@ pub struct Measurements {
     pub mu_d: Vec<f64>,
     trail_max: f64,
     trail_min: f64,
+    /// Between neighbouring collected samples, the time means of the
+    /// forces from their impulses: F_piston / N (the headline µ), −F_x^base
+    /// / N and −F_x^base / F_y^base.
+    pub mu_gauge: Stats,
     pub mu_load: Stats,
     pub mu_normal: Stats,
+    /// F_piston / N at the sampled steps themselves (timeseries.csv).
     pub mu_piston: Stats,
     /// (ΔD + ΔE) / Δt between neighbouring collected samples.
     pub dissipation_rate: Stats,
@@ -104,14 +111,25 @@ struct Mark {
     d: f64,
     e: f64,
     w: f64,
+    imp: Impulses,
+}
+
+/// Impulses ∫ F dt of the piston and of the base (x, y) on the slider.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+struct Impulses {
+    piston: f64,
+    base_x: f64,
+    base_y: f64,
 }
 
 /// The run's summary numbers (MODEL §8), reduced units.
 #[derive(Debug, Clone, Serialize, PartialEq, Deserialize)]
 pub struct Results {
     /// The headline friction coefficient: the time mean over the
-    /// collection phase of µ_piston = F_piston / N, what a force gauge on
-    /// the pusher reads, with its blocking standard error.
+    /// collection phase of F_piston / N, what a force gauge on the pusher
+    /// reads, with its blocking standard error. Exact: the piston's impulse
+    /// accumulated every step, over each interval between samples (the
+    /// series blocked), not the force at the sampled steps.
     #[serde(default)]
     pub mu: MeanStd,
     /// The dissipation rate over N v̄: (ΔD + ΔE) / Δt between samples (D
@@ -138,9 +156,15 @@ pub struct Results {
     /// µ_d windows: mean, standard deviation, standard error, count, values.
     pub mu_d: MeanStd,
     pub mu_d_windows: Vec<f64>,
-    /// Means over the data-collection phase of the three µ(t).
+    /// Time means over the collection phase, from the base's impulses over
+    /// the intervals between samples as `mu`: −F_x^base / N, and the ratio
+    /// of the base's impulses −I_x / I_y per interval.
     pub mu_load: MeanStd,
     pub mu_normal: MeanStd,
+    /// The mean of F_piston / N at the sampled steps (timeseries.csv's
+    /// mu_piston): the same quantity as `mu` seen at single steps, with the
+    /// sampling's own noise and, where the sampling keeps step with the
+    /// base's period, its aliasing.
     pub mu_piston: MeanStd,
     /// Peak displacement of the piston–slider interface and ε / v.
     pub epsilon: Option<f64>,
@@ -204,6 +228,7 @@ impl Measurements {
             sum_col: p.ny as f64 * (nx as f64 * (nx as f64 - 1.0) / 2.0),
             w_cum: 0.0,
             d_cum: 0.0,
+            imp_cum: Impulses::default(),
             e0: None,
             collecting: false,
             window_start: 0.0,
@@ -212,6 +237,7 @@ impl Measurements {
             mu_d: Vec::new(),
             trail_max: f64::NEG_INFINITY,
             trail_min: f64::INFINITY,
+            mu_gauge: Stats::default(),
             mu_load: Stats::default(),
             mu_normal: Stats::default(),
             mu_piston: Stats::default(),
@@ -276,10 +302,6 @@ impl Measurements {
             collecting: self.collecting,
         };
         if self.collecting {
-            self.mu_load.push(row.mu_load);
-            if s.base_fy > 0.0 {
-                self.mu_normal.push(row.mu_normal);
-            }
             self.mu_piston.push(row.mu_piston);
             self.piston_off += u64::from(s.piston_f == 0.0);
             let mark = Mark {
@@ -288,11 +310,23 @@ impl Measurements {
                 d: self.d_cum,
                 e: e_total,
                 w: self.w_cum,
+                imp: self.imp_cum,
             };
             if let Some(p) = self.prev {
                 if t > p.t {
+                    let dt = t - p.t;
                     self.dissipation_rate
-                        .push((mark.d - p.d + mark.e - p.e) / (t - p.t));
+                        .push((mark.d - p.d + mark.e - p.e) / dt);
+                    let (ip, ix, iy) = (
+                        mark.imp.piston - p.imp.piston,
+                        mark.imp.base_x - p.imp.base_x,
+                        mark.imp.base_y - p.imp.base_y,
+                    );
+                    self.mu_gauge.push(ip / dt / self.normal_load);
+                    self.mu_load.push(-ix / dt / self.normal_load);
+                    if iy > 0.0 {
+                        self.mu_normal.push(-ix / iy);
+                    }
                 }
             }
             self.prev = Some(mark);
@@ -334,6 +368,9 @@ impl Measurements {
         }
         self.w_cum += f.piston_work;
         self.d_cum += f.dissipation;
+        self.imp_cum.piston += f.piston_impulse;
+        self.imp_cum.base_x += f.base_impulse_x;
+        self.imp_cum.base_y += f.base_impulse_y;
         if self.collecting {
             for (w, x) in self.win_work.iter_mut().zip(&f.bottom_work) {
                 *w += x;
@@ -387,7 +424,7 @@ impl Measurements {
             _ => None,
         };
         Results {
-            mu: self.mu_piston.summary(),
+            mu: self.mu_gauge.summary(),
             mu_dissipation: self.mu_dissipation(),
             mu_dissipation_integrator_error: self.integrator_error(),
             piston_off_fraction: (self.mu_piston.count() > 0)

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 pub use crate::output::folder::CHECKPOINT_FILE;
 
 /// The layout version; a checkpoint of another is refused.
-const FORMAT: u32 = 2;
+const FORMAT: u32 = 3;
 
 /// Everything a run needs to go on where it stopped.
 #[derive(Debug, Clone, Serialize, Deserialize)]

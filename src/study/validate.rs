@@ -1594,15 +1594,11 @@ fn num(v: &serde_json::Value, path: &[&str]) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-/// The headline µ of a sweep.json point and its standard error over the
-/// point's replicas. sweep.json's `mu_piston` is the replica mean of each
-/// run's `results.mu_piston`, which is `results.mu` (the force gauge); read
-/// here alone, so that a sweep.json with its own `mu` needs one change.
+/// The headline µ of a sweep.json point (the replica mean of each run's
+/// `results.mu`, the force gauge's time mean) and its standard error over
+/// the point's replicas.
 pub fn point_mu(p: &serde_json::Value) -> (f64, f64) {
-    (
-        num(p, &["mu_piston", "mean"]),
-        num(p, &["mu_piston", "sem"]),
-    )
+    (num(p, &["mu", "mean"]), num(p, &["mu", "sem"]))
 }
 
 /// The points of a sweep.json with their swept value.
