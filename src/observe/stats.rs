@@ -159,21 +159,17 @@ impl Stats {
             out.n_eff = Some(n);
             return out;
         }
-        // Levels with enough blocks, each with n_k ρ_k².
-        let usable: Vec<(usize, f64)> = self
-            .levels
-            .iter()
-            .enumerate()
-            .take_while(|(_, l)| l.n >= MIN_BLOCKS)
-            .map(|(k, l)| (k, l.n as f64 * l.rho().unwrap_or(0.0).powi(2)))
-            .collect();
+        // n_k ρ_k² of every level that has a ρ, once; Jonsson's statistic
+        // of level j is the sum of those from j on.
         let all = self.levels.iter().take_while(|l| l.n >= 3).count();
-        for &(j, _) in &usable {
-            // Jonsson's statistic over every level from j on that has a ρ.
-            let m: f64 = self.levels[j..all]
-                .iter()
-                .map(|l| l.n as f64 * l.rho().unwrap_or(0.0).powi(2))
-                .sum();
+        let terms: Vec<f64> = self.levels[..all]
+            .iter()
+            .map(|l| l.n as f64 * l.rho().unwrap_or(0.0).powi(2))
+            .collect();
+        // Levels with enough blocks (a prefix of those with a ρ).
+        let usable = self.levels.iter().take_while(|l| l.n >= MIN_BLOCKS).count();
+        for j in 0..usable {
+            let m: f64 = terms[j..].iter().sum();
             if m < chi2_99(all - j) {
                 let l = &self.levels[j];
                 let e2 = l.var().unwrap_or(0.0) / l.n as f64;
