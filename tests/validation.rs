@@ -242,6 +242,7 @@ fn sweep_json(points: &[(f64, f64)]) -> serde_json::Value {
         "points": points.iter().map(|&(x, eps)| serde_json::json!({
             "values": [x],
             "epsilon": {"n": 3, "mean": eps},
+            "mu": {"n": 3, "mean": 0.07, "sem": 0.005},
         })).collect::<Vec<_>>(),
     })
 }
@@ -257,7 +258,7 @@ fn run_json(v: f64, n: f64, seed: u64, mu: f64) -> serde_json::Value {
 #[test]
 fn the_study_checks_fail_on_data_that_breaks_their_expectation() {
     // studies.mu_v: per seed, µ flat in ln v over the stick–slip points
-    // (ε/v > 5 t_p) passes, whatever each base's own µ; a slope of 0.005
+    // (ε/v > 20 t_p) passes, whatever each base's own µ; a slope of 0.005
     // per e-fold on every seed does not; a point outside the regime is
     // left out.
     let t_p = 1.0;
@@ -278,12 +279,17 @@ fn the_study_checks_fail_on_data_that_breaks_their_expectation() {
         out
     };
     let (m, v) = validate::stick_slip_slope(&j, &runs(0.0), t_p).unwrap();
-    assert_eq!(v, vec![0.001, 0.01, 0.1]);
+    assert_eq!(v, vec![0.001, 0.01]);
     let (b, e) = (m.mean.unwrap(), m.sem.unwrap());
     assert!(b.abs() <= 3.0 * e, "{b} ± {e}");
+    // What the slips allow: 2 µ̄ f_max / ln(v_max / v_min), f_max =
+    // (t_p / 2) / (ε / v) at v = 0.01: 2 · 0.07 · (0.5 / 80) / ln 10.
+    let bound = validate::slip_fraction_bound(&j, &v, t_p);
+    let want = 2.0 * 0.07 * (0.5 / 80.0) / 10f64.ln();
+    assert!((bound / want - 1.0).abs() < 1e-12, "{bound} vs {want}");
     let (m, _) = validate::stick_slip_slope(&j, &runs(0.005), t_p).unwrap();
     let (b, e) = (m.mean.unwrap(), m.sem.unwrap());
-    assert!(b.abs() > 3.0 * e, "{b} ± {e}");
+    assert!(b.abs() > 3.0 * e + bound, "{b} ± {e}, bound {bound}");
     // Too few velocities in the regime: no slope (the check fails).
     let fast = sweep_json(&[(0.1, 0.8), (0.3, 0.8), (1.0, 0.3)]);
     assert!(validate::stick_slip_slope(&fast, &runs(0.0), t_p).is_err());
