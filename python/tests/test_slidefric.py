@@ -13,6 +13,7 @@ and files of the same config run by `slidefric-gpu`, bit for bit.
 import csv
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -203,6 +204,10 @@ def test_warnings_reach_python():
 def test_ctrl_c_stops_keeps_a_checkpoint_and_resume_completes_bit_for_bit():
     long = {**SMALL, "run.distance": 120.0, "base.length": 300}  # 3.7 s here beside a build
     whole = sf.run(DEFAULT, set=long, backend="cpu")
+    # A process started in the background by a shell without job control
+    # inherits SIGINT ignored, and interrupt_main then does nothing: give
+    # Ctrl-C its Python meaning for this test.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, _thread.interrupt_main)
     timer.start()
     try:
