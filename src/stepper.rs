@@ -1,10 +1,22 @@
 //! The interface between the run driver and a backend (CPU reference or GPU).
 //! Everything above it (measurements, outputs, studies) is backend-agnostic.
 
-use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::ParticleState;
 use serde::{Deserialize, Serialize};
+
+/// One junction slot of a sphere (MODEL §7): the base sphere's index in the
+/// base table (−1: empty) and the step the junction formed. Mirrors the
+/// slots of shaders/junctions.wgsl.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Slot {
+    pub b: i32,
+    pub formed: u32,
+}
+
+impl Slot {
+    pub const EMPTY: Slot = Slot { b: -1, formed: 0 };
+}
 
 /// Instantaneous observables of one step (the first step of a sampling
 /// advance), summed over the slider (MODEL §8). Reduced units.

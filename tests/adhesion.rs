@@ -7,7 +7,8 @@
 mod common;
 
 use slidefric_gpu::config::{Params, Scheme};
-use slidefric_gpu::cpu::{AdhesionCoeffs, Coeffs, CpuStepper, JunctionEvents, Slot};
+use slidefric_gpu::cpu::{AdhesionCoeffs, Coeffs, CpuStepper, JunctionEvents};
+use slidefric_gpu::stepper::Slot;
 use slidefric_gpu::study::{self, RunOptions};
 use slidefric_gpu::System;
 

@@ -92,6 +92,27 @@ fn modules_import_only_from_earlier_layers() {
     );
 }
 
+/// The stepper trait is the interface the backends implement: it names
+/// none of them (issue 24; it imported `cpu::Slot`).
+#[test]
+fn the_stepper_interface_imports_no_backend() {
+    let text = std::fs::read_to_string(Path::new(SRC).join("stepper.rs")).unwrap();
+    let bad: Vec<&str> = text
+        .lines()
+        .filter(|l| {
+            let code = l.split("//").next().unwrap_or("");
+            ["crate::cpu", "crate::fast", "crate::gpu"]
+                .iter()
+                .any(|m| code.contains(m))
+        })
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "src/stepper.rs imports a backend:\n{}",
+        bad.join("\n")
+    );
+}
+
 #[test]
 fn no_function_is_longer_than_a_screen_or_two() {
     let mut long = vec![];

@@ -16,12 +16,12 @@ pub mod step;
 pub use real::Real;
 pub use step::{
     bond, finish_particle, step_particle, AdhesionCoeffs, Coeffs, Contacts, JunctionEvents,
-    ParticleStep, Slot,
+    ParticleStep,
 };
 
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
-use crate::stepper::{AccTerms, Observation, SampleTerms, Snapshot, Stepper};
+use crate::stepper::{AccTerms, Observation, SampleTerms, Slot, Snapshot, Stepper};
 
 /// The reference stepper, single-threaded.
 pub struct CpuStepper<T: Real> {

@@ -20,7 +20,9 @@
 use super::laws::{contact_force, pair_damping, piston_force, spring_force, Spring};
 use super::Real;
 use crate::config::{ContactRows, Params, Scheme};
-use crate::stepper::{AccTerms, EnergyTerms, ForceTerms, JunctionCounts, MotionTerms, SampleTerms};
+use crate::stepper::{
+    AccTerms, EnergyTerms, ForceTerms, JunctionCounts, MotionTerms, SampleTerms, Slot,
+};
 
 /// Non-dimensional coefficients, computed once on the host (MODEL §3).
 #[derive(Debug, Clone, Copy)]
@@ -197,19 +199,6 @@ pub struct Contacts<T> {
     pub n: T,
     pub pe: T,
     pub lost: T,
-}
-
-/// One junction slot of a sphere (MODEL §7): the base sphere's index in the
-/// base table (−1: empty) and the step the junction formed. Mirrors the
-/// slots of shaders/junctions.wgsl.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct Slot {
-    pub b: i32,
-    pub formed: u32,
-}
-
-impl Slot {
-    pub const EMPTY: Slot = Slot { b: -1, formed: 0 };
 }
 
 /// The geometric contacts of a sphere at (x, y) (MODEL §2): a spring while

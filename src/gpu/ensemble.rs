@@ -16,10 +16,10 @@ use super::layout::StepParams;
 use super::stepper::{observation, Mode};
 use super::{bind_group, bind_layout, check, compute_pipeline, init_buffer, shaders};
 use super::{staging_buffer, storage_entry, whole, Needs, BATCH_CAP, WORKGROUP_CAP};
-use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;
+use crate::stepper::Slot;
 use std::sync::Arc;
 
 /// What one system does in a round.

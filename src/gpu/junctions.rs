@@ -6,9 +6,9 @@
 //! them alone (ADHESION = false).
 
 use super::{init_buffer, staging_buffer, GpuContext};
-use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::System;
+use crate::stepper::Slot;
 use crate::stepper::{JunctionCounts, LIFETIME_BINS};
 
 /// Statistics entries per system: formed, broken, overflow flag, its

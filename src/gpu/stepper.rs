@@ -13,9 +13,9 @@ use super::rebase::RebaseStage;
 use super::reduce::ReduceStage;
 use super::step::{self, StepBindings, StepStage, DEFAULT_STRIP_ROWS, MAX_STRIP_ROWS};
 use super::{check, init_buffer, staging_buffer, Needs, BATCH_CAP};
-use crate::cpu::Slot;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
+use crate::stepper::Slot;
 use crate::stepper::{AccTerms, Observation, SampleTerms, Snapshot, Stepper};
 use std::sync::Arc;
 
