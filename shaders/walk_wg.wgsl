@@ -87,7 +87,9 @@ fn walk_finish(dst: u32, oi: u32, c: u32, row: u32, me: vec4<f32>, b: Bonds, wal
     let ct = sphere_contacts(c, row, me, step, sample, contacts);
     let o = finish_particle(c, row, me, b, ct, wall, sample);
     cur[dst + i] = o.state;
-    accs[i] = acc_work(add_acc(vec_acc(accs[i], vec4<f32>(0.0)), o.acc));
+    // Field by field, as add_acc: the work terms per sphere, the impulses
+    // per column.
+    accs[i] = accs[i] + acc_work(o.acc);
     col_imp = col_imp + acc_impulse(o.acc);
     if (c == 0u) {
         let t = trails[row];

@@ -525,7 +525,8 @@ impl Ensemble {
                 let trail: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&o[(5 + nx) * 16..]);
                 let trail: Vec<[f32; 2]> = trail.iter().take(ny).map(|t| [t[0], t[1]]).collect();
                 let sampled = std::mem::take(&mut self.sampled[s]);
-                let mut obs = observation(&o[..80], &o[80..(5 + nx) * 16], &trail, sampled);
+                let row0: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(&o[80..(5 + nx) * 16]);
+                let mut obs = observation(&o[..80], &row0, &trail, sampled);
                 obs.flush.junctions = counts[s];
                 Some(obs)
             })

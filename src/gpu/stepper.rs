@@ -63,13 +63,12 @@ pub(crate) const ACC_BYTES: u64 = 32;
 /// `trail` each row's (max, min) of x − wall.
 pub(crate) fn observation(
     sums: &[u8],
-    row0: &[u8],
+    row0: &[[f32; 4]],
     trail: &[[f32; 2]],
     with_sample: bool,
 ) -> Observation {
     let terms: SampleTerms<f32> = bytemuck::pod_read_unaligned(&sums[..48]);
     let acc: AccTerms<f32> = bytemuck::pod_read_unaligned(&sums[48..80]);
-    let row0: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec(row0);
     Observation::from_sums(
         with_sample.then(|| terms.map(f64::from)),
         acc.map(f64::from),
@@ -574,10 +573,10 @@ impl PerStep {
         let (sums, rest) = bytes.split_at(SUMS_BYTES as usize);
         let (row0, trail) = rest.split_at((nx * ACC_BYTES) as usize);
         let trail: Vec<[f32; 2]> = bytemuck::pod_collect_to_vec(trail);
-        let row0: Vec<AccTerms<f32>> = bytemuck::pod_collect_to_vec(row0);
-        let row0: Vec<[f32; 4]> = row0
-            .iter()
-            .map(|a| [a.piston_work, a.dissipation, a.bottom_work, a.bottom_dx])
+        // Each AccTerms is two vec4: keep the first, the work terms.
+        let row0: Vec<[f32; 4]> = bytemuck::pod_collect_to_vec::<_, [[f32; 4]; 2]>(row0)
+            .into_iter()
+            .map(|[work, _]| work)
             .collect();
         // Without a sample only the accumulators were reduced (slots 0, 1).
         let mut all = [0u8; SUMS_BYTES as usize];
@@ -586,7 +585,7 @@ impl PerStep {
         } else {
             all[48..].copy_from_slice(&sums[..32]);
         }
-        let mut o = observation(&all, bytemuck::cast_slice(&row0), &trail, with_sample);
+        let mut o = observation(&all, &row0, &trail, with_sample);
         if b.junctions.on() {
             o.flush.junctions = b.junctions.read(ctx, &[true])?.swap_remove(0);
         }
