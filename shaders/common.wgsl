@@ -39,9 +39,13 @@ struct StepParams {
     inv_tau_c: f32,
     slot_start: u32,
     stats_start: u32,
-    pad2: u32,
-    pad3: u32,
-    pad4: u32,
+    attach_first: u32,
+    attach_end: u32,
+    alpha: f32,
+    inv_v_ref: f32,
+    age_in_tension: u32,
+    pad5: u32,
+    pad6: u32,
 }
 
 struct Spring {
@@ -87,6 +91,52 @@ fn piston_force(k_p: f32, wall: f32, x: f32) -> f32 {
         return k_p * c;
     }
     return 0.0;
+}
+
+// MODEL §2 [ext]: the attached load point's spring pulls as well as pushes.
+fn load_point_force(k_p: f32, wall: f32, x: f32) -> f32 {
+    return k_p * (wall - x);
+}
+
+// The driver's force on sphere (col, row): the push-only piston, or with
+// P.attach_end > 0 the attached load point on rows [attach_first,
+// attach_end) of column 0.
+fn driver_force(col: u32, row: u32, wall: f32, x: f32) -> f32 {
+    if (P.attach_end == 0u) {
+        return piston_force(P.k_p, wall, x);
+    }
+    if (col == 0u && row >= P.attach_first && row < P.attach_end) {
+        return load_point_force(P.k_p, wall, x);
+    }
+    return 0.0;
+}
+
+// ln(1 + u) for u ≥ 0 by basic operations only, one rounding each: 1 + u
+// = m 2^e with m in [√½, √2), ln m = 2 atanh z, z = (m − 1)/(m + 1), by its
+// series to z⁹. llvmpipe's log is not IEEE-exact; this is the f32 twin's
+// Real::ln1p_twin bit for bit.
+fn ln1p_twin(u: f32) -> f32 {
+    let x = 1.0 + u;
+    let bits = bitcast<u32>(x);
+    var e = i32((bits >> 23u) & 0xffu) - 127;
+    var m = bitcast<f32>((bits & 0x007fffffu) | 0x3f800000u);
+    if (m > 1.4142135381698608) {
+        m = m * 0.5;
+        e = e + 1;
+    }
+    let z = (m - 1.0) / (m + 1.0);
+    let z2 = z * z;
+    var p = 0.1111111119389534;
+    p = p * z2 + 0.1428571492433548;
+    p = p * z2 + 0.2000000029802322;
+    p = p * z2 + 0.3333333432674408;
+    p = p * z2 + 1.0;
+    return f32(e) * 0.6931471824645996 + (2.0 * z) * p;
+}
+
+// MODEL §7 [ext], the direct effect: s(v) = 1 + α ln(1 + |v_x|/v_ref).
+fn direct_factor(alpha: f32, inv_v_ref: f32, vx: f32) -> f32 {
+    return 1.0 + alpha * ln1p_twin(abs(vx) * inv_v_ref);
 }
 
 // Running sums over a sphere's bonds: (spring x, spring y, damping x,
@@ -238,6 +288,10 @@ fn no_contacts() -> Contacts {
 
 // Whether junctions hold in tension and age (MODEL §7; junctions.wgsl).
 override ADHESION: bool = false;
+// The direct effect (MODEL §7 [ext]) in some system of the dispatch; one
+// with P.alpha = 0 then gets s = 1 and adds +0 to its dissipation, the
+// CPU's bits.
+override DIRECT: bool = false;
 
 fn add_contact(ct: Contacts, f: vec2<f32>, ext: f32, sample: bool) -> Contacts {
     var o = ct;
@@ -291,12 +345,15 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, ct: Contacts, wa
     let vx = me.z;
     let vy = me.w;
     let x = f32(col) + ux;
-    let fbx = ct.f.x;
+    var fbx = ct.f.x;
+    if (DIRECT) {
+        fbx = ct.f.x * direct_factor(P.alpha, P.inv_v_ref, vx);
+    }
     let fby = ct.f.y;
     let n_contacts = ct.n;
     let pe_con = ct.pe;
 
-    let fp = piston_force(P.k_p, wall, x);
+    let fp = driver_force(col, row, wall, x);
 
     var fx = b.f.x + b.f.z;
     fx = fx + fbx;
@@ -340,6 +397,9 @@ fn finish_particle(col: u32, row: u32, me: vec4<f32>, b: Bonds, ct: Contacts, wa
     diss = diss - b.f.w * wy;
     if (ADHESION) {
         diss = diss + ct.lost;
+    }
+    if (DIRECT) {
+        diss = diss + (ct.f.x - fbx) * wx;
     }
     out.acc = AccTerms(fp * wx, diss, fbx * wx, wx, fp * P.dt, fbx * P.dt, fby * P.dt, 0.0);
     out.forces = ForceTerms(0.0, 0.0, 0.0, 0.0);

@@ -18,29 +18,6 @@
 // Junction slots per sphere (adhesion.slots).
 override SLOTS: u32 = 4u;
 
-// ln(1 + u) for u ≥ 0 by basic operations only, one rounding each: 1 + u
-// = m 2^e with m in [√½, √2), ln m = 2 atanh z, z = (m − 1)/(m + 1), by its
-// series to z⁹. llvmpipe's log is not IEEE-exact; this is the f32 twin's
-// Real::ln1p_twin bit for bit.
-fn ln1p_twin(u: f32) -> f32 {
-    let x = 1.0 + u;
-    let bits = bitcast<u32>(x);
-    var e = i32((bits >> 23u) & 0xffu) - 127;
-    var m = bitcast<f32>((bits & 0x007fffffu) | 0x3f800000u);
-    if (m > 1.4142135381698608) {
-        m = m * 0.5;
-        e = e + 1;
-    }
-    let z = (m - 1.0) / (m + 1.0);
-    let z2 = z * z;
-    var p = 0.1111111119389534;
-    p = p * z2 + 0.1428571492433548;
-    p = p * z2 + 0.2000000029802322;
-    p = p * z2 + 0.3333333432674408;
-    p = p * z2 + 1.0;
-    return f32(e) * 0.6931471824645996 + (2.0 * z) * p;
-}
-
 // The lifetime bin of a junction `age` steps old: ⌊log2 max(age, 1)⌋.
 fn lifetime_bin(age: u32) -> u32 {
     return u32(firstLeadingBit(max(age, 1u)));
@@ -81,6 +58,10 @@ fn junction_contacts(slot0: u32, sphere: u32, x: f32, y: f32, step: u32, sample:
             atomicAdd(&jstats[st + 8u + lifetime_bin(age)], 1u);
             ct.lost = ct.lost + 0.5 * P.k_sb * sp.ext * sp.ext;
         } else {
+            // A junction in tension does not age (MODEL §7).
+            if (P.beta > 0.0 && P.age_in_tension == 0u && sp.ext > 0.0) {
+                jslots[slot0 + s] = vec2<i32>(j.x, bitcast<i32>(bitcast<u32>(j.y) + 1u));
+            }
             ct = add_contact(ct, sp.f, sp.ext, sample);
             let d = j.x - c0;
             if (d >= 0 && d < 4) {

@@ -310,6 +310,30 @@ fn print_check(p: &Params) {
         p.k_sb / p.k1,
         p.k_p / p.k1
     );
+    let l = p.loading();
+    match p.load_point {
+        Some(lp) => println!(
+            "load point        attached to rows {}–{} of column 0: K = {:.6e} [m0/t0²] ({:.4} k1), pulls and pushes",
+            lp.rows[0],
+            lp.rows[1] - 1,
+            lp.stiffness,
+            lp.stiffness / p.k1
+        ),
+        None => println!(
+            "piston            push-only: K = Y k_p = {:.6e} [m0/t0²] while it touches the whole trailing column",
+            l.stiffness
+        ),
+    }
+    println!(
+        "block on spring   M = {} m0, 2π √(M/K) = {:.4} t0; slider's first elastic mode (longitudinal, free–free) {:.4} t0",
+        l.mass, l.block_period, l.first_mode_period
+    );
+    if let Some(d) = p.direct {
+        println!(
+            "direct effect     s(v) = 1 + {} ln(1 + |v_x| / {:.4e}) on the contacts' tangential force",
+            d.alpha, d.v_ref
+        );
+    }
     println!("contact rows      {:?}", p.contact_rows);
     println!("g, top load       {:.6e}, {:.6e}", p.g, p.top_force);
     println!("normal load N     {:.6e}   [m0 l0/t0²]", p.normal_load);
@@ -529,11 +553,17 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         p.window
     );
     println!("µ_normal          {}", pm(&r.mu_normal));
-    if let Some(f) = r.piston_off_fraction {
-        println!(
+    match (r.load_point_pull_fraction, r.piston_off_fraction) {
+        (Some(pull), off) => println!(
+            "load point        pulls in {:.0} % and pushes in {:.0} % of the collected samples (attached, MODEL §2)",
+            100.0 * pull,
+            100.0 * (1.0 - pull - off.unwrap_or(0.0))
+        ),
+        (None, Some(f)) => println!(
             "piston off        {:.0} % of the collected samples (push-only piston, MODEL §2.4)",
             100.0 * f
-        );
+        ),
+        (None, None) => {}
     }
     println!(
         "ε                 {} l0 (ε/v = {} t0)",
@@ -614,6 +644,17 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
                 );
                 for w in &f.flags {
                     println!("warning: {w}");
+                }
+                if let (Some(k_c), Some(r)) = (f.k_c, f.k_over_k_c) {
+                    let says = if r < 1.0 {
+                        "below 1: steady sliding is unstable, stick–slip is expected"
+                    } else {
+                        "steady sliding is stable"
+                    };
+                    println!(
+                        "{:18}K_c = N (b − a)/D_c = {k_c:.4e}, K/K_c = {r:.3}: {says}",
+                        ""
+                    );
                 }
             };
             match (rate_state, rate_state_note) {

@@ -24,12 +24,14 @@ const FIELDS: [&str; 4] = ["ux", "y", "vx", "vy"];
 /// The configs every check runs: the default (euler-trapezoid, bottom-row
 /// contacts), velocity Verlet, contacts on every row with a top load on a
 /// rough base, undamped (with velocity Verlet: euler-trapezoid is
-/// unstable without damping, MODEL §5).
-const CASES: [&str; 4] = [
+/// unstable without damping, MODEL §5), and an attached load point on
+/// rows 1–3 (MODEL §2 [ext]).
+const CASES: [&str; 5] = [
     "",
     "[integrator]\nscheme = \"velocity-verlet\"\n",
     "[contact]\nrows = \"all\"\n[load]\ntop_force = 5.0\n[base]\ntopography = { kind = \"random\", rms = 0.3 }\n",
     "undamped",
+    "attached",
 ];
 
 fn system(extra: &str) -> System {
@@ -42,6 +44,10 @@ fn system_sized(extra: &str, nx: usize, ny: usize) -> System {
         "undamped" => common::params(&format!(
             "{}\n[integrator]\nscheme = \"velocity-verlet\"\n",
             text.replace("q = 0.1", "q = 0.0")
+        )),
+        "attached" => common::params(&text.replace(
+            "[piston]\n",
+            "[piston]\ndriver = \"attached\"\nstiffness = 300.0\nattach_rows = [1, 3]\n",
         )),
         _ => common::params(&format!("{text}\n{extra}")),
     };

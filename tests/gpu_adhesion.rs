@@ -391,12 +391,19 @@ fn gpu_runs_and_sweeps_with_adhesion_give_the_twins_results() {
 /// into it (a junction forms) and thrown upwards with next to no gravity and no
 /// piston: the junction pulls it back with −k_sb ext while ext ≤ δ_b(τ),
 /// τ its age, and breaks at the first step that starts beyond it — on
-/// every backend, with and without ageing (MODEL §7).
+/// every backend, without ageing and with either ageing clock (MODEL §7):
+/// "bonded" counts every step since it formed, "compressed" (the default)
+/// only the steps that start with the junction compressed.
 #[test]
 fn one_junction_thrown_off_breaks_at_the_predicted_extension_and_age_on_every_backend() {
     let ctx = gpu();
     // (ageing, upward speed: enough to outrun the growing δ_b(τ)).
-    for (ageing, v0) in [("beta = 0.0", 2.5), ("beta = 1.0\ntau_c = 0.005", 6.0)] {
+    for (ageing, v0) in [
+        ("beta = 0.0", 2.5),
+        ("beta = 1.0\ntau_c = 0.005\nageing_clock = \"bonded\"", 6.0),
+        ("beta = 1.0\ntau_c = 0.005", 6.0),
+    ] {
+        let bonded = ageing.contains("bonded");
         let p = common::params(&format!(
             "{}\n[adhesion]\nbreak_length = 0.05\n{ageing}\n[load]\ng = -1e-3\n[base]\njitter = 0.0\n",
             common::SMALL.replace("x = 16\ny = 4", "x = 1\ny = 1")
@@ -422,10 +429,13 @@ fn one_junction_thrown_off_breaks_at_the_predicted_extension_and_age_on_every_ba
             let what = format!("{ageing:?}, {}", s.describe());
             let mut broke_at = None;
             let mut max_pull: f64 = 0.0;
+            // Steps since step 0 that started with the junction stretched.
+            let mut stretched = 0u32;
             for step in 0..400u32 {
                 let [ux, y, ..] = s.read_state().unwrap()[0];
                 let ext = ((ux - bx).powi(2) + (y - bz).powi(2)).sqrt() - 1.0;
-                let tau = step as f64 * dt;
+                let age = step - stretched;
+                let tau = age as f64 * dt;
                 let limit = a.break_length * (1.0 + a.beta * (tau / a.tau_c).ln_1p());
                 s.advance(&[-100.0], true).unwrap();
                 let o = s.observe(true).unwrap();
@@ -453,6 +463,9 @@ fn one_junction_thrown_off_breaks_at_the_predicted_extension_and_age_on_every_ba
                         -k * ext
                     );
                     max_pull = max_pull.max(-sm.base_fy);
+                    if ext > 0.0 && !bonded && a.beta > 0.0 {
+                        stretched += 1;
+                    }
                 } else if ext > limit + slack {
                     assert_eq!(
                         (sm.junctions, j.broken),
@@ -460,9 +473,9 @@ fn one_junction_thrown_off_breaks_at_the_predicted_extension_and_age_on_every_ba
                         "{what}: step {step}, ext {ext} > δ_b {limit}"
                     );
                     assert_eq!(
-                        j.lifetimes[32 - step.leading_zeros() as usize - 1],
+                        j.lifetimes[32 - age.leading_zeros() as usize - 1],
                         1,
-                        "{what}: lifetime bin of age {step}"
+                        "{what}: lifetime bin of age {age}"
                     );
                     broke_at = Some((step, ext, limit));
                     break;
@@ -481,10 +494,18 @@ fn one_junction_thrown_off_breaks_at_the_predicted_extension_and_age_on_every_ba
                 "{what}: largest pull {max_pull} vs k δ_b {}",
                 k * limit
             );
-            if a.beta > 0.0 {
+            if a.beta > 0.0 && bonded {
                 assert!(
                     limit > 1.5 * a.break_length,
                     "{what}: ageing too weak to see ({limit} at step {step})"
+                );
+            }
+            if a.beta > 0.0 && !bonded {
+                // Thrown off at once, it aged only while still compressed.
+                assert!(
+                    step > 3 * (step - stretched) && limit < 1.5 * a.break_length,
+                    "{what}: aged {} of {step} steps ({limit})",
+                    step - stretched
                 );
             }
             eprintln!("{what}: broke at step {step}, ext {ext:.5} vs δ_b(τ) {limit:.5}");

@@ -156,8 +156,13 @@ fn forty_steps_match(
         "{}\n[contact]\nrows = \"{rows}\"\n",
         common::SMALL.replace("x = 16\ny = 4", &format!("x = {nx}\ny = {ny}"))
     ));
+    forty_steps_of(ctx, p, &format!("{nx}×{ny} ({rows})"), opts)
+}
+
+/// `forty_steps_match` for any parameters.
+fn forty_steps_of(ctx: &Arc<GpuContext>, p: Params, what: &str, opts: GpuOptions) -> Mode {
     let (sys, mut cpu, mut gpu) = pair(p, ctx, opts, true);
-    let what = format!("{nx}×{ny} ({rows}), {:?}", gpu.mode());
+    let what = format!("{what}, {:?}", gpu.mode());
     let w = walls(&sys, 0, 40);
     for chunk in w.chunks(20) {
         cpu.advance(chunk, true).unwrap();
@@ -288,6 +293,48 @@ fn column_walkers_match_on_odd_sizes() {
             matches!(mode, Mode::Columns { workgroup } if workgroup as usize >= nx),
             "{nx}×{ny}: {mode:?}"
         );
+    }
+}
+
+/// The attached load point (pulling and pushing column 0, all rows or
+/// some) and the direct effect s(v) (MODEL §2, §7 [ext]) in every kernel:
+/// the twin's bits after 40 steps. The perturbed start has spheres ahead
+/// of and behind the load point and moving both ways.
+#[test]
+fn the_attached_load_point_and_the_direct_effect_match_in_every_kernel() {
+    let Some(ctx) = gpu() else { return };
+    let attached = "[piston]\nv = 0.2\nt_a = 5.0\ndriver = \"attached\"\nstiffness = 300.0\n";
+    let rows = "[piston]\nv = 0.2\nt_a = 5.0\ndriver = \"attached\"\nstiffness_over_k1 = 2.0\nattach_rows = [1, 2]\n";
+    let direct = "[contact]\nrows = \"all\"\nalpha = 0.3\nv_ref = 0.01\n";
+    let verlet = "[integrator]\nscheme = \"velocity-verlet\"\n";
+    let small = common::SMALL.replace("[piston]\nv = 0.2\nt_a = 5.0\n", "");
+    for (name, extra) in [
+        ("attached", attached.to_string()),
+        ("attached rows 1–2", format!("{rows}{verlet}")),
+        ("direct", format!("{direct}[piston]\nv = 0.2\nt_a = 5.0\n")),
+        (
+            "attached + direct, verlet",
+            format!("{attached}{direct}{verlet}"),
+        ),
+    ] {
+        let p = common::params(&format!("{small}\n{extra}"));
+        assert!(p.load_point.is_some() || p.direct.is_some(), "{name}");
+        let mut modes = LOOP_AND_PER_STEP
+            .map(|(force_per_step, per_sphere_loop)| GpuOptions {
+                force_per_step,
+                per_sphere_loop,
+                ..Default::default()
+            })
+            .to_vec();
+        modes.push(GpuOptions {
+            force_per_step: true,
+            strip: Some(3),
+            rows: Some(1),
+            ..Default::default()
+        });
+        for opts in modes {
+            forty_steps_of(&ctx, p.clone(), name, opts);
+        }
     }
 }
 

@@ -1,6 +1,7 @@
 //! Each force law on the GPU against its CPU twin on a grid of inputs,
 //! edge cases included: exactly at contact distance, zero overlap, zero
-//! relative velocity, the piston just touching (issue 3 item 4a).
+//! relative velocity, the piston just touching (issue 3 item 4a); and the
+//! attached load point and the direct effect's factor (MODEL §2, §7 [ext]).
 
 mod gpu_common;
 
@@ -26,13 +27,15 @@ fn laws(@builtin(global_invocation_id) gid: vec3<u32>) {
     let c = contact_force(a.x, a.y, a.z);
     let dp = pair_damping(a.z, a.xy);
     let fp = piston_force(a.z, a.w, a.x);
+    let fl = load_point_force(a.z, a.w, a.x);
+    let s_v = direct_factor(abs(a.y), a.z, a.x);
     var on = 0.0;
     if (c.on) {
         on = 1.0;
     }
-    output[3u * i] = vec4<f32>(s.f, s.ext, 0.0);
+    output[3u * i] = vec4<f32>(s.f, s.ext, s_v);
     output[3u * i + 1u] = vec4<f32>(on, c.f, c.ext);
-    output[3u * i + 2u] = vec4<f32>(dp, fp, 0.0);
+    output[3u * i + 2u] = vec4<f32>(dp, fp, fl);
 }
 "#;
 
@@ -80,14 +83,16 @@ fn cpu(a: [f32; 4]) -> [[f32; 4]; 3] {
     let c = laws::contact_force(a[0], a[1], a[2]);
     let (dpx, dpy) = laws::pair_damping(a[2], a[0], a[1]);
     let fp = laws::piston_force(a[2], a[3], a[0]);
+    let fl = laws::load_point_force(a[2], a[3], a[0]);
+    let s_v = laws::direct_factor(a[1].abs(), a[2], a[0]);
     let (on, cf, ce) = match c {
         Some(c) => (1.0, [c.fx, c.fy], c.ext),
         None => (0.0, [0.0, 0.0], 0.0),
     };
     [
-        [s.fx, s.fy, s.ext, 0.0],
+        [s.fx, s.fy, s.ext, s_v],
         [on, cf[0], cf[1], ce],
-        [dpx, dpy, fp, 0.0],
+        [dpx, dpy, fp, fl],
     ]
 }
 

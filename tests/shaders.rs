@@ -93,9 +93,13 @@ fn every_shader_validates_and_shared_structs_match_their_rust_layout() {
                 inv_tau_c,
                 slot_start,
                 stats_start,
-                pad2,
-                pad3,
-                pad4,
+                attach_first,
+                attach_end,
+                alpha,
+                inv_v_ref,
+                age_in_tension,
+                pad5,
+                pad6,
             }),
         );
         same(

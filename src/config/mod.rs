@@ -17,8 +17,8 @@ pub mod sweep;
 pub use heights::read_heights;
 pub use piston::{Hold, PistonSchedule, Protocol, VelocityStep};
 pub use resolve::{
-    human_duration, resolve, AdhesionParams, BaseParams, Params, Scales, TopographyParams,
-    REFERENCE_RATE,
+    human_duration, resolve, AdhesionParams, BaseParams, DirectParams, LoadPoint, Loading, Params,
+    Scales, TopographyParams, REFERENCE_RATE,
 };
 
 use crate::error::{Error, Result};
@@ -125,6 +125,16 @@ pub struct ContactCfg {
     /// Rows checked for base contacts: "bottom" (default) or "all".
     #[serde(default)]
     pub rows: ContactRows,
+    /// The direct effect (MODEL §7 [ext], seed eq. 2.14): the tangential
+    /// force of a sphere's base contacts is multiplied by
+    /// s(v) = 1 + α ln(1 + |v_x|/v_ref), v_x the sphere's velocity [1],
+    /// ≥ 0. Absent or 0: none (the thesis).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
+    /// The velocity scale v_ref of the direct effect [l0/t0 | m/s], > 0;
+    /// needed with `alpha`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v_ref: Option<f64>,
 }
 
 /// Junction adhesion (MODEL §7 [ext]): a junction formed on contact acts as
@@ -147,12 +157,57 @@ pub struct AdhesionCfg {
     /// Junction slots per slider sphere that can touch the base, 1–16: how
     /// many junctions it may hold at once. Default [`defaults::SLOTS`].
     pub slots: Option<u32>,
+    /// Which time ages a junction (MODEL §7): "compressed" (the default)
+    /// counts only the steps it is loaded in compression, "bonded" every
+    /// step since it formed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ageing_clock: Option<AgeingClock>,
+}
+
+/// The clock of junction ageing (MODEL §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AgeingClock {
+    /// A junction ages only while it is loaded in compression: one pulled
+    /// apart does not strengthen. The default.
+    #[default]
+    Compressed,
+    /// A junction ages from the step it formed, in tension or compression.
+    Bonded,
+}
+
+/// What drives the slider (MODEL §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Driver {
+    /// The thesis's piston: a wall that pushes every sphere closer than
+    /// x_p0 with k_p and never pulls. The default.
+    #[default]
+    Push,
+    /// A laboratory load point: a spring of total stiffness K from the
+    /// prescribed position to the trailing column that pulls and pushes.
+    Attached,
 }
 
 /// The piston and its schedule (MODEL §2, §4).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PistonCfg {
+    /// "push" (default, the thesis) or "attached" (a load point whose spring
+    /// pulls as well as pushes, MODEL §2 [ext]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub driver: Option<Driver>,
+    /// The attached load point's total stiffness K [m0/t0² | N/m], shared
+    /// evenly by the spheres it holds. Give this or `stiffness_over_k1`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
+    /// K as a multiple of k1 [1].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness_over_k1: Option<f64>,
+    /// The rows of the trailing column the load point holds, [first, last]
+    /// (0 = bottom). Default: every row.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attach_rows: Option<[u32; 2]>,
     /// Piston spring stiffness k_p [m0/t0² | N/m]. Give this or `k_p_over_k1`.
     pub k_p: Option<f64>,
     /// Piston spring stiffness as a multiple of k1 [1]; soft. Default

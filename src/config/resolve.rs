@@ -5,8 +5,8 @@
 
 use super::piston::{Hold, Protocol, VelocityStep};
 use super::{
-    defaults, fnv1a64, Config, ContactRows, Distribution, MaterialCfg, PistonSchedule, Scheme,
-    SlideHoldSlideCfg, TopographyCfg, UnitSystem, VelocityStepsCfg,
+    defaults, fnv1a64, AgeingClock, Config, ContactRows, Distribution, Driver, MaterialCfg,
+    PistonSchedule, Scheme, SlideHoldSlideCfg, TopographyCfg, UnitSystem, VelocityStepsCfg,
 };
 use crate::error::{Error, Result};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -105,6 +105,27 @@ pub struct AdhesionParams {
     pub tau_c: f64,
     /// Junctions a sphere may hold at once.
     pub slots: u32,
+    /// Which time ages a junction (MODEL §7).
+    #[serde(default)]
+    pub ageing_clock: AgeingClock,
+}
+
+/// The attached load point (MODEL §2 [ext]): a spring of total stiffness
+/// K from the prescribed position x_p + x_p0 to the spheres of rows
+/// `rows[0]` ≤ r < `rows[1]` of the trailing column, k_p = K / their count
+/// each, pulling as well as pushing.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct LoadPoint {
+    pub stiffness: f64,
+    pub rows: [u32; 2],
+}
+
+/// The direct effect (MODEL §7 [ext]): the tangential force of a sphere's
+/// base contacts times s(v) = 1 + α ln(1 + |v_x|/v_ref).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct DirectParams {
+    pub alpha: f64,
+    pub v_ref: f64,
 }
 
 impl BaseParams {
@@ -127,9 +148,17 @@ pub struct Params {
     pub q: f64,
     pub eta1: f64,
     pub eta2: f64,
-    /// Junction and piston springs.
+    /// Junction and piston springs (k_p: each attached sphere's share of K
+    /// with an attached load point).
     pub k_sb: f64,
     pub k_p: f64,
+    /// The attached load point (MODEL §2 [ext]); absent for the thesis's
+    /// push-only piston.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_point: Option<LoadPoint>,
+    /// The direct effect (MODEL §7 [ext]); absent without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direct: Option<DirectParams>,
     pub contact_rows: ContactRows,
     /// Gravity (negative) and total extra top load (positive = pressing down).
     pub g: f64,
@@ -186,7 +215,45 @@ fn null_is_infinite<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64,
     Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
 }
 
+/// The loading system against the block (MODEL §2 [ext]): the driver's
+/// total stiffness K and the slider's mass M, the block-on-spring period
+/// 2π √(M/K), and the slider's first elastic mode.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct Loading {
+    /// "push" or "attached".
+    pub driver: super::Driver,
+    /// K [m0/t0²]: the attached spring's, or for the push-only piston
+    /// slider.y × k_p, its stiffness while it touches the whole trailing
+    /// column.
+    pub stiffness: f64,
+    /// M = X Y m [m0].
+    pub mass: f64,
+    /// 2π √(M/K) [t0].
+    pub block_period: f64,
+    /// The slider's lowest longitudinal mode, free at both ends:
+    /// T = 2 X l0 / c, c = √(E/ρ) = √(4 k1 / 3m) the speed of a long
+    /// wave in the sheet (plane stress, MODEL §2) [t0].
+    pub first_mode_period: f64,
+}
+
 impl Params {
+    /// The loading system (MODEL §2 [ext]).
+    pub fn loading(&self) -> Loading {
+        let (driver, stiffness) = match self.load_point {
+            Some(l) => (super::Driver::Attached, l.stiffness),
+            None => (super::Driver::Push, self.ny as f64 * self.k_p),
+        };
+        let mass = self.n_particles() as f64;
+        let c_bar = (4.0 * self.k1 / 3.0).sqrt();
+        Loading {
+            driver,
+            stiffness,
+            mass,
+            block_period: std::f64::consts::TAU * (mass / stiffness).sqrt(),
+            first_mode_period: 2.0 * self.nx as f64 / c_bar,
+        }
+    }
+
     pub fn n_particles(&self) -> u64 {
         self.nx as u64 * self.ny as u64
     }
@@ -585,6 +652,8 @@ fn lattice(cfg: &Config, (nx, ny): (u32, u32), k1: f64, scales: Option<Scales>) 
         eta2,
         k_sb: 0.0,
         k_p: 0.0,
+        load_point: None,
+        direct: None,
         contact_rows: cfg.contact.rows,
         g: 0.0,
         top_force: 0.0,
@@ -652,7 +721,25 @@ fn springs(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Re
         ("contact.k_sb_over_k1", c.k_sb_over_k1),
         defaults::K_SB_OVER_K1,
     )?;
+    p.direct = direct(cfg, conv)?;
     let pc = &cfg.piston;
+    if pc.driver.unwrap_or_default() == Driver::Attached {
+        return load_point(cfg, conv, p);
+    }
+    for (key, given) in [
+        ("piston.stiffness", pc.stiffness.is_some()),
+        ("piston.stiffness_over_k1", pc.stiffness_over_k1.is_some()),
+        ("piston.attach_rows", pc.attach_rows.is_some()),
+    ] {
+        if given {
+            return Err(Error::config(
+                key,
+                "(given)",
+                "only with piston.driver = \"attached\"",
+                "it sets the attached load point; add piston.driver = \"attached\", or give the push-only piston's piston.k_p",
+            ));
+        }
+    }
     p.k_p = stiffness(
         conv,
         p.k1,
@@ -667,6 +754,86 @@ fn springs(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Re
         ));
     }
     Ok(())
+}
+
+/// `piston.driver = "attached"` (MODEL §2 [ext]): K given, over the rows
+/// of the trailing column it holds; k_p = K / their count.
+fn load_point(cfg: &Config, conv: &Conv, p: &mut Params) -> Result<()> {
+    let pc = &cfg.piston;
+    for (key, given) in [
+        ("piston.k_p", pc.k_p.is_some()),
+        ("piston.k_p_over_k1", pc.k_p_over_k1.is_some()),
+    ] {
+        if given {
+            return Err(Error::config(
+                key,
+                "(given)",
+                "only with piston.driver = \"push\"",
+                "the attached load point's spring is piston.stiffness (its total K) or piston.stiffness_over_k1",
+            ));
+        }
+    }
+    if pc.stiffness.is_none() && pc.stiffness_over_k1.is_none() {
+        return Err(Error::config(
+            "piston.stiffness",
+            "(missing)",
+            "(0, ∞) [m0/t0² | N/m], or piston.stiffness_over_k1",
+            "an attached load point needs its total stiffness K",
+        ));
+    }
+    let k = stiffness(
+        conv,
+        p.k1,
+        ("piston.stiffness", pc.stiffness),
+        ("piston.stiffness_over_k1", pc.stiffness_over_k1),
+        0.0,
+    )?;
+    let [first, last] = pc.attach_rows.unwrap_or([0, p.ny - 1]);
+    if first > last || last >= p.ny {
+        return Err(Error::config(
+            "piston.attach_rows",
+            format!("[{first}, {last}]"),
+            format!("[first, last] with 0 ≤ first ≤ last ≤ {}", p.ny - 1),
+            "rows of the trailing column, 0 the bottom one",
+        ));
+    }
+    p.k_p = k / (last + 1 - first) as f64;
+    p.load_point = Some(LoadPoint {
+        stiffness: k,
+        rows: [first, last + 1],
+    });
+    Ok(())
+}
+
+/// `contact.alpha`, `contact.v_ref`: the direct effect (MODEL §7 [ext]).
+fn direct(cfg: &Config, conv: &Conv) -> Result<Option<DirectParams>> {
+    let c = &cfg.contact;
+    let alpha = c.alpha.unwrap_or(0.0);
+    non_negative(
+        "contact.alpha",
+        alpha,
+        "a junction's strength rises with its slip rate (α ≥ 0); 0 for none",
+    )?;
+    let v_ref = conv.get("contact.v_ref", c.v_ref, None, Scales::velocity)?;
+    match (alpha > 0.0, v_ref) {
+        (false, None) => Ok(None),
+        (false, Some(v)) => Err(Error::config(
+            "contact.v_ref",
+            v,
+            "only with contact.alpha > 0",
+            "v_ref is the direct effect's velocity scale; give contact.alpha too, or leave v_ref out",
+        )),
+        (true, None) => Err(Error::config(
+            "contact.v_ref",
+            "(missing)",
+            "(0, ∞) [l0/t0 | m/s]",
+            "the direct effect s(v) = 1 + α ln(1 + |v|/v_ref) needs its velocity scale",
+        )),
+        (true, Some(v_ref)) => {
+            positive("contact.v_ref", v_ref, "a velocity scale is positive")?;
+            Ok(Some(DirectParams { alpha, v_ref }))
+        }
+    }
 }
 
 /// `[piston]`: v, t_a (or a_p) (MODEL §4), against the sound speed.
@@ -938,6 +1105,7 @@ fn adhesion(cfg: &Config, conv: &Conv, k_sb: f64) -> Result<Option<AdhesionParam
         beta,
         tau_c,
         slots,
+        ageing_clock: a.ageing_clock.unwrap_or_default(),
     }))
 }
 

@@ -66,3 +66,17 @@ pub fn piston_force<T: Real>(k_p: T, wall: T, x: T) -> T {
         T::zero()
     }
 }
+
+/// MODEL §2 [ext]: the attached load point's spring pulls as well as
+/// pushes: k_p (x_p + x_p0 − x_i), `wall` = x_p + x_p0.
+#[inline(always)]
+pub fn load_point_force<T: Real>(k_p: T, wall: T, x: T) -> T {
+    k_p * (wall - x)
+}
+
+/// MODEL §7 [ext], the direct effect: s(v) = 1 + α ln(1 + |v_x|/v_ref) of a
+/// sphere moving at v_x over the (resting) base.
+#[inline(always)]
+pub fn direct_factor<T: Real>(alpha: T, inv_v_ref: T, vx: T) -> T {
+    T::one() + alpha * (vx.abs() * inv_v_ref).ln1p_twin()
+}

@@ -13,7 +13,7 @@ pub trait Real: Float + Default + Send + Sync + std::fmt::Debug + 'static {
     fn floor_i64(self) -> i64;
     /// ln(1 + self) for self ≥ 0 (junction ageing, MODEL §7): f64's own;
     /// for f32 by basic operations only, as ln1p_twin in
-    /// shaders/junctions.wgsl (llvmpipe's log is not IEEE-exact).
+    /// shaders/common.wgsl (llvmpipe's log is not IEEE-exact).
     fn ln1p_twin(self) -> Self;
     const NAME: &'static str;
 }

@@ -17,9 +17,12 @@
 //! (rows_above_the_bottom_meet_the_base_in_every_kernel and the sampling
 //! checks) fails when a switch drops more.
 
-use super::laws::{contact_force, pair_damping, piston_force, spring_force, Spring};
+use super::laws::{
+    contact_force, direct_factor, load_point_force, pair_damping, piston_force, spring_force,
+    Spring,
+};
 use super::Real;
-use crate::config::{ContactRows, Params, Scheme};
+use crate::config::{AgeingClock, ContactRows, Params, Scheme};
 use crate::stepper::{
     AccTerms, EnergyTerms, ForceTerms, JunctionCounts, MotionTerms, SampleTerms, Slot,
 };
@@ -45,6 +48,18 @@ pub struct Coeffs<T> {
     pub verlet: bool,
     /// Junction adhesion (MODEL §7), when on.
     pub adhesion: Option<AdhesionCoeffs<T>>,
+    /// The rows [first, end) of column 0 an attached load point holds
+    /// (MODEL §2 [ext]); None for the push-only piston.
+    pub attach: Option<(usize, usize)>,
+    /// The direct effect (MODEL §7 [ext]), when on.
+    pub direct: Option<DirectCoeffs<T>>,
+}
+
+/// s(v) = 1 + α ln(1 + |v_x|/v_ref) on the base contacts' tangential force.
+#[derive(Debug, Clone, Copy)]
+pub struct DirectCoeffs<T> {
+    pub alpha: T,
+    pub inv_v_ref: T,
 }
 
 /// The adhesion coefficients: δ_b(τ) = δ_b0 (1 + β ln(1 + τ/τ_c)).
@@ -54,6 +69,9 @@ pub struct AdhesionCoeffs<T> {
     pub beta: T,
     pub inv_tau_c: T,
     pub slots: usize,
+    /// Junctions age in tension too (`ageing_clock = "bonded"`); else only
+    /// while compressed.
+    pub age_in_tension: bool,
 }
 
 impl<T: Real> Coeffs<T> {
@@ -79,6 +97,14 @@ impl<T: Real> Coeffs<T> {
                 beta: T::of(a.beta),
                 inv_tau_c: T::of(1.0 / a.tau_c),
                 slots: a.slots as usize,
+                age_in_tension: a.ageing_clock == AgeingClock::Bonded,
+            }),
+            attach: p
+                .load_point
+                .map(|l| (l.rows[0] as usize, l.rows[1] as usize)),
+            direct: p.direct.map(|d| DirectCoeffs {
+                alpha: T::of(d.alpha),
+                inv_v_ref: T::of(1.0 / d.v_ref),
             }),
         }
     }
@@ -289,6 +315,11 @@ pub fn junction_contacts<T: Real>(
             ev.counts.lifetimes[JunctionCounts::bin(age)] += 1;
             ct.lost = ct.lost + half * c.k_sb * s.ext * s.ext;
         } else {
+            // A junction in tension does not age (MODEL §7): its clock
+            // starts one step later.
+            if a.beta > T::zero() && !a.age_in_tension && s.ext > T::zero() {
+                slot.formed = slot.formed.wrapping_add(1);
+            }
             add_contact(&mut ct, s, c.k_sb, sample);
         }
     }
@@ -325,6 +356,20 @@ pub struct JunctionEvents {
     pub overflow: bool,
 }
 
+/// The driver's force on sphere (col, row) at x (MODEL §2): the push-only
+/// piston, or the attached load point on column 0 of its rows. Mirrors
+/// driver_force in shaders/common.wgsl.
+#[inline(always)]
+fn driver_force<T: Real>(c: &Coeffs<T>, col: usize, row: usize, wall: T, x: T) -> T {
+    match c.attach {
+        None => piston_force(c.k_p, wall, x),
+        Some((first, end)) if col == 0 && row >= first && row < end => {
+            load_point_force(c.k_p, wall, x)
+        }
+        Some(_) => T::zero(),
+    }
+}
+
 /// Base contacts, piston, gravity, integration and the measurement terms of
 /// sphere (col, row) whose bond sums are `sums` (MODEL §2, §5, §8). Mirrors
 /// finish_particle in shaders/common.wgsl.
@@ -346,9 +391,14 @@ pub fn finish_particle<T: Real>(
     let half = T::of(0.5);
     let [fsx, fsy, fdx, fdy, pe_lat] = sums;
 
-    let (fbx, fby, n_contacts, pe_con) = (ct.fx, ct.fy, ct.n, ct.pe);
+    let (fby, n_contacts, pe_con) = (ct.fy, ct.n, ct.pe);
+    // The direct effect (MODEL §7 [ext]) scales the contacts' tangential
+    // force by s(v_x).
+    let fbx = c
+        .direct
+        .map_or(ct.fx, |d| ct.fx * direct_factor(d.alpha, d.inv_v_ref, vx));
 
-    let fp = piston_force(c.k_p, wall, x);
+    let fp = driver_force(c, col, row, wall, x);
 
     // Total force, as a chain of single additions (WGPU-NOTES: llvmpipe may
     // re-associate anything else).
@@ -387,6 +437,11 @@ pub fn finish_particle<T: Real>(
     diss = diss - fdy * wy;
     if c.adhesion.is_some() {
         diss = diss + ct.lost;
+    }
+    // The direct effect's part of the base force is not conservative: its
+    // work on the slider is booked as dissipation (MODEL §7 [ext]).
+    if c.direct.is_some() {
+        diss = diss + (ct.fx - fbx) * wx;
     }
     let acc = AccTerms {
         piston_work: fp * wx,

@@ -189,6 +189,9 @@ impl Band {
             let (dn, ub) = if k == 0 { (&*b0, b1) } else { (&*b1, b0) };
             let ct = if contact { &self.ct } else { &self.no_ct };
             let top_f = if has_up { 0.0 } else { c.top_f };
+            let attach = c
+                .attach
+                .is_some_and(|(first, end)| (first..end).contains(&g));
             let args = RowArgs {
                 cur: self.cur.ptrs(r),
                 up: if has_up {
@@ -207,6 +210,7 @@ impl Band {
                 cols: &env.cols,
                 wall,
                 top_f,
+                attach,
             };
             let t = if has_up {
                 fused_row::<L, S, V, true>(c, args)
@@ -214,7 +218,7 @@ impl Band {
                 fused_row::<L, S, V, false>(c, args)
             };
             if S {
-                let w = (wall, top_f, g == 0);
+                let w = (wall, top_f, g == 0, attach);
                 sample_row::<V>(c, self.cur.row(r), &self.bsum, ct, w, &mut self.sums);
             }
             self.trail = [self.trail[0].max(t), self.trail[1].min(t)];

@@ -218,6 +218,8 @@ pub struct RowArgs<'a> {
     pub wall: f32,
     /// The top load's force on each sphere of this row (0 below the top).
     pub top_f: f32,
+    /// The attached load point holds this row's column 0 (MODEL §2 [ext]).
+    pub attach: bool,
 }
 
 /// The lattice laws as vectors: stiffness, rest length, damping, ¼ k.
@@ -458,6 +460,7 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
         L::splat(c.g),
     );
     let (wall, top_f) = (L::splat(a.wall), L::splat(a.top_f));
+    let attached = c.attach.is_some();
     let (col_p, valid_p) = (a.cols.col.as_ptr(), a.cols.valid.as_ptr());
     let (fx_p, fy_p) = (a.ct.fx.as_ptr(), a.ct.fy.as_ptr());
     let t = &a.sums.terms;
@@ -478,8 +481,13 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
         let f = load4::<L>(&sums, ci);
         let (fbx, fby) = (L::load(fx_p.add(cu)), L::load(fy_p.add(cu)));
         let x = L::load(col_p.add(cu)) + s[0];
-        // MODEL §2: the piston pushes, never pulls.
-        let fp = k_p * (wall - x).max(zero);
+        // MODEL §2: the piston pushes, never pulls; the attached load
+        // point [ext] pulls and pushes column 0 of the rows it holds.
+        let fp = match (attached, a.attach) {
+            (false, _) => k_p * (wall - x).max(zero),
+            (true, true) => (k_p * (wall - x)).and(L::load(col_p.add(cu)).lt(half)),
+            (true, false) => zero,
+        };
         let fx = ((f[0] + f[2]) + fbx) + fp;
         let fy = (((f[1] + f[3]) + fby) + g) + top_f;
         // MODEL §5, m = 1: euler-trapezoid v' = v + F dt, r' = r + (v + v')/2 dt;
@@ -642,14 +650,18 @@ pub fn sample_row<const V: bool>(
     cur: Row,
     b: &Sums,
     ct: &ContactRow,
-    (wall, top_f, bottom): (f32, f32, bool),
+    (wall, top_f, bottom, attach): (f32, f32, bool, bool),
     s: &mut SampleTerms<f64>,
 ) {
     let [bsx, bsy, bdx, bdy, bpe] = &b.terms;
     for col in 0..c.nx {
         let (ux, y, vx, vy) = (cur.ux[col], cur.y[col], cur.vx[col], cur.vy[col]);
         let x = col as f32 + ux;
-        let fp = c.k_p * (wall - x).max(0.0);
+        let fp = match (c.attach.is_some(), attach && col == 0) {
+            (false, _) => c.k_p * (wall - x).max(0.0),
+            (true, true) => c.k_p * (wall - x),
+            (true, false) => 0.0,
+        };
         let (fbx, fby, n, pe_con) = (ct.fx[col], ct.fy[col], ct.n[col], ct.pe[col]);
         let fx = ((bsx[col] + bdx[col]) + fbx) + fp;
         let fy = (((bsy[col] + bdy[col]) + fby) + c.g) + top_f;

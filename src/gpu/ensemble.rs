@@ -341,7 +341,7 @@ impl Ensemble {
         mode: Mode,
         (nx, ny): (u32, u32),
         params: &[StepParams],
-        adhesion: [(&'static str, f64); 2],
+        adhesion: [(&'static str, f64); 3],
     ) -> (wgpu::ComputePipeline, wgpu::ComputePipeline) {
         let n = (nx * ny) as f64;
         let walls = ("WALLS_CAP", BATCH_CAP as f64);
@@ -359,6 +359,7 @@ impl Ensemble {
                     walls,
                     adhesion[0],
                     adhesion[1],
+                    adhesion[2],
                 ];
                 let src = shaders::step_ensemble_columns();
                 compute_pipeline(
@@ -377,6 +378,7 @@ impl Ensemble {
                     walls,
                     adhesion[0],
                     adhesion[1],
+                    adhesion[2],
                 ];
                 compute_pipeline(
                     dev,

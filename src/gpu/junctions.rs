@@ -32,6 +32,8 @@ pub(crate) struct JunctionBuffers {
     staging: wgpu::Buffer,
     /// (ADHESION, SLOTS) of the kernels.
     pub constants: (bool, u32),
+    /// DIRECT of the kernels: a system has the direct effect (MODEL §7).
+    direct: bool,
     /// Each system's first slot and first statistics entry.
     pub starts: Vec<(u32, u32)>,
     /// Each system's slot count.
@@ -72,6 +74,7 @@ impl JunctionBuffers {
             stats: init_buffer(dev, "junction stats", &vec![0u8; stats_bytes as usize], rw),
             staging: staging_buffer(dev, "junction stats staging", stats_bytes),
             constants: (first.is_some(), first.unwrap_or(1)),
+            direct: systems.iter().any(|s| s.params.direct.is_some()),
             starts,
             counts,
             nx: systems[0].params.nx,
@@ -82,11 +85,15 @@ impl JunctionBuffers {
         self.constants.0
     }
 
-    /// The pipeline constants of junctions.wgsl.
-    pub fn pipeline_constants(&self) -> [(&'static str, f64); 2] {
+    /// The pipeline constants of the contacts (junctions.wgsl, and DIRECT
+    /// of common.wgsl: without it the kernels compile no direct effect and
+    /// keep the bits they had before it existed; a system with α = 0 in
+    /// an ensemble that has it gets s = 1 exactly).
+    pub fn pipeline_constants(&self) -> [(&'static str, f64); 3] {
         [
             ("ADHESION", self.constants.0 as u8 as f64),
             ("SLOTS", self.constants.1 as f64),
+            ("DIRECT", self.direct as u8 as f64),
         ]
     }
 

@@ -49,11 +49,19 @@ pub struct StepParams {
     /// This system's first junction slot and statistics entry.
     pub slot_start: u32,
     pub stats_start: u32,
-    pub pad2: u32,
-    pub pad3: u32,
-    pub pad4: u32,
+    /// The attached load point's rows [first, end) of column 0 (MODEL §2
+    /// [ext]); end = 0 for the push-only piston.
+    pub attach_first: u32,
+    pub attach_end: u32,
+    /// The direct effect (MODEL §7 [ext]): α (0 for none) and 1/v_ref.
+    pub alpha: f32,
+    pub inv_v_ref: f32,
+    /// Junctions age in tension too (ageing_clock = "bonded").
+    pub age_in_tension: u32,
+    pub pad5: u32,
+    pub pad6: u32,
 }
-const _: () = assert!(std::mem::size_of::<StepParams>() == 128);
+const _: () = assert!(std::mem::size_of::<StepParams>() == 144);
 
 impl StepParams {
     /// The coefficients of the f32 CPU twin (`cpu::Coeffs::<f32>`), so both
@@ -90,9 +98,13 @@ impl StepParams {
             inv_tau_c: c.adhesion.map_or(0.0, |a| a.inv_tau_c),
             slot_start: 0,
             stats_start: 0,
-            pad2: 0,
-            pad3: 0,
-            pad4: 0,
+            attach_first: c.attach.map_or(0, |a| a.0 as u32),
+            attach_end: c.attach.map_or(0, |a| a.1 as u32),
+            alpha: c.direct.map_or(0.0, |d| d.alpha),
+            inv_v_ref: c.direct.map_or(0.0, |d| d.inv_v_ref),
+            age_in_tension: c.adhesion.is_some_and(|a| a.age_in_tension) as u32,
+            pad5: 0,
+            pad6: 0,
         }
     }
 }

@@ -165,6 +165,7 @@ impl StepStage {
                         ("SAMPLE", sample as u8 as f64),
                         b.junctions.pipeline_constants()[0],
                         b.junctions.pipeline_constants()[1],
+                        b.junctions.pipeline_constants()[2],
                     ],
                 )
             };

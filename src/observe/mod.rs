@@ -58,6 +58,8 @@ pub struct Measurements {
     nx: usize,
     n: f64,
     normal_load: f64,
+    /// The loading's stiffness K (for K / K_c after a rate-and-state fit).
+    loading_k: f64,
     window: f64,
     collect_from: f64,
     /// Σ of lattice columns over all spheres, to turn Σ ux into x_cm.
@@ -92,6 +94,10 @@ pub struct Measurements {
     /// Collected samples at which the piston did not touch the slider.
     #[serde(default)]
     piston_off: u64,
+    /// Samples at which the piston force was negative (an attached load
+    /// point pulling), and whether the load point is attached.
+    piston_pull: u64,
+    attached: bool,
     pub v_cm: Stats,
     pub junctions: Stats,
     pub contact_fraction: Stats,
@@ -153,6 +159,10 @@ pub struct Results {
     /// the loading was.
     #[serde(default)]
     pub piston_off_fraction: Option<f64>,
+    /// With an attached load point (MODEL §2 [ext]): the fraction of the
+    /// collected samples at which it pulled the slider back (F < 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub load_point_pull_fraction: Option<f64>,
     /// µ_d windows: mean, standard deviation, standard error, count, values.
     pub mu_d: MeanStd,
     pub mu_d_windows: Vec<f64>,
@@ -223,6 +233,7 @@ impl Measurements {
             nx,
             n: p.n_particles() as f64,
             normal_load: p.normal_load,
+            loading_k: p.loading().stiffness,
             window: p.window,
             collect_from: p.collect_from,
             sum_col: p.ny as f64 * (nx as f64 * (nx as f64 - 1.0) / 2.0),
@@ -245,6 +256,8 @@ impl Measurements {
             prev: None,
             first_collected: None,
             piston_off: 0,
+            piston_pull: 0,
+            attached: p.load_point.is_some(),
             v_cm: Stats::default(),
             junctions: Stats::default(),
             contact_fraction: Stats::default(),
@@ -304,6 +317,7 @@ impl Measurements {
         if self.collecting {
             self.mu_piston.push(row.mu_piston);
             self.piston_off += u64::from(s.piston_f == 0.0);
+            self.piston_pull += u64::from(s.piston_f < 0.0);
             let mark = Mark {
                 t,
                 x_p,
@@ -429,6 +443,8 @@ impl Measurements {
             mu_dissipation_integrator_error: self.integrator_error(),
             piston_off_fraction: (self.mu_piston.count() > 0)
                 .then(|| self.piston_off as f64 / self.mu_piston.count() as f64),
+            load_point_pull_fraction: (self.attached && self.mu_piston.count() > 0)
+                .then(|| self.piston_pull as f64 / self.mu_piston.count() as f64),
             mu_d: MeanStd::of(&self.mu_d),
             mu_d_windows: self.mu_d.clone(),
             mu_load: self.mu_load.summary(),
@@ -448,12 +464,10 @@ impl Measurements {
             },
             protocol: self.trace.as_ref().and_then(|(pr, tr)| {
                 let end = *tr.t.last()?;
-                Some(protocol::analyse(
-                    pr,
-                    tr,
-                    self.collect_from,
-                    end + f64::EPSILON * end.abs(),
-                ))
+                let mut r =
+                    protocol::analyse(pr, tr, self.collect_from, end + f64::EPSILON * end.abs());
+                r.set_critical_stiffness(self.loading_k, self.normal_load);
+                Some(r)
             }),
             junction_stats: self.junction_events.map(|(j, dt)| {
                 let last = j

@@ -271,6 +271,46 @@ pub struct RateStateFit {
     /// Why the fit is not to be trusted, each a sentence with the numbers.
     #[serde(default)]
     pub flags: Vec<String>,
+    /// The critical stiffness K_c = N (b − a) / D_c [m0/t0²] (MODEL §2
+    /// [ext]), where b > a; and the loading's K / K_c (below 1, stick–slip
+    /// is expected).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_c: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_over_k_c: Option<f64>,
+}
+
+impl RateStateFit {
+    /// Sets K_c = N (b − a) / D_c and K / K_c for a loading of stiffness
+    /// `k` under the normal load `n` (none where b ≤ a: steady sliding is
+    /// stable at any stiffness).
+    pub fn set_critical_stiffness(&mut self, k: f64, n: f64) {
+        let k_c = n * (self.b - self.a) / self.d_c;
+        (self.k_c, self.k_over_k_c) = if k_c > 0.0 && k_c.is_finite() {
+            (Some(k_c), Some(k / k_c))
+        } else {
+            (None, None)
+        };
+    }
+}
+
+impl ProtocolResults {
+    /// [`RateStateFit::set_critical_stiffness`] on each fit.
+    pub fn set_critical_stiffness(&mut self, k: f64, n: f64) {
+        if let ProtocolResults::VelocitySteps {
+            rate_state,
+            rate_state_slip,
+            ..
+        } = self
+        {
+            rate_state
+                .iter_mut()
+                .for_each(|f| f.set_critical_stiffness(k, n));
+            rate_state_slip
+                .iter_mut()
+                .for_each(|f| f.set_critical_stiffness(k, n));
+        }
+    }
 }
 
 fn yes() -> bool {
@@ -1020,6 +1060,8 @@ pub fn fit_rate_state_law(
         d_c_at_bound: at_bound,
         valid: flags.is_empty(),
         flags,
+        k_c: None,
+        k_over_k_c: None,
     })
 }
 

@@ -97,7 +97,7 @@ impl Auto {
         }
         let fast = FastStepper::describe_level(Level::best());
         let reference = "the CPU reference (f64)";
-        let lacks = "junction adhesion ([adhesion]), which cpu-fast lacks";
+        let lacks = "junction adhesion ([adhesion]), which cpu-fast lacks, or the direct effect (contact.alpha)";
         let why = &self.why;
         let line = match adhesion {
             Some(0) => format!("using cpu-fast ({fast}): {why}"),
@@ -178,7 +178,7 @@ impl Device {
             .iter()
             .filter_map(|r| r.config.as_ref().ok().map(|(_, p)| p))
             .collect();
-        let adhesion = resolved.iter().filter(|p| p.adhesion.is_some()).count();
+        let adhesion = resolved.iter().filter(|p| crate::fast::lacks(p)).count();
         self.announce(Some(adhesion), resolved.len());
     }
 
@@ -204,7 +204,7 @@ impl Device {
             Device::Gpu(c) => Box::new(GpuStepper::new(c.clone(), system, state, opts)?),
             Device::Cpu(Precision::F64) => Box::new(CpuStepper::<f64>::new(system, state)),
             Device::Cpu(Precision::F32) => Box::new(CpuStepper::<f32>::new(system, state)),
-            Device::Fast { auto: Some(a) } if system.params.adhesion.is_some() => {
+            Device::Fast { auto: Some(a) } if crate::fast::lacks(&system.params) => {
                 a.say(Some(1), 1);
                 Box::new(CpuStepper::<f64>::new(system, state))
             }

@@ -58,6 +58,9 @@ pub struct Derived {
     pub steps: u64,
     pub particle_steps: u64,
     pub base_length: usize,
+    /// The loading system (MODEL §2 [ext]), with an attached load point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loading: Option<crate::config::Loading>,
 }
 
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
@@ -171,6 +174,7 @@ impl Summary {
                 steps: p.steps,
                 particle_steps: p.particle_steps(),
                 base_length: system.base.len(),
+                loading: p.load_point.map(|_| p.loading()),
             }),
             results: Some(r.results.clone()),
             physical_results,

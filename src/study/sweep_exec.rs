@@ -345,7 +345,7 @@ impl Make<'_> {
     fn stepper(self, sys: &System, st: &[crate::model::ParticleState]) -> Result<Box<dyn Stepper>> {
         Ok(match self {
             Make::Gpu(c) => Box::new(GpuStepper::new(c.clone(), sys, st, GpuOptions::default())?),
-            Make::Fast { auto: true, .. } if sys.params.adhesion.is_some() => {
+            Make::Fast { auto: true, .. } if fast::lacks(&sys.params) => {
                 Box::new(CpuStepper::<f64>::new(sys, st))
             }
             Make::Fast { cores, .. } => {
