@@ -260,3 +260,47 @@ fn ageing_that_outgrows_a_contact_is_warned_of() {
         q.warnings
     );
 }
+
+/// The shipped µ(N) sweep with adhesion (ADHESION.md §5): junctions that
+/// hold a pull of 30, more than the weight per column, give Amontons' line
+/// an adhesive offset F0 > 0 well beyond its error over the 8 base seeds;
+/// with the `[adhesion]` table removed the offset is not there (the
+/// elastic slider's small negative one, docs/VALIDATION.md).
+#[test]
+fn adhesion_gives_amontons_line_an_offset() {
+    let text = include_str!("../configs/sweep-load-adhesion.toml");
+    let fit = |toml: &str| -> (f64, f64, f64) {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = dir.path().join("c.toml");
+        std::fs::write(&cfg, toml).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"))
+            .args(["sweep", "--backend", "cpu", "-q", "--out"])
+            .arg(dir.path().join("s"))
+            .arg(&cfg)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let j: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("s/sweep.json")).unwrap(),
+        )
+        .unwrap();
+        let f = &j["fits"]["amontons"]["friction"];
+        let g = |k: &str| f[k].as_f64().unwrap();
+        (g("intercept"), g("intercept_se"), g("slope"))
+    };
+    let (f0, se, mu) = fit(text);
+    assert!(f0 > 5.0 * se && f0 > 20.0, "F0 = {f0} ± {se}");
+    let start = text.find("[adhesion]").unwrap();
+    let end = start + text[start..].find("[run]").unwrap();
+    let (g0, gse, mu0) = fit(&format!("{}{}", &text[..start], &text[end..]));
+    assert!(
+        g0 < f0 - 5.0 * (se + gse),
+        "F0 {g0} ± {gse} without adhesion"
+    );
+    // The slope, Amontons' µ, is that of the adhesionless slider.
+    assert!((mu - mu0).abs() < 0.3 * mu0, "µ {mu} vs {mu0}");
+}
