@@ -599,10 +599,14 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         .into_iter()
         .filter(|s| plotted && out.join(format!("{s}.png")).exists())
         .collect();
-    let xyz = if out.join("trajectory.xyz").exists() {
-        ", trajectory.xyz"
-    } else {
-        ""
+    let xyz = match (
+        out.join("trajectory.xyz").exists(),
+        out.join(slidefric_gpu::output::lab::RSF_CSV).exists(),
+    ) {
+        (true, true) => ", trajectory.xyz, rsf.csv",
+        (true, false) => ", trajectory.xyz",
+        (false, true) => ", rsf.csv",
+        (false, false) => "",
     };
     println!(
         "written           {}/summary.json, timeseries.csv{xyz}{}",

@@ -240,3 +240,82 @@ fn bad_load_point_and_direct_effect_keys_are_refused_naming_key_value_and_fix() 
         );
     }
 }
+
+/// Runs `toml` with the CLI on the reference into a fresh folder.
+fn cli_run(toml: &str) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("c.toml"), toml).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"))
+        .args(["run", "--backend", "cpu", "-q", "--out"])
+        .arg(dir.path().join("r"))
+        .arg(dir.path().join("c.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    dir
+}
+
+fn csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let head = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (head, rows)
+}
+
+/// A protocol run writes rsf.csv (issue 22 item 5): time, load-point
+/// displacement and velocity, the load cell's µ, σ_n, slip and slip
+/// velocity, row for row the run's timeseries.csv, in SI when the config
+/// gave scales; a run without a protocol writes none.
+#[test]
+fn a_protocol_run_writes_the_laboratorys_series_in_si() {
+    let (l0, t0) = (2e-3, 5e-5);
+    let si = format!(
+        "units = \"si\"\n[slider]\nx = 16\ny = 4\n[material]\ne = 1e7\nrho = 1200.0\nl0 = {l0}\nt0 = {t0}\nq = 0.2\n\
+         [piston]\nv = 0.01\nt_a = 0.002\nk_p_over_k1 = 0.05\n[piston.velocity_steps]\nv = [0.03]\nat_distance = [0.006]\n\
+         [load]\ng = -9.81\n[run]\ndistance = 0.02\nwindow = 0.004\n"
+    );
+    let dir = cli_run(&si);
+    let run = dir.path().join("r");
+    let (head, lab) = csv(&run.join("rsf.csv"));
+    assert_eq!(head[0], "time_s");
+    assert_eq!(head[4], "normal_stress_pa");
+    let (th, ts) = csv(&run.join("timeseries.csv"));
+    let col = |name: &str| th.iter().position(|h| h == name).unwrap();
+    assert_eq!(lab.len(), ts.len());
+    let p = common::params(&si);
+    let s = p.scales.unwrap();
+    let sigma = p.normal_load * s.force() / (16.0 * l0 * l0);
+    let (x0, c0) = (ts[0][col("x_p")], ts[0][col("x_cm")]);
+    let mut speeds = vec![];
+    for (a, b) in lab.iter().zip(&ts) {
+        let rel = |x: f64, y: f64| (x - y).abs() <= 1e-12 * (x.abs() + y.abs()) + 1e-300;
+        assert!(rel(a[0], b[col("t")] * t0));
+        assert!(rel(a[1], (b[col("x_p")] - x0) * l0));
+        assert!(rel(a[3], b[col("mu_piston")]));
+        assert!(rel(a[4], sigma));
+        assert!(rel(a[5], (b[col("x_cm")] - c0) * l0));
+        assert!(rel(a[6], b[col("v_cm")] * l0 / t0));
+        speeds.push(a[2]);
+    }
+    // The load point's velocity is the schedule's: 0.01 then 0.03 m/s.
+    for v in [0.01, 0.03] {
+        assert!(speeds.iter().any(|&u| (u - v).abs() < 1e-9), "{v} m/s");
+    }
+    // Without a protocol there is none.
+    let plain = cli_run(&si.replace(
+        "[piston.velocity_steps]\nv = [0.03]\nat_distance = [0.006]\n",
+        "",
+    ));
+    assert!(!plain.path().join("r/rsf.csv").exists());
+}

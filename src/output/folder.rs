@@ -17,6 +17,13 @@ pub const RUN_FILES: &[&str] = &[
     CHECKPOINT_FILE,
     "mu_t.png",
     "mu_t.svg",
+    "lifetimes.png",
+    "lifetimes.svg",
+    "mu_slip.png",
+    "mu_slip.svg",
+    "mu_s_hold.png",
+    "mu_s_hold.svg",
+    super::lab::RSF_CSV,
 ];
 
 /// The files a sweep or a merge writes at the top of its folder, beside

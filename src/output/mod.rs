@@ -3,6 +3,7 @@
 //! output folders ([`folder`]).
 
 pub mod folder;
+pub mod lab;
 pub mod plot;
 
 use crate::error::{Error, Result};

@@ -61,6 +61,9 @@ pub fn plot_run(dir: &Path) -> Result<()> {
     );
     let summary = Summary::read(&dir.join("summary.json"));
     let params = summary.as_ref().and_then(|s| s.params.as_ref());
+    if let Some(p) = params.filter(|p| p.protocol.is_some()) {
+        crate::output::lab::write_rsf_csv(dir, &rows, p)?;
+    }
     let collect = params.map(|p| p.collect_from);
     let series = [
         ("µ = −F_x/N", &a[..]),
