@@ -674,14 +674,22 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
             holds,
             healing,
             healing_note,
+            excluded_note,
         }) => {
             for h in holds {
                 println!(
-                    "hold              t_h = {:.4}: µ_s {} (Δµ {})",
+                    "hold              t_h = {:.4}: µ_s {} (Δµ {}); during it creep {} l0, µ relaxed by {}; peak {} t0 after the reload{}",
                     h.hold,
                     opt(h.mu_peak),
-                    opt(h.delta_mu)
+                    opt(h.delta_mu),
+                    opt(h.creep),
+                    opt(h.relaxation),
+                    opt(h.reload_to_peak),
+                    if h.in_fit { "" } else { " (not in the fit)" }
                 );
+            }
+            if let Some(n) = excluded_note {
+                println!("note: {n}");
             }
             match (healing, healing_note) {
                 (Some(h), _) => {

@@ -879,3 +879,86 @@ fn a_healing_rate_of_zero_or_less_is_flagged() {
         h.flags
     );
 }
+
+/// Holds under load on the spring–slider (issue 22 item 3): during each
+/// hold the loading spring keeps pressing, so the slider creeps forward
+/// and the stress relaxes by the spring's k (0.5 in µ per unit slip) ×
+/// the creep, as the load point stands still; the peak comes after the
+/// reload.
+#[test]
+fn holds_report_creep_stress_relaxation_and_the_reload_to_the_peak() {
+    let (p, tr, end) = slide_hold_slide_series();
+    let ProtocolResults::SlideHoldSlide {
+        holds,
+        excluded_note,
+        ..
+    } = analyse(&p, &tr, 0.0, end)
+    else {
+        panic!("not a slide–hold–slide");
+    };
+    assert!(excluded_note.is_none(), "{excluded_note:?}");
+    for h in &holds {
+        let (creep, relax) = (h.creep.unwrap(), h.relaxation.unwrap());
+        assert!(creep > 0.0 && relax > 0.0, "t_h {}: {h:?}", h.hold);
+        assert!(h.mu_hold_end.unwrap() < h.mu_ss_before.unwrap());
+        // The load point stands still: the spring (k = 0.5 in µ per unit
+        // slip) unloads by k × the creep.
+        assert!(
+            (relax - 0.5 * creep).abs() < 0.1 * relax,
+            "t_h {}: {h:?}",
+            h.hold
+        );
+        assert!(h.reload_to_peak.unwrap() > 0.0 && h.peak_slip.unwrap() > 0.0);
+        assert!(h.in_fit);
+    }
+}
+
+/// A hold shorter than D_c / v (estimated by the median time from the
+/// reload to the peak) is left out of the healing fit, with a note.
+#[test]
+fn holds_shorter_than_d_c_over_v_are_left_out_of_the_healing_fit() {
+    let (p, tr, end) = slide_hold_slide_series();
+    let Protocol::SlideHoldSlide { slide, mut holds } = p else {
+        unreachable!()
+    };
+    let r = analyse(
+        &Protocol::SlideHoldSlide {
+            slide,
+            holds: holds.clone(),
+        },
+        &tr,
+        0.0,
+        end,
+    );
+    let ProtocolResults::SlideHoldSlide {
+        holds: measured, ..
+    } = r
+    else {
+        unreachable!()
+    };
+    let t_c = {
+        let mut v: Vec<f64> = measured.iter().filter_map(|h| h.reload_to_peak).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    // Claim the first hold lasted less than that: the analysis must drop it.
+    holds[0].duration = 0.5 * t_c;
+    let mut r = analyse(&Protocol::SlideHoldSlide { slide, holds }, &tr, 0.0, end);
+    r.leave_out_short_holds();
+    let ProtocolResults::SlideHoldSlide {
+        holds: measured,
+        healing,
+        excluded_note,
+        ..
+    } = r
+    else {
+        unreachable!()
+    };
+    assert!(!measured[0].in_fit && measured[1..].iter().all(|h| h.in_fit));
+    assert_eq!(healing.unwrap().n, 4);
+    let note = excluded_note.unwrap();
+    assert!(
+        note.contains("D_c / v") && note.contains("left out"),
+        "{note}"
+    );
+}

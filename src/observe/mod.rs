@@ -467,6 +467,9 @@ impl Measurements {
                 let mut r =
                     protocol::analyse(pr, tr, self.collect_from, end + f64::EPSILON * end.abs());
                 r.set_critical_stiffness(self.loading_k, self.normal_load);
+                if self.attached {
+                    r.leave_out_short_holds();
+                }
                 Some(r)
             }),
             junction_stats: self.junction_events.map(|(j, dt)| {

@@ -182,6 +182,9 @@ pub enum ProtocolResults {
         healing: Option<Healing>,
         #[serde(default, skip_serializing_if = "Option::is_none")]
         healing_note: Option<String>,
+        /// Which holds the healing fit left out, and why.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        excluded_note: Option<String>,
     },
 }
 
@@ -331,6 +334,27 @@ pub struct HoldResult {
     pub mu_peak: Option<f64>,
     pub t_peak: Option<f64>,
     pub delta_mu: Option<f64>,
+    /// The slider's creep during the hold: its slip from the hold's start
+    /// to its end [l0] (means of the hold's first and last 5 samples, as
+    /// for µ, so that with the load point at rest the relaxation is the
+    /// loading stiffness × the creep).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub creep: Option<f64>,
+    /// µ at the hold's end, and its stress relaxation: µ at the start less
+    /// µ at the end (means of the hold's first and last 5 samples).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mu_hold_end: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relaxation: Option<f64>,
+    /// From the reload to the peak: the time, and the slider's slip.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reload_to_peak: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_slip: Option<f64>,
+    /// Whether the healing fit used this hold (holds shorter than D_c / v
+    /// are left out, see `SlideHoldSlide::excluded_note`).
+    #[serde(default = "yes")]
+    pub in_fit: bool,
 }
 
 /// The healing rate: µ_s = intercept + rate · log10 t_h, by ordinary
@@ -479,51 +503,137 @@ fn slide_hold_slide(holds: &[Hold], tr: &Trace, from: f64, end: f64) -> Protocol
     let results: Vec<HoldResult> = holds
         .iter()
         .enumerate()
-        .map(|(k, h)| {
-            let slide_from = if k == 0 {
-                from
-            } else {
-                holds[k - 1].t + holds[k - 1].duration
-            };
-            let ss = tr.mean_mu(0.5 * (slide_from + h.t), h.t);
-            // The peak of the reload's first half: the slider starts to slip
-            // there; later maxima belong to the sliding.
-            let r_end = holds.get(k + 1).map_or(end, |n| n.t);
-            let reload = tr.range(h.t + h.duration, 0.5 * (h.t + h.duration + r_end));
-            let peak = reload.reduce(|a, b| if smooth[b] > smooth[a] { b } else { a });
-            HoldResult {
-                hold: h.duration,
-                t: h.t,
-                mu_ss_before: ss,
-                mu_peak: peak.map(|i| smooth[i]),
-                t_peak: peak.map(|i| tr.t[i]),
-                delta_mu: peak.zip(ss).map(|(i, s)| smooth[i] - s),
-            }
-        })
+        .map(|(k, _)| hold_result(holds, k, tr, &smooth, (from, end)))
         .collect();
-    let (x, y): (Vec<f64>, Vec<f64>) = results
-        .iter()
-        .filter_map(|h| h.mu_peak.map(|m| (h.hold.log10(), m)))
-        .unzip();
-    let (healing, healing_note) = if x.len() < 3 {
-        (
-            None,
-            Some(format!(
-                "{} hold(s) with a peak: the healing rate's fit needs 3 or more",
-                x.len()
-            )),
-        )
-    } else {
-        match linear_fit(&x, &y, None) {
-            Ok(f) => (Some(healing(&f)), None),
-            Err(e) => (None, Some(e.to_string())),
-        }
-    };
+    let (healing, healing_note) = healing_fit(&results);
     ProtocolResults::SlideHoldSlide {
         holds: results,
         healing,
         healing_note,
+        excluded_note: None,
     }
+}
+
+/// The healing fit through the peaks of the holds in the fit, or why
+/// there is none.
+fn healing_fit(results: &[HoldResult]) -> (Option<Healing>, Option<String>) {
+    let (x, y): (Vec<f64>, Vec<f64>) = results
+        .iter()
+        .filter(|h| h.in_fit)
+        .filter_map(|h| h.mu_peak.map(|m| (h.hold.log10(), m)))
+        .unzip();
+    if x.len() < 3 {
+        return (
+            None,
+            Some(format!(
+                "{} hold(s) with a peak in the fit: the healing rate's fit needs 3 or more",
+                x.len()
+            )),
+        );
+    }
+    match linear_fit(&x, &y, None) {
+        Ok(f) => (Some(healing(&f)), None),
+        Err(e) => (None, Some(e.to_string())),
+    }
+}
+
+impl ProtocolResults {
+    /// With an attached load point (MODEL §2.6), where the reload is the
+    /// loading of the contacts: leaves the holds shorter than D_c / v out
+    /// of the healing fit ([`exclude_short_holds`]) and fits again. (With
+    /// the push-only piston the reload also waits for the piston to come
+    /// back, so its time says nothing about D_c.)
+    pub fn leave_out_short_holds(&mut self) {
+        if let ProtocolResults::SlideHoldSlide {
+            holds,
+            healing,
+            healing_note,
+            excluded_note,
+        } = self
+        {
+            *excluded_note = exclude_short_holds(holds);
+            (*healing, *healing_note) = healing_fit(holds);
+        }
+    }
+}
+
+/// Hold k's measurements: the steady µ of the slide before it, the creep
+/// and the stress relaxation during it, and the peak of the reload after.
+fn hold_result(
+    holds: &[Hold],
+    k: usize,
+    tr: &Trace,
+    smooth: &[f64],
+    (from, end): (f64, f64),
+) -> HoldResult {
+    let h = &holds[k];
+    let slide_from = if k == 0 {
+        from
+    } else {
+        holds[k - 1].t + holds[k - 1].duration
+    };
+    let ss = tr.mean_mu(0.5 * (slide_from + h.t), h.t);
+    let hold_end = h.t + h.duration;
+    let during = tr.range(h.t, hold_end);
+    let ends = (!during.is_empty()).then(|| (during.start, during.end - 1));
+    // The peak of the reload's first half: the slider starts to slip
+    // there; later maxima belong to the sliding.
+    let r_end = holds.get(k + 1).map_or(end, |n| n.t);
+    let reload = tr.range(hold_end, 0.5 * (hold_end + r_end));
+    let first = reload.start;
+    let peak = reload.reduce(|a, b| if smooth[b] > smooth[a] { b } else { a });
+    HoldResult {
+        hold: h.duration,
+        t: h.t,
+        mu_ss_before: ss,
+        mu_peak: peak.map(|i| smooth[i]),
+        t_peak: peak.map(|i| tr.t[i]),
+        delta_mu: peak.zip(ss).map(|(i, s)| smooth[i] - s),
+        creep: ends.map(|(a, b)| {
+            edge_mean(&tr.slip, b.saturating_sub(4).max(a), b)
+                - edge_mean(&tr.slip, a, (a + 4).min(b))
+        }),
+        mu_hold_end: ends.map(|(a, b)| edge_mean(&tr.mu, b.saturating_sub(4).max(a), b)),
+        relaxation: ends.map(|(a, b)| {
+            edge_mean(&tr.mu, a, (a + 4).min(b)) - edge_mean(&tr.mu, b.saturating_sub(4).max(a), b)
+        }),
+        reload_to_peak: peak.map(|i| tr.t[i] - hold_end),
+        peak_slip: peak.map(|i| tr.slip[i] - tr.slip[first.min(i)]),
+        in_fit: true,
+    }
+}
+
+/// The mean of x[a..=b] (the samples at one end of a hold, none from
+/// outside it).
+fn edge_mean(x: &[f64], a: usize, b: usize) -> f64 {
+    x[a..=b].iter().sum::<f64>() / (b + 1 - a) as f64
+}
+
+/// Leaves out of the healing fit the holds shorter than D_c / v, the time
+/// the reload needs to renew the contacts: estimated, without a
+/// velocity-step fit, as the median time from the reload to the peak.
+/// Returns the note that says which.
+fn exclude_short_holds(results: &mut [HoldResult]) -> Option<String> {
+    let mut times: Vec<f64> = results.iter().filter_map(|h| h.reload_to_peak).collect();
+    if times.is_empty() {
+        return None;
+    }
+    times.sort_by(f64::total_cmp);
+    let t_c = times[times.len() / 2];
+    let short: Vec<String> = results
+        .iter_mut()
+        .filter(|h| h.hold < t_c)
+        .map(|h| {
+            h.in_fit = false;
+            format!("{}", h.hold)
+        })
+        .collect();
+    (!short.is_empty()).then(|| {
+        format!(
+            "hold(s) t_h = {} left out of the healing fit: shorter than D_c / v ≈ {t_c:.4} t0 (the median time from the reload to the peak), they do not let the contacts age past their renewal",
+            short.join(", ")
+        )
+    })
 }
 
 /// The healing rate from the line through the peaks, with its Student's t
