@@ -530,6 +530,10 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         (Some(b), Some(n)) => format!("blocks of {b} samples, n_eff {n:.0}"),
         _ => "no blocking plateau".into(),
     };
+    // A protocol's run is about the protocol: its results lead.
+    if r.protocol.is_some() {
+        print_protocol(r);
+    }
     println!(
         "µ                 {} (force gauge F_piston / N over the collection; se by {})",
         pm(&r.mu),
@@ -594,7 +598,9 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
         o.wall_time,
         p.n_particles() as f64 * o.steps_done as f64 / o.wall_time.max(1e-9)
     );
-    print_protocol(r);
+    if r.protocol.is_none() {
+        print_protocol(r);
+    }
     let plots: Vec<&str> = ["mu_t", "lifetimes", "mu_slip", "mu_s_hold"]
         .into_iter()
         .filter(|s| plotted && out.join(format!("{s}.png")).exists())
@@ -623,6 +629,10 @@ fn print_results(o: &study::RunOutcome, p: &Params, out: &Path, plotted: bool) {
 fn print_protocol(r: &slidefric_gpu::observe::Results) {
     use slidefric_gpu::observe::protocol::ProtocolResults;
     let opt = |x: Option<f64>| x.map(|v| format!("{v:.4}")).unwrap_or_else(|| "n/a".into());
+    let signed = |x: Option<f64>| {
+        x.map(|v| format!("{v:+.4}"))
+            .unwrap_or_else(|| "n/a".into())
+    };
     let se = |x: Option<f64>| x.map(|v| format!(" ± {v:.2e}")).unwrap_or_default();
     if let Some(j) = &r.junction_stats {
         println!("junctions         {} formed, {} broken", j.formed, j.broken);
@@ -637,7 +647,7 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
             for s in steps {
                 println!(
                     "velocity step     {:.4} → {:.4} at t = {:.3}: Δµ direct {}, steady {}, evolution distance {} l0",
-                    s.v_before, s.v_after, s.t, opt(s.direct_effect), opt(s.steady_change), opt(s.evolution_distance)
+                    s.v_before, s.v_after, s.t, signed(s.direct_effect), signed(s.steady_change), opt(s.evolution_distance)
                 );
             }
             let fit_line = |label: &str, f: &slidefric_gpu::observe::protocol::RateStateFit| {
@@ -649,16 +659,23 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
                 for w in &f.flags {
                     println!("warning: {w}");
                 }
-                if let (Some(k_c), Some(r)) = (f.k_c, f.k_over_k_c) {
-                    let says = if r < 1.0 {
-                        "below 1: steady sliding is unstable, stick–slip is expected"
-                    } else {
-                        "steady sliding is stable"
-                    };
-                    println!(
-                        "{:18}K_c = N (b − a)/D_c = {k_c:.4e}, K/K_c = {r:.3}: {says}",
+                match (f.k_c, f.k_over_k_c) {
+                    (Some(k_c), Some(r)) => {
+                        let says = if r < 1.0 {
+                            "below 1: steady sliding is unstable, stick–slip is expected"
+                        } else {
+                            "steady sliding is stable"
+                        };
+                        println!(
+                            "{:18}K_c = N (b − a)/D_c = {k_c:.4e}, K/K_c = {r:.3}: {says}",
+                            ""
+                        );
+                    }
+                    (Some(k_c), None) => println!(
+                        "{:18}K_c = N (b − a)/D_c = {k_c:.4e} (the push-only piston has no fixed K to compare with)",
                         ""
-                    );
+                    ),
+                    _ => {}
                 }
             };
             match (rate_state, rate_state_note) {

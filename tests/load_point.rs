@@ -319,3 +319,27 @@ fn a_protocol_run_writes_the_laboratorys_series_in_si() {
     ));
     assert!(!plain.path().join("r/rsf.csv").exists());
 }
+
+#[test]
+fn the_critical_stiffness_is_n_b_minus_a_over_d_c_and_k_is_compared_only_when_attached() {
+    use slidefric_gpu::observe::protocol::RateStateFit;
+    let fit = |a: f64, b: f64| -> RateStateFit {
+        serde_json::from_value(serde_json::json!({
+            "mu0": 0.3, "a": a, "b": b, "d_c": 0.5, "a_minus_b": a - b, "v0": 1.0,
+            "n": 100, "excluded": 0, "from_t": 0.0, "to_t": 1.0, "rms_residual": 0.01,
+            "residual_autocorrelation": 0.0, "block_samples": 1, "d_c_at_bound": false
+        }))
+        .unwrap()
+    };
+    let mut f = fit(0.01, 0.03);
+    f.set_critical_stiffness(Some(100.0), 256.0);
+    // K_c = 256 × 0.02 / 0.5 = 10.24.
+    assert!((f.k_c.unwrap() - 10.24).abs() < 1e-12);
+    assert!((f.k_over_k_c.unwrap() - 100.0 / 10.24).abs() < 1e-12);
+    f.set_critical_stiffness(None, 256.0);
+    assert!(f.k_c.is_some() && f.k_over_k_c.is_none());
+    // Velocity strengthening (b ≤ a): stable at any stiffness, no K_c.
+    let mut g = fit(0.03, 0.01);
+    g.set_critical_stiffness(Some(100.0), 256.0);
+    assert!(g.k_c.is_none() && g.k_over_k_c.is_none());
+}

@@ -466,7 +466,8 @@ impl Measurements {
                 let end = *tr.t.last()?;
                 let mut r =
                     protocol::analyse(pr, tr, self.collect_from, end + f64::EPSILON * end.abs());
-                r.set_critical_stiffness(self.loading_k, self.normal_load);
+                let k = self.attached.then_some(self.loading_k);
+                r.set_critical_stiffness(k, self.normal_load);
                 if self.attached {
                     r.leave_out_short_holds();
                 }

@@ -275,8 +275,8 @@ pub struct RateStateFit {
     #[serde(default)]
     pub flags: Vec<String>,
     /// The critical stiffness K_c = N (b − a) / D_c [m0/t0²] (MODEL §2
-    /// [ext]), where b > a; and the loading's K / K_c (below 1, stick–slip
-    /// is expected).
+    /// [ext]), where b > a; and with an attached load point its K / K_c
+    /// (below 1, stick–slip is expected).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub k_c: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -284,13 +284,14 @@ pub struct RateStateFit {
 }
 
 impl RateStateFit {
-    /// Sets K_c = N (b − a) / D_c and K / K_c for a loading of stiffness
-    /// `k` under the normal load `n` (none where b ≤ a: steady sliding is
-    /// stable at any stiffness).
-    pub fn set_critical_stiffness(&mut self, k: f64, n: f64) {
+    /// Sets K_c = N (b − a) / D_c under the normal load `n`, and K / K_c
+    /// for an attached loading of stiffness `k` (none for the push-only
+    /// piston, whose stiffness holds only while it touches; none where
+    /// b ≤ a: steady sliding is stable at any stiffness).
+    pub fn set_critical_stiffness(&mut self, k: Option<f64>, n: f64) {
         let k_c = n * (self.b - self.a) / self.d_c;
         (self.k_c, self.k_over_k_c) = if k_c > 0.0 && k_c.is_finite() {
-            (Some(k_c), Some(k / k_c))
+            (Some(k_c), k.map(|k| k / k_c))
         } else {
             (None, None)
         };
@@ -299,7 +300,7 @@ impl RateStateFit {
 
 impl ProtocolResults {
     /// [`RateStateFit::set_critical_stiffness`] on each fit.
-    pub fn set_critical_stiffness(&mut self, k: f64, n: f64) {
+    pub fn set_critical_stiffness(&mut self, k: Option<f64>, n: f64) {
         if let ProtocolResults::VelocitySteps {
             rate_state,
             rate_state_slip,
