@@ -452,10 +452,30 @@ fn rate_state_coverage(name: &str, law: StateLaw, tau: f64, base_seed: u64) {
     let truth = [A, B, DC];
     let (mut all, mut first) = (Covered::default(), Covered::default());
     let mut flagged = 0;
+    // (a, b) per seed and the correlation of a and b each fit reports.
+    let (mut ab, mut r_ab) = (vec![], vec![]);
     for seed in 1..=SEEDS {
         let y = noisy_ladder(&t, &mu, tau, base_seed + seed);
         let f = fit_rate_state_law(&t, &slip, &y, 1.0, law, Some(LADDER[3].0)).unwrap();
         assert_eq!(f.law, law);
+        let lab = f.lab.as_ref().unwrap();
+        let want = if law == StateLaw::Ageing {
+            "Dieterich (ageing)"
+        } else {
+            "Ruina (slip)"
+        };
+        assert_eq!((lab.law.as_str(), lab.state_variables), (want, 1));
+        let [lo, hi] = lab.d_c_1sigma.unwrap();
+        assert!((lo * hi).sqrt() - f.d_c < 1e-9 * f.d_c && lo < f.d_c && f.d_c < hi);
+        let c = lab.correlation.unwrap();
+        for (p, row) in c.iter().enumerate() {
+            assert!((row[p] - 1.0).abs() < 1e-12);
+            for (q, &x) in row.iter().enumerate() {
+                assert!(x == c[q][p] && x.abs() <= 1.0 + 1e-12);
+            }
+        }
+        ab.push((f.a, f.b));
+        r_ab.push(c[1][2]);
         flagged += usize::from(!f.valid);
         let est = [(f.a, f.a_se), (f.b, f.b_se), (f.d_c, f.d_c_se)];
         all.add(est, truth);
@@ -481,6 +501,22 @@ fn rate_state_coverage(name: &str, law: StateLaw, tau: f64, base_seed: u64) {
         all.n,
         all.describe(),
         first.describe()
+    );
+    // The reported correlation of a and b against their correlation over
+    // the noise seeds.
+    let n = ab.len() as f64;
+    let (ma, mb) = (
+        ab.iter().map(|x| x.0).sum::<f64>() / n,
+        ab.iter().map(|x| x.1).sum::<f64>() / n,
+    );
+    let cov = |f: &dyn Fn(&(f64, f64)) -> f64| ab.iter().map(f).sum::<f64>() / (n - 1.0);
+    let sample = cov(&|x| (x.0 - ma) * (x.1 - mb))
+        / (cov(&|x| (x.0 - ma).powi(2)) * cov(&|x| (x.1 - mb).powi(2))).sqrt();
+    let reported = r_ab.iter().sum::<f64>() / n;
+    eprintln!("{name}: corr(a, b) over the seeds {sample:.3}, reported {reported:.3}");
+    assert!(
+        (sample - reported).abs() < 0.03,
+        "{name}: corr(a, b) {sample:.3} over the seeds, {reported:.3} reported"
     );
     for (k, param) in ["a", "b", "D_c"].iter().enumerate() {
         let (one, two) = (

@@ -281,6 +281,62 @@ pub struct RateStateFit {
     pub k_c: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub k_over_k_c: Option<f64>,
+    /// The fit as laboratories' programs state it (xlook, rsfmodel, PyRSF).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lab: Option<Box<LabConventions>>,
+}
+
+/// A rate-and-state fit in a friction laboratory's conventions: the law's
+/// name, one state variable, D_c with its error in ln D_c (an asymmetric
+/// interval), the parameters' correlation matrix, and the loading
+/// stiffness as given, k = K/N in µ per unit slip (the fit integrates the
+/// law along the measured slip, so K is neither fitted nor needed).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct LabConventions {
+    /// "Dieterich (ageing)" or "Ruina (slip)".
+    pub law: String,
+    pub state_variables: u32,
+    /// se(ln D_c) = se(D_c) / D_c, and D_c e^{∓se(ln D_c)}.
+    pub ln_d_c_se: Option<f64>,
+    pub d_c_1sigma: Option<[f64; 2]>,
+    /// The correlation of (µ0, a, b, D_c), from the stationary estimate
+    /// τ σ² (JᵀJ)⁻¹ (module docs, "Errors").
+    pub correlation: Option<[[f64; 4]; 4]>,
+    /// k = K/N [1/l0] with an attached load point, and k/k_c, k_c =
+    /// (b − a)/D_c (= K/K_c).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_over_k_c: Option<f64>,
+}
+
+impl LabConventions {
+    fn of(law: StateLaw, d_c: f64, d_c_se: Option<f64>, errors: Option<&Errors>) -> Self {
+        let ln_se = d_c_se.map(|s| s / d_c).filter(|s| s.is_finite());
+        let correlation = errors.and_then(|e| {
+            // Symmetrised: the inverse is symmetric only to rounding.
+            let c: Mat4 = std::array::from_fn(|p| {
+                std::array::from_fn(|q| 0.5 * (e.stationary[p][q] + e.stationary[q][p]))
+            });
+            let d: [f64; 4] = std::array::from_fn(|p| c[p][p].sqrt());
+            d.iter()
+                .all(|x| x.is_finite() && *x > 0.0)
+                .then(|| std::array::from_fn(|p| std::array::from_fn(|q| c[p][q] / (d[p] * d[q]))))
+        });
+        LabConventions {
+            law: match law {
+                StateLaw::Ageing => "Dieterich (ageing)",
+                StateLaw::Slip => "Ruina (slip)",
+            }
+            .into(),
+            state_variables: 1,
+            ln_d_c_se: ln_se,
+            d_c_1sigma: ln_se.map(|s| [d_c * (-s).exp(), d_c * s.exp()]),
+            correlation,
+            k: None,
+            k_over_k_c: None,
+        }
+    }
 }
 
 impl RateStateFit {
@@ -295,6 +351,9 @@ impl RateStateFit {
         } else {
             (None, None)
         };
+        if let Some(lab) = self.lab.as_mut() {
+            (lab.k, lab.k_over_k_c) = (k.map(|k| k / n), self.k_over_k_c);
+        }
     }
 }
 
@@ -1173,6 +1232,7 @@ pub fn fit_rate_state_law(
         flags,
         k_c: None,
         k_over_k_c: None,
+        lab: Some(Box::new(LabConventions::of(law, d_c, d_c_se, errors.as_ref()))),
     })
 }
 
