@@ -3,8 +3,8 @@
 
 use slidefric_gpu::observe::fit::{amontons_fit, rate_fit};
 use slidefric_gpu::output::plot::{
-    plot_load, plot_mu_l0, plot_mu_t, plot_mu_t_panels, plot_mu_v, plot_mu_v_measures,
-    plot_seed_fits, ErrPoint, Labels, MuDMarks, SeedPanel, Series, AREA_LABEL,
+    plot_load, plot_mu_l0, plot_mu_slip, plot_mu_t, plot_mu_t_panels, plot_mu_v,
+    plot_mu_v_measures, plot_seed_fits, ErrPoint, Labels, MuDMarks, SeedPanel, Series, AREA_LABEL,
 };
 use std::path::{Path, PathBuf};
 
@@ -466,4 +466,39 @@ fn bad_input_is_an_error() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("x.png"), "{err}");
+}
+
+/// µ against slip across velocity steps (issue 22): each step is a
+/// labelled dashed line, in the SVG as its text; a lone point of the fit's
+/// curve is not drawn (a model has no samples); bad input is an error.
+#[test]
+fn velocity_steps_are_marked_and_labelled_on_mu_slip() {
+    let (_tmp, dir) = out_dir("mu_slip");
+    let stem = dir.join("mu_slip");
+    let x: Vec<f64> = (0..40).map(|i| i as f64 * 0.5).collect();
+    let mu: Vec<f64> = x.iter().map(|s| 0.3 + 0.01 * (s * 1.3).sin()).collect();
+    let mut fit: Vec<f64> = x
+        .iter()
+        .map(|s| 0.3 + if *s > 8.0 { 0.01 } else { 0.0 })
+        .collect();
+    fit[20] = f64::NAN;
+    fit[22] = f64::NAN;
+    let steps = [(8.0, "0.3 → 1".to_string()), (15.0, "1 → 0.3".to_string())];
+    plot_mu_slip(
+        &stem,
+        &Labels::MU_SLIP,
+        &x,
+        &[("µ", &mu), ("fit", &fit)],
+        &steps,
+    )
+    .unwrap();
+    check_files(
+        &stem,
+        &[Labels::MU_SLIP.title, "0.3 → 1", "1 → 0.3", "velocity step"],
+    );
+    let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+    // The fit's lone point (index 21) would be a circle; the data has none.
+    assert!(!svg.contains("<circle"), "a lone point of the fit is drawn");
+    assert!(plot_mu_slip(&stem, &Labels::MU_SLIP, &[], &[], &[]).is_err());
+    assert!(plot_mu_slip(&stem, &Labels::MU_SLIP, &[1.0], &[("µ", &[f64::NAN])], &[]).is_err());
 }

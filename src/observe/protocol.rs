@@ -1232,7 +1232,12 @@ pub fn fit_rate_state_law(
         flags,
         k_c: None,
         k_over_k_c: None,
-        lab: Some(Box::new(LabConventions::of(law, d_c, d_c_se, errors.as_ref()))),
+        lab: Some(Box::new(LabConventions::of(
+            law,
+            d_c,
+            d_c_se,
+            errors.as_ref(),
+        ))),
     })
 }
 

@@ -177,6 +177,99 @@ pub fn plot_mu_t(
     save(stem, SIZE, &fig)
 }
 
+/// µ against slip across velocity steps (issue 22): the measured series
+/// first, then the fitted law's curve (a model, so a lone point of it is
+/// not drawn), and each step as a dashed vertical line at its slip with
+/// its label ("0.3 → 1") at the top. Errors as [`plot_mu_t`].
+pub fn plot_mu_slip(
+    stem: &Path,
+    labels: &Labels,
+    slip: &[f64],
+    series: &[(&str, &[f64])],
+    steps: &[(f64, String)],
+) -> Result<()> {
+    check_series(stem, slip, series)?;
+    let lines: Vec<(&str, Vec<Polyline>)> = series
+        .iter()
+        .map(|(name, values)| (*name, finite_runs(slip, values)))
+        .collect();
+    let (xs, ys): (Vec<f64>, Vec<f64>) = lines
+        .iter()
+        .flat_map(|(_, runs)| runs.iter().flatten().copied())
+        .unzip();
+    if xs.is_empty() {
+        return Err(input_error(stem, "µ(slip): no finite (slip, µ) point"));
+    }
+    let x_range = lin_range(xs.iter().copied());
+    // Room for the legend and, under it, the steps' labels.
+    let y_range = with_legend_room(lin_range(ys.iter().copied()), lines.len() + 2);
+    let fig = MuSlip {
+        labels,
+        lines,
+        steps: steps
+            .iter()
+            .filter(|(x, _)| x.is_finite())
+            .cloned()
+            .collect(),
+        x_range,
+        y_range,
+    };
+    save(stem, SIZE, &fig)
+}
+
+struct MuSlip<'a> {
+    labels: &'a Labels<'a>,
+    lines: Vec<(&'a str, Vec<Polyline>)>,
+    steps: Vec<(f64, String)>,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+}
+
+impl Figure for MuSlip<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        root.fill(&WHITE).map_err(msg)?;
+        let mut chart = chart_builder(root, self.labels.title)
+            .build_cartesian_2d(
+                self.x_range.0..self.x_range.1,
+                self.y_range.0..self.y_range.1,
+            )
+            .map_err(msg)?;
+        draw_mesh(&mut chart, self.labels.x, self.labels.y, false)?;
+        for (k, (name, runs)) in self.lines.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let (style, key) = (color.stroke_width(2), color.stroke_width(3));
+            let dot = (k == 0).then(|| color.filled());
+            let runs: Vec<Polyline> = runs
+                .iter()
+                .filter(|r| dot.is_some() || r.len() > 1)
+                .cloned()
+                .collect();
+            draw_runs(&mut chart, &runs, style, key, name, dot)?;
+        }
+        let (y0, y1) = self.y_range;
+        // The labels just under the legend's room.
+        let y_text = y1 - 0.3 * (y1 - y0) / 1.0;
+        let style = ShapeStyle::from(&BLACK).stroke_width(1);
+        for (k, (x, label)) in self.steps.iter().enumerate() {
+            let anno = chart
+                .draw_series(DashedLineSeries::new([(*x, y0), (*x, y1)], 6, 4, style))
+                .map_err(msg)?;
+            if k == 0 {
+                anno.label("velocity step (v before → after)")
+                    .legend(line_key(style));
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!(" {label}"),
+                    (*x, y_text),
+                    ("sans-serif", 16).into_font(),
+                )))
+                .map_err(msg)?;
+        }
+        draw_legend(&mut chart)
+    }
+}
+
 /// µ_d of a run for the µ(t) panels: the mean ± standard error and each
 /// window's value with the times it spans.
 #[derive(Debug, Clone, PartialEq)]

@@ -54,20 +54,31 @@ pub fn plot_run(dir: &Path) -> Result<()> {
         .map_err(|e| Error::output(&path, e.to_string()))?;
     let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
     let col = |f: fn(&crate::observe::Row) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
-    let (a, b, c) = (
-        col(|r| r.mu_load),
-        col(|r| r.mu_normal),
-        col(|r| r.mu_piston),
-    );
     let summary = Summary::read(&dir.join("summary.json"));
     let params = summary.as_ref().and_then(|s| s.params.as_ref());
+    // −F_x/F_y only where the normal force carries a tenth of the load:
+    // as F_y → 0 the ratio means nothing and spikes to any size.
+    let n_min = 0.1 * params.map_or(0.0, |p| p.normal_load);
+    let (a, b, c) = (
+        col(|r| r.mu_load),
+        rows.iter()
+            .map(|r| {
+                if r.f_base_y >= n_min {
+                    r.mu_normal
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect::<Vec<f64>>(),
+        col(|r| r.mu_piston),
+    );
     if let Some(p) = params.filter(|p| p.protocol.is_some()) {
         crate::output::lab::write_rsf_csv(dir, &rows, p)?;
     }
     let collect = params.map(|p| p.collect_from);
     let series = [
         ("µ = −F_x/N", &a[..]),
-        ("µ = −F_x/F_y", &b[..]),
+        ("µ = −F_x/F_y (where F_y ≥ N/10)", &b[..]),
         ("µ = F_piston/N", &c[..]),
     ];
     // Smoothed over one l0 of piston travel.
@@ -107,8 +118,18 @@ pub fn plot_run(dir: &Path) -> Result<()> {
         plot::plot_lifetimes(&dir.join("lifetimes"), &Labels::LIFETIMES, &bins)?;
     }
     match &results.protocol {
-        Some(ProtocolResults::VelocitySteps { rate_state, .. }) => {
-            plot_velocity_steps(dir, &rows, rate_state.as_ref(), collect.unwrap_or(0.0))
+        Some(ProtocolResults::VelocitySteps {
+            rate_state, steps, ..
+        }) => {
+            let steps: Vec<(f64, f64, f64)> =
+                steps.iter().map(|s| (s.t, s.v_before, s.v_after)).collect();
+            plot_velocity_steps(
+                dir,
+                &rows,
+                rate_state.as_ref(),
+                collect.unwrap_or(0.0),
+                &steps,
+            )
         }
         Some(ProtocolResults::SlideHoldSlide { holds, healing, .. }) => {
             let points: Vec<ErrPoint> = holds
@@ -143,13 +164,14 @@ fn plot_velocity_steps(
     rows: &[crate::observe::Row],
     fit: Option<&RateStateFit>,
     collect_from: f64,
+    steps: &[(f64, f64, f64)],
 ) -> Result<()> {
     let trace = Trace {
         t: rows.iter().map(|r| r.t).collect(),
         slip: rows.iter().map(|r| r.x_cm).collect(),
         mu: rows.iter().map(|r| r.mu_load).collect(),
     };
-    let (x, measured, curve) = match fit {
+    let (x0, (x, measured, curve)) = match fit {
         Some(f) => {
             let curve = protocol::rate_state_curve(f, &trace);
             let from = trace.t.partition_point(|&t| t < f.from_t);
@@ -163,18 +185,30 @@ fn plot_velocity_steps(
             let x0 = b.slip.first().copied().unwrap_or(0.0);
             let x: Vec<f64> = b.slip.iter().map(|s| s - x0).collect();
             (
-                x,
-                b.mu,
-                Some(curve.iter().map(|c| c.1).collect::<Vec<f64>>()),
+                x0,
+                (
+                    x,
+                    b.mu,
+                    Some(curve.iter().map(|c| c.1).collect::<Vec<f64>>()),
+                ),
             )
         }
         None => {
             let from = trace.t.partition_point(|&t| t < collect_from);
             let x0 = trace.slip.get(from).copied().unwrap_or(0.0);
             let x = trace.slip[from..].iter().map(|s| s - x0).collect();
-            (x, trace.mu[from..].to_vec(), None)
+            (x0, (x, trace.mu[from..].to_vec(), None))
         }
     };
+    // Each step at the slip the slider had then.
+    let marks: Vec<(f64, String)> = steps
+        .iter()
+        .filter_map(|&(t, v0, v1)| {
+            let i = trace.t.partition_point(|&u| u < t);
+            let s = trace.slip.get(i)? - x0;
+            Some((s, format!("{} → {}", plot::fmt_num(v0), plot::fmt_num(v1))))
+        })
+        .collect();
     if x.is_empty() {
         return Ok(());
     }
@@ -193,7 +227,7 @@ fn plot_velocity_steps(
     if let (Some(c), Some(l)) = (curve.as_ref(), legend.as_ref()) {
         series.push((l.as_str(), &c[..]));
     }
-    plot::plot_mu_t(&dir.join("mu_slip"), &Labels::MU_SLIP, &x, &series, None)
+    plot::plot_mu_slip(&dir.join("mu_slip"), &Labels::MU_SLIP, &x, &series, &marks)
 }
 
 /// A run's status as summary.json spells it.
