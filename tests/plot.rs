@@ -123,6 +123,10 @@ fn mu_t_panels_draw_each_definition_smoothed_and_the_mu_d_windows() {
         Some(50.0),
         Some(&marks),
         20,
+        &[
+            (60.0, 80.0, "hold 20".to_string()),
+            (120.0, 120.0, "0.1 → 1".to_string()),
+        ],
     )
     .unwrap();
     check_files(
@@ -134,6 +138,10 @@ fn mu_t_panels_draw_each_definition_smoothed_and_the_mu_d_windows() {
             "panel B",
             "panel C",
             "running mean of 20 samples",
+            "hold (load point at rest)",
+            "hold 20",
+            "velocity step (v before → after)",
+            "0.1 → 1",
             "0.0917 ± 0.0042 (mean ± se of 3 windows)",
             "µ_d of each window",
             "data collection from t = 50",
@@ -154,6 +162,7 @@ fn mu_t_panels_draw_each_definition_smoothed_and_the_mu_d_windows() {
         None,
         None,
         1,
+        &[],
     )
     .unwrap_err()
     .to_string();

@@ -287,6 +287,10 @@ pub struct MuDMarks {
 /// work per distance µ_d is) also µ_d's windows as black steps and its
 /// mean ± standard error as a band. Readable in greyscale: one series per
 /// panel, lines told apart by weight and dash.
+///
+/// `spans` marks a protocol in every panel, labelled in the first: a hold
+/// (from, to, label) as a shaded band, a velocity step (at, at, label) as
+/// a dashed line.
 #[allow(clippy::too_many_arguments)]
 pub fn plot_mu_t_panels(
     stem: &Path,
@@ -296,6 +300,7 @@ pub fn plot_mu_t_panels(
     collect_from: Option<f64>,
     mu_d: Option<&MuDMarks>,
     smooth: usize,
+    spans: &[(f64, f64, String)],
 ) -> Result<()> {
     check_series(stem, t, series)?;
     let mut panels = Vec::new();
@@ -334,6 +339,7 @@ pub fn plot_mu_t_panels(
         x_range,
         mu_d,
         smooth: smooth.max(1),
+        spans,
     };
     let h = 60 + 300 * series.len() as u32;
     save(stem, (SIZE.0, h), &fig)
@@ -1272,6 +1278,51 @@ struct MuTPanels<'a> {
     x_range: (f64, f64),
     mu_d: Option<&'a MuDMarks>,
     smooth: usize,
+    spans: &'a [(f64, f64, String)],
+}
+
+/// A protocol's holds (shaded) and velocity steps (dashed) across a
+/// panel, labelled and in the legend when `labelled`.
+fn draw_spans<'a, DB: DrawingBackend + 'a>(
+    chart: &mut LinChart<'a, DB>,
+    spans: &[(f64, f64, String)],
+    (y0, y1): (f64, f64),
+    labelled: bool,
+) -> Result<(), String> {
+    let shade = RGBColor(230, 159, 0).mix(0.18).filled();
+    let line = ShapeStyle::from(&BLACK).stroke_width(1);
+    let (mut held, mut stepped) = (false, false);
+    for (a, b, label) in spans {
+        if b > a {
+            let anno = chart
+                .draw_series([Rectangle::new([(*a, y0), (*b, y1)], shade)])
+                .map_err(msg)?;
+            if labelled && !held {
+                anno.label("hold (load point at rest)")
+                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 24, y + 5)], shade));
+                held = true;
+            }
+        } else {
+            let anno = chart
+                .draw_series(DashedLineSeries::new([(*a, y0), (*a, y1)], 6, 4, line))
+                .map_err(msg)?;
+            if labelled && !stepped {
+                anno.label("velocity step (v before → after)")
+                    .legend(line_key(line));
+                stepped = true;
+            }
+        }
+        if labelled {
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!(" {label}"),
+                    (*a, y0 + 0.08 * (y1 - y0)),
+                    ("sans-serif", 15).into_font(),
+                )))
+                .map_err(msg)?;
+        }
+    }
+    Ok(())
 }
 
 impl Figure for MuTPanels<'_> {
@@ -1298,6 +1349,7 @@ impl Figure for MuTPanels<'_> {
                 name,
                 false,
             )?;
+            draw_spans(&mut chart, self.spans, *y_range, k == 0)?;
             if k == 0 {
                 if let Some(m) = self.mu_d {
                     if let Some(se) = m.sem.filter(|s| s.is_finite()) {

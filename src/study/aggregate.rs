@@ -104,6 +104,7 @@ pub fn plot_run(dir: &Path) -> Result<()> {
         collect,
         marks.as_ref(),
         smooth,
+        &params.map(protocol_spans).unwrap_or_default(),
     )?;
     let Some(results) = summary.and_then(|s| s.results) else {
         return Ok(());
@@ -153,6 +154,32 @@ pub fn plot_run(dir: &Path) -> Result<()> {
             plot::plot_healing(&dir.join("mu_s_hold"), &Labels::HEALING, &points, fit)
         }
         None => Ok(()),
+    }
+}
+
+/// A protocol's holds and velocity steps for µ(t): (from, to, label), a
+/// step as from = to.
+fn protocol_spans(p: &crate::config::Params) -> Vec<(f64, f64, String)> {
+    use crate::config::Protocol;
+    match &p.protocol {
+        Some(Protocol::SlideHoldSlide { holds, .. }) => holds
+            .iter()
+            .map(|h| {
+                (
+                    h.t,
+                    h.t + h.duration,
+                    format!("hold {}", plot::fmt_num(h.duration)),
+                )
+            })
+            .collect(),
+        Some(Protocol::VelocitySteps { steps }) => steps
+            .iter()
+            .map(|s| {
+                let label = format!("{} → {}", plot::fmt_num(s.v_before), plot::fmt_num(s.v));
+                (s.t, s.t, label)
+            })
+            .collect(),
+        None => Vec::new(),
     }
 }
 
