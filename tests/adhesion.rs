@@ -270,20 +270,7 @@ fn ageing_that_outgrows_a_contact_is_warned_of() {
 fn adhesion_gives_amontons_line_an_offset() {
     let text = include_str!("../configs/sweep-load-adhesion.toml");
     let fit = |toml: &str| -> (f64, f64, f64) {
-        let dir = tempfile::tempdir().unwrap();
-        let cfg = dir.path().join("c.toml");
-        std::fs::write(&cfg, toml).unwrap();
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"))
-            .args(["sweep", "--backend", "cpu", "-q", "--out"])
-            .arg(dir.path().join("s"))
-            .arg(&cfg)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let dir = common::cli_in_fresh_dir("sweep", toml, "s");
         let j: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(dir.path().join("s/sweep.json")).unwrap(),
         )

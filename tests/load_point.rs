@@ -243,20 +243,7 @@ fn bad_load_point_and_direct_effect_keys_are_refused_naming_key_value_and_fix() 
 
 /// Runs `toml` with the CLI on the reference into a fresh folder.
 fn cli_run(toml: &str) -> tempfile::TempDir {
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("c.toml"), toml).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"))
-        .args(["run", "--backend", "cpu", "-q", "--out"])
-        .arg(dir.path().join("r"))
-        .arg(dir.path().join("c.toml"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    dir
+    common::cli_in_fresh_dir("run", toml, "r")
 }
 
 fn csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {

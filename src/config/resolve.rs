@@ -726,20 +726,15 @@ fn springs(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Re
     if pc.driver.unwrap_or_default() == Driver::Attached {
         return load_point(cfg, conv, p);
     }
-    for (key, given) in [
-        ("piston.stiffness", pc.stiffness.is_some()),
-        ("piston.stiffness_over_k1", pc.stiffness_over_k1.is_some()),
-        ("piston.attach_rows", pc.attach_rows.is_some()),
-    ] {
-        if given {
-            return Err(Error::config(
-                key,
-                "(given)",
-                "only with piston.driver = \"attached\"",
-                "it sets the attached load point; add piston.driver = \"attached\", or give the push-only piston's piston.k_p",
-            ));
-        }
-    }
+    refuse_given(
+        &[
+            ("piston.stiffness", pc.stiffness.is_some()),
+            ("piston.stiffness_over_k1", pc.stiffness_over_k1.is_some()),
+            ("piston.attach_rows", pc.attach_rows.is_some()),
+        ],
+        "only with piston.driver = \"attached\"",
+        "it sets the attached load point; add piston.driver = \"attached\", or give the push-only piston's piston.k_p",
+    )?;
     p.k_p = stiffness(
         conv,
         p.k1,
@@ -756,23 +751,27 @@ fn springs(cfg: &Config, conv: &Conv, p: &mut Params, w: &mut Vec<String>) -> Re
     Ok(())
 }
 
+/// The first of `keys` that is given (key, given), refused as allowed
+/// only `allowed`, with the fix `why`.
+fn refuse_given(keys: &[(&str, bool)], allowed: &str, why: &str) -> Result<()> {
+    match keys.iter().find(|(_, given)| *given) {
+        Some((key, _)) => Err(Error::config(*key, "(given)", allowed, why)),
+        None => Ok(()),
+    }
+}
+
 /// `piston.driver = "attached"` (MODEL §2 [ext]): K given, over the rows
 /// of the trailing column it holds; k_p = K / their count.
 fn load_point(cfg: &Config, conv: &Conv, p: &mut Params) -> Result<()> {
     let pc = &cfg.piston;
-    for (key, given) in [
-        ("piston.k_p", pc.k_p.is_some()),
-        ("piston.k_p_over_k1", pc.k_p_over_k1.is_some()),
-    ] {
-        if given {
-            return Err(Error::config(
-                key,
-                "(given)",
-                "only with piston.driver = \"push\"",
-                "the attached load point's spring is piston.stiffness (its total K) or piston.stiffness_over_k1",
-            ));
-        }
-    }
+    refuse_given(
+        &[
+            ("piston.k_p", pc.k_p.is_some()),
+            ("piston.k_p_over_k1", pc.k_p_over_k1.is_some()),
+        ],
+        "only with piston.driver = \"push\"",
+        "the attached load point's spring is piston.stiffness (its total K) or piston.stiffness_over_k1",
+    )?;
     if pc.stiffness.is_none() && pc.stiffness_over_k1.is_none() {
         return Err(Error::config(
             "piston.stiffness",

@@ -171,6 +171,8 @@ pub fn plot_mu_t(
         labels,
         lines,
         marker,
+        steps: Vec::new(),
+        dotted: usize::MAX,
         x_range,
         y_range,
     };
@@ -203,71 +205,20 @@ pub fn plot_mu_slip(
     let x_range = lin_range(xs.iter().copied());
     // Room for the legend and, under it, the steps' labels.
     let y_range = with_legend_room(lin_range(ys.iter().copied()), lines.len() + 2);
-    let fig = MuSlip {
+    let fig = MuT {
         labels,
         lines,
+        marker: None,
         steps: steps
             .iter()
             .filter(|(x, _)| x.is_finite())
             .cloned()
             .collect(),
+        dotted: 1,
         x_range,
         y_range,
     };
     save(stem, SIZE, &fig)
-}
-
-struct MuSlip<'a> {
-    labels: &'a Labels<'a>,
-    lines: Vec<(&'a str, Vec<Polyline>)>,
-    steps: Vec<(f64, String)>,
-    x_range: (f64, f64),
-    y_range: (f64, f64),
-}
-
-impl Figure for MuSlip<'_> {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        root.fill(&WHITE).map_err(msg)?;
-        let mut chart = chart_builder(root, self.labels.title)
-            .build_cartesian_2d(
-                self.x_range.0..self.x_range.1,
-                self.y_range.0..self.y_range.1,
-            )
-            .map_err(msg)?;
-        draw_mesh(&mut chart, self.labels.x, self.labels.y, false)?;
-        for (k, (name, runs)) in self.lines.iter().enumerate() {
-            let color = PALETTE[k % PALETTE.len()];
-            let (style, key) = (color.stroke_width(2), color.stroke_width(3));
-            let dot = (k == 0).then(|| color.filled());
-            let runs: Vec<Polyline> = runs
-                .iter()
-                .filter(|r| dot.is_some() || r.len() > 1)
-                .cloned()
-                .collect();
-            draw_runs(&mut chart, &runs, style, key, name, dot)?;
-        }
-        let (y0, y1) = self.y_range;
-        // The labels just under the legend's room.
-        let y_text = y1 - 0.3 * (y1 - y0) / 1.0;
-        let style = ShapeStyle::from(&BLACK).stroke_width(1);
-        for (k, (x, label)) in self.steps.iter().enumerate() {
-            let anno = chart
-                .draw_series(DashedLineSeries::new([(*x, y0), (*x, y1)], 6, 4, style))
-                .map_err(msg)?;
-            if k == 0 {
-                anno.label("velocity step (v before → after)")
-                    .legend(line_key(style));
-            }
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!(" {label}"),
-                    (*x, y_text),
-                    ("sans-serif", 16).into_font(),
-                )))
-                .map_err(msg)?;
-        }
-        draw_legend(&mut chart)
-    }
 }
 
 /// µ_d of a run for the µ(t) panels: the mean ± standard error and each
@@ -1241,6 +1192,11 @@ struct MuT<'a> {
     labels: &'a Labels<'a>,
     lines: Vec<(&'a str, Vec<Polyline>)>,
     marker: Option<f64>,
+    /// Velocity steps: (x, label), dashed and labelled.
+    steps: Vec<(f64, String)>,
+    /// The first `dotted` series are samples, whose lone finite points are
+    /// marked; the others are model curves, whose lone points are not drawn.
+    dotted: usize,
     x_range: (f64, f64),
     y_range: (f64, f64),
 }
@@ -1259,11 +1215,23 @@ impl Figure for MuT<'_> {
             let color = PALETTE[k % PALETTE.len()];
             let (style, key) = (color.stroke_width(2), color.stroke_width(3));
             // A lone finite sample has no line to draw: mark it.
-            draw_runs(&mut chart, runs, style, key, name, Some(color.filled()))?;
+            let dot = (k < self.dotted).then(|| color.filled());
+            let runs: Vec<Polyline> = runs
+                .iter()
+                .filter(|r| dot.is_some() || r.len() > 1)
+                .cloned()
+                .collect();
+            draw_runs(&mut chart, &runs, style, key, name, dot)?;
         }
         if let Some(tc) = self.marker {
             draw_marker(&mut chart, tc, self.y_range, true)?;
         }
+        let spans: Vec<(f64, f64, String)> = self
+            .steps
+            .iter()
+            .map(|(x, l)| (*x, *x, l.clone()))
+            .collect();
+        draw_spans(&mut chart, &spans, self.y_range, true)?;
         draw_legend(&mut chart)
     }
 }

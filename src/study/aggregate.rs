@@ -76,11 +76,13 @@ pub fn plot_run(dir: &Path) -> Result<()> {
         crate::output::lab::write_rsf_csv(dir, &rows, p)?;
     }
     let collect = params.map(|p| p.collect_from);
-    let series = [
-        ("µ = −F_x/N", &a[..]),
-        ("µ = −F_x/F_y (where F_y ≥ N/10)", &b[..]),
-        ("µ = F_piston/N", &c[..]),
-    ];
+    let mut series = vec![("µ = −F_x/N", &a[..])];
+    // The panel is left out where the normal force never reached N/10
+    // (a run stopped while the slider settles).
+    if b.iter().any(|v| v.is_finite()) {
+        series.push(("µ = −F_x/F_y (where F_y ≥ N/10)", &b[..]));
+    }
+    series.push(("µ = F_piston/N", &c[..]));
     // Smoothed over one l0 of piston travel.
     let smooth = match (params, t.get(1).zip(t.first())) {
         (Some(p), Some((t1, t0))) if p.v > 0.0 && t1 > t0 => {

@@ -258,3 +258,20 @@ pub fn signal(child: &std::process::Child, sig: &str) {
 pub fn vm_hwm_kib(pid: u32) -> Option<u64> {
     slidefric_gpu::study::estimate::proc_kib(&format!("/proc/{pid}/status"), "VmHWM:")
 }
+
+/// Writes `toml` as c.toml into a fresh folder and runs `slidefric-gpu
+/// <command> --backend cpu -q --out <folder>/<out> c.toml`, which must
+/// succeed (its stderr is the message if not). Returns the folder.
+pub fn cli_in_fresh_dir(command: &str, toml: &str, out: &str) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(&cfg, toml).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_slidefric-gpu"))
+        .args([command, "--backend", "cpu", "-q", "--out"])
+        .arg(dir.path().join(out))
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    dir
+}
