@@ -670,6 +670,15 @@ fn check_seed_fits(
     }
     assert!(dir.path().join("seed_fits.png").exists() && dir.path().join("seed_fits.svg").exists());
     assert!(!dir.path().join("mu_v.png").exists());
+    // A slide–hold–slide over seeds also plots µ_s(t_h) with error bars
+    // over the seeds (issue 22 item 7).
+    let hold_plot = dir.path().join("mu_s_hold.svg");
+    if fit_key == "healing" {
+        let svg = std::fs::read_to_string(&hold_plot).unwrap();
+        assert!(svg.contains("mean ± se over 4 seeds"), "mu_s_hold.svg");
+    } else {
+        assert!(!hold_plot.exists());
+    }
     sf.clone()
 }
 

@@ -40,6 +40,8 @@ pub const SWEEP_FILES: &[&str] = &[
     "mu_l0.svg",
     "seed_fits.png",
     "seed_fits.svg",
+    "mu_s_hold.png",
+    "mu_s_hold.svg",
 ];
 
 /// The folder of runs inside a sweep folder.

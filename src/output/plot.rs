@@ -659,6 +659,7 @@ pub fn plot_healing(
     labels: &Labels,
     points: &[ErrPoint],
     fit: Option<(f64, f64, f64)>,
+    label: &str,
 ) -> Result<()> {
     check_points(stem, "µ_s(t_h)", points, true)?;
     let x_range = log_range(points.iter().map(|p| p.x));
@@ -673,7 +674,6 @@ pub fn plot_healing(
         );
         (curve, legend)
     });
-    let label = "peak µ of the reload after the hold";
     let panel = Panel::new(labels.y, points, label, line, None, x_range);
     save_panel(stem, labels, panel, true)
 }

@@ -153,7 +153,13 @@ pub fn plot_run(dir: &Path) -> Result<()> {
             let fit = healing
                 .as_ref()
                 .map(|h| (h.intercept, h.rate_per_decade, h.rate_se));
-            plot::plot_healing(&dir.join("mu_s_hold"), &Labels::HEALING, &points, fit)
+            plot::plot_healing(
+                &dir.join("mu_s_hold"),
+                &Labels::HEALING,
+                &points,
+                fit,
+                "peak µ of the reload after the hold",
+            )
         }
         None => Ok(()),
     }
@@ -183,6 +189,51 @@ fn protocol_spans(p: &crate::config::Params) -> Vec<(f64, f64, String)> {
             .collect(),
         None => Vec::new(),
     }
+}
+
+/// A slide–hold–slide over base seeds (one point): the peak µ_s after each
+/// hold, mean ± se over the runs, with the healing line of the seeds'
+/// mean rate and intercept (seed_fits). Nothing for other protocols.
+fn plot_hold_means(stem: &Path, list: &[(&PlanRun, &Summary)], sf: &SeedFits) -> Result<()> {
+    let mut peaks: BTreeMap<u64, (f64, Vec<f64>)> = BTreeMap::new();
+    for (_, s) in list {
+        let Some(ProtocolResults::SlideHoldSlide { holds, .. }) =
+            s.results.as_ref().and_then(|r| r.protocol.as_ref())
+        else {
+            continue;
+        };
+        for h in holds {
+            if let Some(m) = h.mu_peak.filter(|m| m.is_finite()) {
+                peaks
+                    .entry(h.hold.to_bits())
+                    .or_insert((h.hold, vec![]))
+                    .1
+                    .push(m);
+            }
+        }
+    }
+    let points: Vec<ErrPoint> = peaks
+        .values()
+        .filter_map(|(hold, v)| {
+            let m = fit::mean_ci(v)?;
+            let e = m.sem.unwrap_or(0.0);
+            Some(ErrPoint {
+                x: *hold,
+                y: m.mean,
+                lo: m.mean - e,
+                hi: m.mean + e,
+            })
+        })
+        .collect();
+    if points.is_empty() {
+        return Ok(());
+    }
+    let mean = |k: &str| sf.mean.get(k).and_then(|m| m.as_ref());
+    let fit = mean("rate_per_decade")
+        .zip(mean("intercept"))
+        .map(|(r, c)| (c.mean, r.mean, r.sem.unwrap_or(f64::NAN)));
+    let label = format!("peak µ after the hold, mean ± se over {} seeds", list.len());
+    plot::plot_healing(stem, &Labels::HEALING, &points, fit, &label)
 }
 
 /// µ = −F_x/N against slip across the velocity steps, averaged over the
@@ -901,6 +952,7 @@ pub fn aggregate(out: &Path) -> Result<()> {
     if let [p] = &points[..] {
         if let Some(sf) = &p.seed_fits {
             let _ = sf.plot(&out.join("seed_fits"));
+            let _ = plot_hold_means(&out.join("mu_s_hold"), &per_point[0], sf);
         }
     }
     let missing = plan.runs.len() - completed - failed;
