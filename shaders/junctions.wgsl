@@ -59,7 +59,7 @@ fn junction_contacts(slot0: u32, sphere: u32, x: f32, y: f32, step: u32, sample:
             ct.lost = ct.lost + 0.5 * P.k_sb * sp.ext * sp.ext;
         } else {
             // A junction in tension does not age (MODEL §7).
-            if (P.beta > 0.0 && P.age_in_tension == 0u && sp.ext > 0.0) {
+            if (P.age_in_tension == 0u && sp.ext > 0.0) {
                 jslots[slot0 + s] = vec2<i32>(j.x, bitcast<i32>(bitcast<u32>(j.y) + 1u));
             }
             ct = add_contact(ct, sp.f, sp.ext, sample);

@@ -69,7 +69,8 @@ pub struct AdhesionCoeffs<T> {
     pub beta: T,
     pub inv_tau_c: T,
     pub slots: usize,
-    /// Junctions age in tension too (`ageing_clock = "bonded"`); else only
+    /// Junctions age in tension too (`ageing_clock = "bonded"`, or no
+    /// ageing at all, β = 0, so that lifetimes stay lifetimes); else only
     /// while compressed.
     pub age_in_tension: bool,
 }
@@ -97,7 +98,7 @@ impl<T: Real> Coeffs<T> {
                 beta: T::of(a.beta),
                 inv_tau_c: T::of(1.0 / a.tau_c),
                 slots: a.slots as usize,
-                age_in_tension: a.ageing_clock == AgeingClock::Bonded,
+                age_in_tension: a.ageing_clock == AgeingClock::Bonded || a.beta == 0.0,
             }),
             attach: p
                 .load_point
@@ -317,7 +318,7 @@ pub fn junction_contacts<T: Real>(
         } else {
             // A junction in tension does not age (MODEL §7): its clock
             // starts one step later.
-            if a.beta > T::zero() && !a.age_in_tension && s.ext > T::zero() {
+            if !a.age_in_tension && s.ext > T::zero() {
                 slot.formed = slot.formed.wrapping_add(1);
             }
             add_contact(&mut ct, s, c.k_sb, sample);

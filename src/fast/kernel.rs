@@ -483,9 +483,10 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
         let x = L::load(col_p.add(cu)) + s[0];
         // MODEL §2: the piston pushes, never pulls; the attached load
         // point [ext] pulls and pushes column 0 of the rows it holds.
-        let fp = match (attached, a.attach) {
+        // Column 0 is lane 0 of the first vector: only that one is masked.
+        let fp = match (attached, a.attach && cu == 0) {
             (false, _) => k_p * (wall - x).max(zero),
-            (true, true) => (k_p * (wall - x)).and(L::load(col_p.add(cu)).lt(half)),
+            (true, true) => (k_p * (wall - x)).and(L::load(col_p).lt(half)),
             (true, false) => zero,
         };
         let fx = ((f[0] + f[2]) + fbx) + fp;

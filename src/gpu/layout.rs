@@ -56,7 +56,7 @@ pub struct StepParams {
     /// The direct effect (MODEL §7 [ext]): α (0 for none) and 1/v_ref.
     pub alpha: f32,
     pub inv_v_ref: f32,
-    /// Junctions age in tension too (ageing_clock = "bonded").
+    /// Junctions age in tension too (ageing_clock = "bonded", or β = 0).
     pub age_in_tension: u32,
     pub pad5: u32,
     pub pad6: u32,

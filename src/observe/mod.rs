@@ -58,8 +58,11 @@ pub struct Measurements {
     nx: usize,
     n: f64,
     normal_load: f64,
-    /// The loading's stiffness K (for K / K_c after a rate-and-state fit).
-    loading_k: f64,
+    /// An attached load point's stiffness K (for K / K_c after a
+    /// rate-and-state fit and the share of samples it pulls); absent in
+    /// checkpoints written before it existed, which never had one.
+    #[serde(default)]
+    load_point_k: Option<f64>,
     window: f64,
     collect_from: f64,
     /// Σ of lattice columns over all spheres, to turn Σ ux into x_cm.
@@ -95,9 +98,9 @@ pub struct Measurements {
     #[serde(default)]
     piston_off: u64,
     /// Samples at which the piston force was negative (an attached load
-    /// point pulling), and whether the load point is attached.
+    /// point pulling).
+    #[serde(default)]
     piston_pull: u64,
-    attached: bool,
     pub v_cm: Stats,
     pub junctions: Stats,
     pub contact_fraction: Stats,
@@ -233,7 +236,7 @@ impl Measurements {
             nx,
             n: p.n_particles() as f64,
             normal_load: p.normal_load,
-            loading_k: p.loading().stiffness,
+            load_point_k: p.load_point.map(|l| l.stiffness),
             window: p.window,
             collect_from: p.collect_from,
             sum_col: p.ny as f64 * (nx as f64 * (nx as f64 - 1.0) / 2.0),
@@ -257,7 +260,6 @@ impl Measurements {
             first_collected: None,
             piston_off: 0,
             piston_pull: 0,
-            attached: p.load_point.is_some(),
             v_cm: Stats::default(),
             junctions: Stats::default(),
             contact_fraction: Stats::default(),
@@ -443,7 +445,7 @@ impl Measurements {
             mu_dissipation_integrator_error: self.integrator_error(),
             piston_off_fraction: (self.mu_piston.count() > 0)
                 .then(|| self.piston_off as f64 / self.mu_piston.count() as f64),
-            load_point_pull_fraction: (self.attached && self.mu_piston.count() > 0)
+            load_point_pull_fraction: (self.load_point_k.is_some() && self.mu_piston.count() > 0)
                 .then(|| self.piston_pull as f64 / self.mu_piston.count() as f64),
             mu_d: MeanStd::of(&self.mu_d),
             mu_d_windows: self.mu_d.clone(),
@@ -466,9 +468,8 @@ impl Measurements {
                 let end = *tr.t.last()?;
                 let mut r =
                     protocol::analyse(pr, tr, self.collect_from, end + f64::EPSILON * end.abs());
-                let k = self.attached.then_some(self.loading_k);
-                r.set_critical_stiffness(k, self.normal_load);
-                if self.attached {
+                r.set_critical_stiffness(self.load_point_k, self.normal_load);
+                if self.load_point_k.is_some() {
                     r.leave_out_short_holds();
                 }
                 Some(r)

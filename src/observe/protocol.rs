@@ -658,7 +658,7 @@ fn hold_result(
             edge_mean(&tr.mu, a, (a + 4).min(b)) - edge_mean(&tr.mu, b.saturating_sub(4).max(a), b)
         }),
         reload_to_peak: peak.map(|i| tr.t[i] - hold_end),
-        peak_slip: peak.map(|i| tr.slip[i] - tr.slip[first.min(i)]),
+        peak_slip: peak.map(|i| tr.slip[i] - tr.slip[first]),
         in_fit: true,
     }
 }
