@@ -169,6 +169,138 @@ fn mu_t_panels_draw_each_definition_smoothed_and_the_mu_d_windows() {
     assert!(e.contains("short"), "{e}");
 }
 
+/// (x, y) in pixels of each SVG text element whose text is `label`.
+fn text_at(svg: &str, label: &str) -> Vec<(f64, f64)> {
+    let attr = |tag: &str, name: &str| -> f64 {
+        let k = tag.find(&format!(" {name}=\"")).expect(name) + name.len() + 3;
+        tag[k..k + tag[k..].find('"').unwrap()].parse().unwrap()
+    };
+    svg.split("<text ")
+        .skip(1)
+        .filter(|t| {
+            t.split_once('>').is_some_and(|(_, body)| {
+                body.trim_start().starts_with(label)
+                    && body.trim_start()[label.len()..]
+                        .trim_start()
+                        .starts_with('<')
+            })
+        })
+        .map(|t| (attr(t, "x"), attr(t, "y")))
+        .collect()
+}
+
+/// The points of every polyline drawn in `stroke` 1 px wide (the legend's
+/// keys are wider), in pixels, each line filled in at every pixel along it
+/// (a line through a box need not have a vertex in it).
+fn polyline_pixels(svg: &str, stroke: &str) -> Vec<(f64, f64)> {
+    svg.split("<polyline ")
+        .skip(1)
+        .filter(|p| p.contains(&format!("stroke=\"{stroke}\" stroke-width=\"1\"")))
+        .flat_map(|p| {
+            let k = p.find("points=\"").unwrap() + 8;
+            let vertices: Vec<(f64, f64)> = p[k..k + p[k..].find('"').unwrap()]
+                .split_whitespace()
+                .map(|xy| {
+                    let (x, y) = xy.split_once(',').unwrap();
+                    (x.parse().unwrap(), y.parse().unwrap())
+                })
+                .collect();
+            let mut out = vertices.first().copied().into_iter().collect::<Vec<_>>();
+            for w in vertices.windows(2) {
+                let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+                let n = (x1 - x0).abs().max((y1 - y0).abs()).ceil().max(1.0) as usize;
+                out.extend((1..=n).map(|i| {
+                    let f = i as f64 / n as f64;
+                    (x0 + f * (x1 - x0), y0 + f * (y1 - y0))
+                }));
+            }
+            out
+        })
+        .collect()
+}
+
+/// Issue 22 item 7: the legends and the protocol's labels stay off the
+/// data, even where spikes leave the axis, and the labels of close holds
+/// stack instead of overlapping.
+#[test]
+fn legends_and_hold_labels_stay_off_the_samples() {
+    let (_tmp, dir) = out_dir("mu_t_legend_room");
+    let stem = dir.join("mu_t");
+    let t: Vec<f64> = (0..3000).map(|i| i as f64 * 0.1).collect();
+    // A wobble with a spike to 70 every 30 t0 (F_y near 0).
+    let mu: Vec<f64> = t
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            if i % 300 == 150 {
+                70.0
+            } else {
+                0.1 + 0.3 * (7.0 * t).sin()
+            }
+        })
+        .collect();
+    let marks = MuDMarks {
+        mean: 0.1,
+        sem: Some(0.01),
+        windows: vec![(50.0, 150.0, 0.1), (150.0, 250.0, 0.11)],
+    };
+    let spans = [
+        (60.0, 61.0, "hold 1".to_string()),
+        (62.0, 65.0, "hold 3".to_string()),
+        (200.0, 230.0, "hold 30".to_string()),
+    ];
+    plot_mu_t_panels(
+        &stem,
+        &Labels::MU_T,
+        &t,
+        &[("first", &mu), ("second", &mu)],
+        Some(50.0),
+        Some(&marks),
+        20,
+        &spans,
+    )
+    .unwrap();
+    let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+    let (h1, h3, h30) = (
+        text_at(&svg, "hold 1")[0],
+        text_at(&svg, "hold 3")[0],
+        text_at(&svg, "hold 30")[0],
+    );
+    assert!(
+        h3.1 < h1.1 - 10.0,
+        "hold 3 {h3:?} is not stacked over hold 1 {h1:?}"
+    );
+    assert_eq!(h30.1, h1.1, "hold 30 has room in the lowest row");
+    let samples = polyline_pixels(&svg, "#969696");
+    assert!(samples.len() > 10_000, "{} sample pixels", samples.len());
+    // The legend boxes: white, 85 % opaque.
+    let boxes: Vec<[f64; 4]> = svg
+        .split("<rect ")
+        .skip(1)
+        .filter(|r| r.contains("opacity=\"0.85\" fill=\"#FFFFFF\""))
+        .map(|r| {
+            let a = |n: &str| -> f64 {
+                let k = r.find(&format!("{n}=\"")).unwrap() + n.len() + 2;
+                r[k..k + r[k..].find('"').unwrap()].parse().unwrap()
+            };
+            [a("x"), a("y"), a("width"), a("height")]
+        })
+        .collect();
+    assert_eq!(boxes.len(), 2, "one legend per panel");
+    // The labels' boxes: one row (20 px) from the text's top.
+    let labels = [h1, h3, h30].map(|(x, y)| [x, y, 60.0, 16.0]);
+    for [x, y, w, h] in boxes.iter().copied().chain(labels) {
+        let inside = samples
+            .iter()
+            .filter(|p| p.0 > x + 1.0 && p.0 < x + w - 1.0 && p.1 > y + 1.0 && p.1 < y + h - 1.0)
+            .count();
+        assert_eq!(
+            inside, 0,
+            "{inside} sample pixels under the box at ({x}, {y}, {w} × {h})"
+        );
+    }
+}
+
 #[test]
 fn mu_v_draws_points_and_the_rate_law_fit() {
     let (_tmp, dir) = out_dir("mu_v_draws_points_and_the_rate_law_fit");
@@ -486,18 +618,18 @@ fn velocity_steps_are_marked_and_labelled_on_mu_slip() {
     let stem = dir.join("mu_slip");
     let x: Vec<f64> = (0..40).map(|i| i as f64 * 0.5).collect();
     let mu: Vec<f64> = x.iter().map(|s| 0.3 + 0.01 * (s * 1.3).sin()).collect();
-    let mut fit: Vec<f64> = x
-        .iter()
-        .map(|s| 0.3 + if *s > 8.0 { 0.01 } else { 0.0 })
-        .collect();
-    fit[20] = f64::NAN;
-    fit[22] = f64::NAN;
+    // The model's curve: a jump at each step drawn upright (two points at
+    // one slip), and a lone point between two gaps that must not be drawn.
+    let mut fit: Vec<(f64, f64)> = vec![(0.0, 0.3), (8.0, 0.3), (8.0, 0.32), (15.0, 0.31)];
+    fit.extend([(15.5, f64::NAN), (16.0, 0.305), (16.5, f64::NAN)]);
+    fit.extend([(17.0, 0.3), (19.5, 0.3)]);
     let steps = [(8.0, "0.3 → 1".to_string()), (15.0, "1 → 0.3".to_string())];
     plot_mu_slip(
         &stem,
         &Labels::MU_SLIP,
         &x,
-        &[("µ", &mu), ("fit", &fit)],
+        &[("µ", &mu)],
+        Some(("fitted law", &fit)),
         &steps,
     )
     .unwrap();
@@ -506,8 +638,9 @@ fn velocity_steps_are_marked_and_labelled_on_mu_slip() {
         &[Labels::MU_SLIP.title, "0.3 → 1", "1 → 0.3", "velocity step"],
     );
     let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
-    // The fit's lone point (index 21) would be a circle; the data has none.
+    // The lone point at slip 16 would be a circle; the data has none.
     assert!(!svg.contains("<circle"), "a lone point of the fit is drawn");
-    assert!(plot_mu_slip(&stem, &Labels::MU_SLIP, &[], &[], &[]).is_err());
-    assert!(plot_mu_slip(&stem, &Labels::MU_SLIP, &[1.0], &[("µ", &[f64::NAN])], &[]).is_err());
+    assert!(plot_mu_slip(&stem, &Labels::MU_SLIP, &[], &[], None, &[]).is_err());
+    let nan = [("µ", &[f64::NAN][..])];
+    assert!(plot_mu_slip(&stem, &Labels::MU_SLIP, &[1.0], &nan, None, &[]).is_err());
 }

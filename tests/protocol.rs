@@ -12,7 +12,8 @@ mod common;
 
 use slidefric_gpu::config::{Hold, PistonSchedule, Protocol, VelocityStep};
 use slidefric_gpu::observe::protocol::{
-    analyse, fit_rate_state, fit_rate_state_law, ProtocolResults, StateLaw, Trace,
+    analyse, fit_rate_state, fit_rate_state_law, rate_state_response, ProtocolResults, StateLaw,
+    Trace,
 };
 use slidefric_gpu::study::{self, RunOptions};
 use slidefric_gpu::{cpu::CpuStepper, System};
@@ -175,6 +176,46 @@ fn the_rate_and_state_fitter_recovers_a_b_and_d_c_from_a_noisy_synthetic_series(
         }
         assert!(f.rms_residual < 2.0 * sigma && !f.d_c_at_bound);
         assert!(f.valid && f.law == StateLaw::Ageing, "{:?}", f.flags);
+    }
+}
+
+/// The curve mu_slip.png draws (issue 22 item 7) is the fitted law's own
+/// response to the load point's velocities: at a step ×10 it jumps by
+/// a ln 10 at once, reaches (a − b) ln 10 long after, and in between
+/// follows the closed form of each law at constant V: ageing, v0 θ/D_c =
+/// v0/V + (1 − v0/V) e^(−s/D_c) after slip s; slip law, ψ decays as
+/// e^(−s/D_c) towards ln(v0/V).
+#[test]
+fn the_drawn_model_curve_is_the_laws_response_to_the_steps() {
+    let v0 = 1.0;
+    let v_lp = |t: f64| if (5.0..7.0).contains(&t) { 10.0 } else { 1.0 };
+    let (t, slip, mu) = spring_slider((A, B), v_lp, 25.0, 2e-4, 10, v0);
+    for law in [StateLaw::Ageing, StateLaw::Slip] {
+        let f = fit_rate_state_law(&t, &slip, &mu, v0, law, None).unwrap();
+        // Before the step, the step twice, D_c of slip after it, long after.
+        let after = 5.0 + f.d_c / 10.0;
+        let times = [4.0, 5.0, 5.0, after, 6.999];
+        let v = [1.0, 1.0, 10.0, 10.0, 10.0];
+        let m = rate_state_response(&f, &times, &v);
+        let ln10 = 10f64.ln();
+        let close = |got: f64, want: f64, what: &str| {
+            assert!((got - want).abs() < 1e-9, "{law:?} {what}: {got} vs {want}");
+        };
+        close(m[0], f.mu0, "steady before the step");
+        close(m[1], f.mu0, "at the step, before it");
+        close(m[2] - m[1], f.a * ln10, "the jump a ln 10");
+        let psi = match law {
+            StateLaw::Ageing => (0.1 + 0.9 * (-1.0f64).exp()).ln(),
+            StateLaw::Slip => -ln10 * (1.0 - (-1.0f64).exp()),
+        };
+        close(
+            m[3],
+            f.mu0 + f.a * ln10 + f.b * psi,
+            "D_c of slip after the step",
+        );
+        // 2 t0 at V = 10 is 20 l0 of slip: steady to e^(−20/D_c).
+        assert!(20.0 / f.d_c > 30.0, "D_c = {}", f.d_c);
+        close(m[4] - m[0], (f.a - f.b) * ln10, "steady after the step");
     }
 }
 

@@ -1241,27 +1241,18 @@ pub fn fit_rate_state_law(
     })
 }
 
-/// The fitted law along a trace (for the plot): (slip, µ) at the fit's
-/// blocks, µ NaN where a block does not slip forwards.
-pub fn rate_state_curve(fit: &RateStateFit, tr: &Trace) -> Vec<(f64, f64)> {
-    let r = tr.range(fit.from_t, fit.to_t + 1e-12 * fit.to_t.abs().max(1.0));
-    let sub = Trace {
-        t: tr.t[r.clone()].to_vec(),
-        slip: tr.slip[r.clone()].to_vec(),
-        mu: tr.mu[r].to_vec(),
-    };
-    let b = sub.blocks(fit.block_samples);
-    let all: Vec<usize> = (0..b.v.len()).collect();
-    let cols = columns(fit.law, &b, &all, fit.v0, fit.d_c);
-    (0..b.v.len())
-        .map(|i| {
-            let mu = if b.v[i] > 0.0 {
-                fit.mu0 + fit.a * cols[1][i] + fit.b * cols[2][i]
-            } else {
-                f64::NAN
-            };
-            (b.slip[i], mu)
-        })
+/// The fitted law's own response to the velocity history `v` at the times
+/// `t` (for the plot: the model's curve, not the fit's values at the
+/// measured slip rates): θ from steady state at the fit's v0 at `t[0]`, V
+/// constant at `v[i]` from `t[i - 1]` to `t[i]` when the two agree (give a
+/// step as two points at one time), the law solved exactly over each
+/// interval ([`StateLaw`]). With the load point's velocities this is the
+/// stiff-machine limit, where the slider slips at the load point's rate.
+pub fn rate_state_response(fit: &RateStateFit, t: &[f64], v: &[f64]) -> Vec<f64> {
+    let psi = state_column(fit.law, t, v, fit.v0, fit.d_c);
+    v.iter()
+        .zip(&psi)
+        .map(|(&vi, &p)| fit.mu0 + fit.a * (vi / fit.v0).ln() + fit.b * p)
         .collect()
 }
 

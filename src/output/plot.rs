@@ -180,21 +180,32 @@ pub fn plot_mu_t(
 }
 
 /// µ against slip across velocity steps (issue 22): the measured series
-/// first, then the fitted law's curve (a model, so a lone point of it is
-/// not drawn), and each step as a dashed vertical line at its slip with
-/// its label ("0.3 → 1") at the top. Errors as [`plot_mu_t`].
+/// at the slips `slip`, then the fitted law's own curve `model` (label,
+/// (slip, µ) points; a model, so a lone point of it is not drawn), and
+/// each step as a dashed vertical line at its slip with its label ("0.3 →
+/// 1") under the data. Errors as [`plot_mu_t`].
 pub fn plot_mu_slip(
     stem: &Path,
     labels: &Labels,
     slip: &[f64],
     series: &[(&str, &[f64])],
+    model: Option<(&str, &[(f64, f64)])>,
     steps: &[(f64, String)],
 ) -> Result<()> {
     check_series(stem, slip, series)?;
-    let lines: Vec<(&str, Vec<Polyline>)> = series
+    let mut lines: Vec<(&str, Vec<Polyline>)> = series
         .iter()
         .map(|(name, values)| (*name, finite_runs(slip, values)))
         .collect();
+    if let Some((name, points)) = model {
+        // In the order given (a step's jump is two points at one slip).
+        let runs = points
+            .split(|p| !(p.0.is_finite() && p.1.is_finite()))
+            .filter(|r| r.len() > 1)
+            .map(<[(f64, f64)]>::to_vec)
+            .collect();
+        lines.push((name, runs));
+    }
     let (xs, ys): (Vec<f64>, Vec<f64>) = lines
         .iter()
         .flat_map(|(_, runs)| runs.iter().flatten().copied())
@@ -203,18 +214,21 @@ pub fn plot_mu_slip(
         return Err(input_error(stem, "µ(slip): no finite (slip, µ) point"));
     }
     let x_range = lin_range(xs.iter().copied());
-    // Room for the legend and, under it, the steps' labels.
-    let y_range = with_legend_room(lin_range(ys.iter().copied()), lines.len() + 2);
+    let steps: Vec<(f64, String)> = steps
+        .iter()
+        .filter(|(x, _)| x.is_finite())
+        .cloned()
+        .collect();
+    // Room for the legend above the data, and for the steps' labels under it.
+    let entries = lines.len() + usize::from(!steps.is_empty());
+    let rows = label_row_count(&steps, x_range);
+    let y_range = framed(lin_range(ys.iter().copied()), entries, rows, CHART_PLOT_PX);
     let fig = MuT {
         labels,
         lines,
         marker: None,
-        steps: steps
-            .iter()
-            .filter(|(x, _)| x.is_finite())
-            .cloned()
-            .collect(),
-        dotted: 1,
+        steps,
+        dotted: series.len(),
         x_range,
         y_range,
     };
@@ -271,19 +285,53 @@ pub fn plot_mu_t_panels(
         let mut ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
         ys.sort_by(f64::total_cmp);
         let q = |f: f64| ys[((ys.len() - 1) as f64 * f) as usize];
-        let y_range = with_legend_room(
-            lin_range(
-                [q(0.02), q(0.98)]
-                    .into_iter()
-                    .chain(smooth_runs.iter().flatten().map(|p| p.1)),
-            ),
-            2,
+        let band = lin_range(
+            [q(0.02), q(0.98)]
+                .into_iter()
+                .chain(smooth_runs.iter().flatten().map(|p| p.1)),
         );
-        panels.push((*name, raw, smooth_runs, y_range));
+        panels.push((*name, raw, smooth_runs, band));
     }
+    let x_range = lin_range(
+        t.iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .chain(collect_from),
+    );
+    // Each panel's range: its data band, with room above for its legend
+    // and, in the first, room under it for the protocol's labels; the
+    // samples are cut at the band, so that neither covers data.
+    let first_entries = 2
+        + usize::from(spans.iter().any(|s| s.1 > s.0))
+        + usize::from(spans.iter().any(|s| s.1 <= s.0))
+        + mu_d.map_or(0, |m| {
+            usize::from(m.sem.is_some_and(f64::is_finite)) + usize::from(!m.windows.is_empty())
+        })
+        + usize::from(collect_from.is_some_and(f64::is_finite));
+    let marks: Vec<(f64, &str)> = spans.iter().map(|s| (s.0, s.2.as_str())).collect();
+    let rows = label_row_count(&marks, x_range);
+    let panels = panels
+        .into_iter()
+        .enumerate()
+        .map(|(k, (name, raw, smooth_runs, band))| {
+            let room = if k == 0 {
+                (first_entries, rows)
+            } else {
+                (2, 0)
+            };
+            (name, clip_runs(&raw, band), smooth_runs, (band, room))
+        })
+        .collect();
+    // Each panel 300 px high; the first higher by what its legend and
+    // labels need beyond 100 px, so that its data keep 150 px.
+    let (top, bottom) = room_px(first_entries, rows);
+    let first = 300 + (top + bottom - 100.0).max(0.0).ceil() as u32;
+    let heights: Vec<u32> = (0..series.len())
+        .map(|k| if k == 0 { first } else { 300 })
+        .collect();
     let marker = collect_from.filter(|c| c.is_finite());
-    let x_range = lin_range(t.iter().copied().filter(|v| v.is_finite()).chain(marker));
     let fig = MuTPanels {
+        heights: heights.clone(),
         labels,
         panels,
         marker,
@@ -292,8 +340,43 @@ pub fn plot_mu_t_panels(
         smooth: smooth.max(1),
         spans,
     };
-    let h = 60 + 300 * series.len() as u32;
+    let h = 60 + heights.iter().sum::<u32>();
     save(stem, (SIZE.0, h), &fig)
+}
+
+/// The parts of `runs` inside lo ≤ y ≤ hi, each line cut where it leaves
+/// the band (at the crossing, interpolated) and begun again where it
+/// returns.
+fn clip_runs(runs: &[Polyline], (lo, hi): (f64, f64)) -> Vec<Polyline> {
+    let inside = |y: f64| (lo..=hi).contains(&y);
+    // Where the segment p → q crosses the band's edge nearer p's side.
+    let cross = |p: (f64, f64), q: (f64, f64), edge: f64| {
+        let w = (edge - p.1) / (q.1 - p.1);
+        (p.0 + w * (q.0 - p.0), edge)
+    };
+    let edge = |y: f64| if y > hi { hi } else { lo };
+    let mut out = Vec::new();
+    for run in runs {
+        let mut cur: Polyline = Vec::new();
+        for (i, &p) in run.iter().enumerate() {
+            let prev = i.checked_sub(1).map(|k| run[k]);
+            match (prev, inside(p.1)) {
+                (Some(o), true) if !inside(o.1) => cur.push(cross(o, p, edge(o.1))),
+                (Some(o), false) if inside(o.1) => {
+                    cur.push(cross(o, p, edge(p.1)));
+                    out.push(std::mem::take(&mut cur));
+                }
+                _ => {}
+            }
+            if inside(p.1) {
+                cur.push(p);
+            }
+        }
+        if !cur.is_empty() {
+            out.push(cur);
+        }
+    }
+    out
 }
 
 /// Refuses an empty µ(t) or a series whose length is not t's, naming it.
@@ -933,6 +1016,81 @@ fn with_legend_room((lo, hi): (f64, f64), entries: usize) -> (f64, f64) {
     (lo, hi + (hi - lo) * (0.02 + 0.06 * entries as f64))
 }
 
+/// The width of the plotting area of a [`SIZE`] chart, in pixels (less
+/// the label area and margins), and of one character of a step's label.
+const PLOT_WIDTH_PX: f64 = 850.0;
+const LABEL_CHAR_PX: f64 = 8.5;
+
+/// The row (0 = lowest) of each protocol label at `x` (in the order
+/// given): the lowest row where it clears, by a gap, the labels already
+/// placed, so that labels of short holds or close steps stack instead of
+/// overlapping.
+fn label_rows<'a>(
+    labels: impl Iterator<Item = (f64, &'a str)>,
+    (x0, x1): (f64, f64),
+) -> Vec<usize> {
+    let px = |x: f64| (x - x0) / (x1 - x0) * PLOT_WIDTH_PX;
+    let mut ends: Vec<f64> = Vec::new();
+    labels
+        .map(|(x, text)| {
+            let (left, width) = (px(x), (text.chars().count() + 1) as f64 * LABEL_CHAR_PX);
+            let row = ends
+                .iter()
+                .position(|&e| left > e + 6.0)
+                .unwrap_or(ends.len());
+            if row == ends.len() {
+                ends.push(0.0);
+            }
+            ends[row] = left + width;
+            row
+        })
+        .collect()
+}
+
+/// The height in pixels of one row of protocol labels, and of one legend
+/// line (with the box's padding once).
+const LABEL_ROW_PX: f64 = 20.0;
+const LEGEND_LINE_PX: f64 = 23.0;
+const LEGEND_PAD_PX: f64 = 16.0;
+
+/// The rows the labels of `marks` (x, label) take ([`label_rows`]).
+fn label_row_count<S: AsRef<str>>(marks: &[(f64, S)], x_range: (f64, f64)) -> usize {
+    let rows = label_rows(marks.iter().map(|(x, l)| (*x, l.as_ref())), x_range);
+    rows.iter().max().map_or(0, |&r| r + 1)
+}
+
+/// The y range of a plotting area `height_px` tall that shows the data
+/// band `(lo, hi)` with room above it for a legend of `entries` lines (in
+/// the upper left corner) and under it for `rows` rows of protocol labels,
+/// so that neither covers the data.
+fn framed((lo, hi): (f64, f64), entries: usize, rows: usize, height_px: f64) -> (f64, f64) {
+    let (top, bottom) = room_px(entries, rows);
+    // The data keep at least 40 px (a figure too small for its legend).
+    let data = (height_px - top - bottom).max(40.0);
+    let per_px = (hi - lo) / data;
+    (lo - bottom * per_px, hi + top * per_px)
+}
+
+/// The pixels a legend of `entries` lines takes above the data and `rows`
+/// rows of labels under it.
+fn room_px(entries: usize, rows: usize) -> (f64, f64) {
+    let top = if entries > 0 {
+        LEGEND_PAD_PX + LEGEND_LINE_PX * entries as f64
+    } else {
+        0.0
+    };
+    let bottom = if rows > 0 {
+        6.0 + LABEL_ROW_PX * rows as f64
+    } else {
+        0.0
+    };
+    (top, bottom)
+}
+
+/// The plotting height in pixels of a [`SIZE`] chart (less the caption,
+/// the margins and the x labels).
+const CHART_PLOT_PX: f64 = 560.0;
+
 /// 200 points spread evenly in log over the range, for drawing a curve.
 fn log_samples((lo, hi): (f64, f64)) -> impl Iterator<Item = f64> {
     let (l, h) = (lo.ln(), hi.ln());
@@ -1237,9 +1395,18 @@ impl Figure for MuT<'_> {
 }
 
 /// One panel of [`MuTPanels`]: name, raw runs, smoothed runs, y range.
-type SeriesPanel<'a> = (&'a str, Vec<Polyline>, Vec<Polyline>, (f64, f64));
+/// The last: the data band, and the room it needs (legend lines, rows of
+/// labels: [`framed`]).
+type SeriesPanel<'a> = (
+    &'a str,
+    Vec<Polyline>,
+    Vec<Polyline>,
+    ((f64, f64), (usize, usize)),
+);
 
 struct MuTPanels<'a> {
+    /// Each panel's height in pixels.
+    heights: Vec<u32>,
     labels: &'a Labels<'a>,
     panels: Vec<SeriesPanel<'a>>,
     marker: Option<f64>,
@@ -1260,7 +1427,13 @@ fn draw_spans<'a, DB: DrawingBackend + 'a>(
     let shade = RGBColor(230, 159, 0).mix(0.18).filled();
     let line = ShapeStyle::from(&BLACK).stroke_width(1);
     let (mut held, mut stepped) = (false, false);
-    for (a, b, label) in spans {
+    let x_range = {
+        let r = chart.x_range();
+        (r.start, r.end)
+    };
+    let rows = label_rows(spans.iter().map(|(a, _, l)| (*a, l.as_str())), x_range);
+    let per_px = (y1 - y0) / f64::from(chart.plotting_area().dim_in_pixel().1.max(1));
+    for ((a, b, label), row) in spans.iter().zip(rows) {
         if b > a {
             let anno = chart
                 .draw_series([Rectangle::new([(*a, y0), (*b, y1)], shade)])
@@ -1284,7 +1457,7 @@ fn draw_spans<'a, DB: DrawingBackend + 'a>(
             chart
                 .draw_series(std::iter::once(Text::new(
                     format!(" {label}"),
-                    (*a, y0 + 0.08 * (y1 - y0)),
+                    (*a, y0 + (4.0 + LABEL_ROW_PX * (row + 1) as f64) * per_px),
                     ("sans-serif", 15).into_font(),
                 )))
                 .map_err(msg)?;
@@ -1299,15 +1472,32 @@ impl Figure for MuTPanels<'_> {
         let root = root
             .titled(self.labels.title, caption_font())
             .map_err(msg)?;
-        let areas = root.split_evenly((self.panels.len(), 1));
+        // The panels' heights, scaled to the area under the title.
+        let total = f64::from(self.heights.iter().sum::<u32>().max(1));
+        let scale = f64::from(root.dim_in_pixel().1) / total;
+        let breaks: Vec<i32> = self
+            .heights
+            .iter()
+            .scan(0, |sum, h| {
+                *sum += h;
+                Some((f64::from(*sum) * scale).round() as i32)
+            })
+            .take(self.heights.len().saturating_sub(1))
+            .collect();
+        let areas = root.split_by_breakpoints([0i32; 0], &breaks);
         let raw_color = RGBColor(150, 150, 150);
-        for (k, ((name, raw, smooth, y_range), area)) in self.panels.iter().zip(&areas).enumerate()
+        for (k, ((name, raw, smooth, (band, room)), area)) in
+            self.panels.iter().zip(&areas).enumerate()
         {
             let last = k + 1 == self.panels.len();
+            let x_labels = if last { 60 } else { 30 };
+            // The plotting height: the panel's less its margins and x labels.
+            let px = f64::from(area.dim_in_pixel().1) - 20.0 - f64::from(x_labels);
+            let y_range = &framed(*band, room.0, room.1, px);
             let mut chart = ChartBuilder::on(area)
                 .margin(10)
                 .margin_right(40)
-                .x_label_area_size(if last { 60 } else { 30 })
+                .x_label_area_size(x_labels)
                 .y_label_area_size(90)
                 .build_cartesian_2d(self.x_range.0..self.x_range.1, y_range.0..y_range.1)
                 .map_err(msg)?;

@@ -237,8 +237,9 @@ fn plot_hold_means(stem: &Path, list: &[(&PlanRun, &Summary)], sf: &SeedFits) ->
 }
 
 /// µ = −F_x/N against slip across the velocity steps, averaged over the
-/// fit's blocks, with the fitted law; without a fit the samples from the
-/// start of data collection.
+/// fit's blocks, with the fitted law's own response to the load point's
+/// velocities (the stiff-machine limit) drawn over the measured slip;
+/// without a fit the samples from the start of data collection.
 fn plot_velocity_steps(
     dir: &Path,
     rows: &[crate::observe::Row],
@@ -251,9 +252,8 @@ fn plot_velocity_steps(
         slip: rows.iter().map(|r| r.x_cm).collect(),
         mu: rows.iter().map(|r| r.mu_load).collect(),
     };
-    let (x0, (x, measured, curve)) = match fit {
+    let (x0, x, measured) = match fit {
         Some(f) => {
-            let curve = protocol::rate_state_curve(f, &trace);
             let from = trace.t.partition_point(|&t| t < f.from_t);
             let to = trace.t.partition_point(|&t| t <= f.to_t);
             let sub = Trace {
@@ -263,38 +263,43 @@ fn plot_velocity_steps(
             };
             let b = sub.blocks(f.block_samples);
             let x0 = b.slip.first().copied().unwrap_or(0.0);
-            let x: Vec<f64> = b.slip.iter().map(|s| s - x0).collect();
-            (
-                x0,
-                (
-                    x,
-                    b.mu,
-                    Some(curve.iter().map(|c| c.1).collect::<Vec<f64>>()),
-                ),
-            )
+            (x0, b.slip.iter().map(|s| s - x0).collect(), b.mu)
         }
         None => {
             let from = trace.t.partition_point(|&t| t < collect_from);
             let x0 = trace.slip.get(from).copied().unwrap_or(0.0);
-            let x = trace.slip[from..].iter().map(|s| s - x0).collect();
-            (x0, (x, trace.mu[from..].to_vec(), None))
+            let x: Vec<f64> = trace.slip[from..].iter().map(|s| s - x0).collect();
+            (x0, x, trace.mu[from..].to_vec())
         }
     };
+    // The model is drawn over the slip reached so far (its running
+    // maximum), so that it does not loop back where the slider rings.
+    let reached: Vec<f64> = trace
+        .slip
+        .iter()
+        .scan(f64::NEG_INFINITY, |m, &s| {
+            *m = m.max(s);
+            Some(*m)
+        })
+        .collect();
+    let slip_at = |t: f64| interpolate(&trace.t, &reached, t).map(|s| s - x0);
     // Each step at the slip the slider had then.
     let marks: Vec<(f64, String)> = steps
         .iter()
         .filter_map(|&(t, v0, v1)| {
-            let i = trace.t.partition_point(|&u| u < t);
-            let s = trace.slip.get(i)? - x0;
-            Some((s, format!("{} → {}", plot::fmt_num(v0), plot::fmt_num(v1))))
+            Some((
+                slip_at(t)?,
+                format!("{} → {}", plot::fmt_num(v0), plot::fmt_num(v1)),
+            ))
         })
         .collect();
     if x.is_empty() {
         return Ok(());
     }
+    let curve = fit.map(|f| model_curve(f, steps, slip_at));
     let legend = fit.map(|f| {
         format!(
-            "rate-and-state fit: a = {}, b = {}, D_c = {} l0",
+            "fitted law at the load point's rates: a = {}, b = {}, D_c = {} l0",
             plot::fmt_num(f.a),
             plot::fmt_num(f.b),
             plot::fmt_num(f.d_c)
@@ -303,11 +308,67 @@ fn plot_velocity_steps(
     let blocks = fit.map_or("µ (samples)".to_string(), |f| {
         format!("µ (means of {} samples)", f.block_samples)
     });
-    let mut series: Vec<(&str, &[f64])> = vec![(blocks.as_str(), &measured[..])];
-    if let (Some(c), Some(l)) = (curve.as_ref(), legend.as_ref()) {
-        series.push((l.as_str(), &c[..]));
+    let series: Vec<(&str, &[f64])> = vec![(blocks.as_str(), &measured[..])];
+    let model = curve.as_deref().zip(legend.as_deref()).map(|(c, l)| (l, c));
+    plot::plot_mu_slip(
+        &dir.join("mu_slip"),
+        &Labels::MU_SLIP,
+        &x,
+        &series,
+        model,
+        &marks,
+    )
+}
+
+/// Points of the fitted law's response ([`protocol::rate_state_response`])
+/// over the fit's range: 2000 even times, and each velocity step twice (the
+/// velocity before, then after, so the jump is drawn upright), as (slip,
+/// µ) with the slip where `slip_at` gives one.
+fn model_curve(
+    f: &RateStateFit,
+    steps: &[(f64, f64, f64)],
+    slip_at: impl Fn(f64) -> Option<f64>,
+) -> Vec<(f64, f64)> {
+    const POINTS: usize = 2000;
+    let v_at = |t: f64| {
+        steps
+            .iter()
+            .take_while(|s| s.0 <= t)
+            .last()
+            .map_or(f.v0, |s| s.2)
+    };
+    let mut tv: Vec<(f64, f64)> = (0..=POINTS)
+        .map(|i| {
+            let t = f.from_t + (f.to_t - f.from_t) * i as f64 / POINTS as f64;
+            (t, v_at(t))
+        })
+        .collect();
+    for &(t, before, after) in steps.iter().filter(|s| s.0 > f.from_t && s.0 < f.to_t) {
+        tv.push((t, before));
+        tv.push((t, after));
     }
-    plot::plot_mu_slip(&dir.join("mu_slip"), &Labels::MU_SLIP, &x, &series, &marks)
+    // Stable: a step's two points stay in the order pushed.
+    tv.sort_by(|p, q| p.0.total_cmp(&q.0));
+    let (t, v): (Vec<f64>, Vec<f64>) = tv.into_iter().unzip();
+    let mu = protocol::rate_state_response(f, &t, &v);
+    t.iter()
+        .zip(mu)
+        .filter_map(|(&ti, m)| Some((slip_at(ti)?, m)))
+        .collect()
+}
+
+/// `y` at `t` by linear interpolation over the increasing times `ts`; None
+/// outside them.
+fn interpolate(ts: &[f64], y: &[f64], t: f64) -> Option<f64> {
+    let i = ts.partition_point(|&u| u < t);
+    match (i.checked_sub(1), ts.get(i)) {
+        (_, Some(&u)) if u == t => y.get(i).copied(),
+        (Some(k), Some(&u)) => {
+            let w = (t - ts[k]) / (u - ts[k]);
+            Some(y[k] + w * (y[i] - y[k]))
+        }
+        _ => None,
+    }
 }
 
 /// A run's status as summary.json spells it.
