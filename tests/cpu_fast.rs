@@ -24,14 +24,16 @@ const FIELDS: [&str; 4] = ["ux", "y", "vx", "vy"];
 /// The configs every check runs: the default (euler-trapezoid, bottom-row
 /// contacts), velocity Verlet, contacts on every row with a top load on a
 /// rough base, undamped (with velocity Verlet: euler-trapezoid is
-/// unstable without damping, MODEL §5), and an attached load point on
-/// rows 1–3 (MODEL §2 [ext]).
-const CASES: [&str; 5] = [
+/// unstable without damping, MODEL §5), an attached load point on rows
+/// 1–3 (MODEL §2 [ext]), and the direct effect (MODEL §7 [ext]) with v_ref
+/// within the spheres' speeds, so that s(v_x) varies from sphere to sphere.
+const CASES: [&str; 6] = [
     "",
     "[integrator]\nscheme = \"velocity-verlet\"\n",
     "[contact]\nrows = \"all\"\n[load]\ntop_force = 5.0\n[base]\ntopography = { kind = \"random\", rms = 0.3 }\n",
     "undamped",
     "attached",
+    "[contact]\nalpha = 0.3\nv_ref = 0.01\n",
 ];
 
 fn system(extra: &str) -> System {

@@ -479,7 +479,13 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
         let valid = L::load(valid_p.add(cu));
         let s = load4::<L>(&cur, ci);
         let f = load4::<L>(&sums, ci);
-        let (fbx, fby) = (L::load(fx_p.add(cu)), L::load(fy_p.add(cu)));
+        let (raw_fbx, fby) = (L::load(fx_p.add(cu)), L::load(fy_p.add(cu)));
+        // The direct effect (MODEL §7 [ext]) scales the contacts'
+        // tangential force by s(v_x), as the reference's finish_particle.
+        let fbx = match c.direct {
+            Some(d) if contact => direct_lanes(raw_fbx, s[2], d.alpha, d.inv_v_ref),
+            _ => raw_fbx,
+        };
         let x = L::load(col_p.add(cu)) + s[0];
         // MODEL §2: the piston pushes, never pulls; the attached load
         // point [ext] pulls and pushes column 0 of the rows it holds.
@@ -520,14 +526,33 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
             (fbx * dt).and(valid).add_to_f64(bix_p.add(cu));
             (fby * dt).and(valid).add_to_f64(biy_p.add(cu));
         }
-        ((zero - f[2] * wx) - f[3] * wy)
-            .and(valid)
-            .add_to_f64(diss_p.add(cu));
+        let mut diss = (zero - f[2] * wx) - f[3] * wy;
+        // The direct effect's part is not conservative: booked as
+        // dissipation, in the reference's order.
+        if c.direct.is_some() && contact {
+            diss = diss + (raw_fbx - fbx) * wx;
+        }
+        diss.and(valid).add_to_f64(diss_p.add(cu));
         if bottom {
             (fbx * wx).and(valid).add_to_f64(bw_p.add(cu));
             wx.and(valid).add_to_f64(bdx_p.add(cu));
         }
     }
+}
+
+/// `fbx` times s(v_x) = 1 + α ln(1 + |v_x| / v_ref) lane by lane
+/// (MODEL §7 [ext]): the reference's direct_factor, whose logarithm is
+/// made of basic operations, so that every instruction set gives the same
+/// bits.
+#[inline(always)]
+unsafe fn direct_lanes<L: Lanes>(fbx: L, vx: L, alpha: f32, inv_v_ref: f32) -> L {
+    let (mut f, mut v) = ([0.0f32; GUARD], [0.0f32; GUARD]);
+    fbx.store(f.as_mut_ptr());
+    vx.store(v.as_mut_ptr());
+    for (f, v) in f.iter_mut().zip(&v).take(L::N) {
+        *f = *f * crate::cpu::laws::direct_factor(alpha, inv_v_ref, *v);
+    }
+    L::load(f.as_ptr())
 }
 
 /// The geometric contacts of each sphere of row `r` with the base
@@ -664,6 +689,9 @@ pub fn sample_row<const V: bool>(
             (true, false) => 0.0,
         };
         let (fbx, fby, n, pe_con) = (ct.fx[col], ct.fy[col], ct.n[col], ct.pe[col]);
+        let fbx = c.direct.map_or(fbx, |d| {
+            fbx * crate::cpu::laws::direct_factor(d.alpha, d.inv_v_ref, vx)
+        });
         let fx = ((bsx[col] + bdx[col]) + fbx) + fp;
         let fy = (((bsy[col] + bdy[col]) + fby) + c.g) + top_f;
         let (svx, svy) = if V {

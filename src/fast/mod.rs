@@ -56,10 +56,9 @@ pub struct FastStepper {
 }
 
 /// Whether cpu-fast lacks a feature these parameters need (junction
-/// adhesion or the direct effect, MODEL §7), so `--backend auto` sends
-/// them to the reference.
+/// adhesion, MODEL §7), so `--backend auto` sends them to the reference.
 pub fn lacks(p: &crate::config::Params) -> bool {
-    p.adhesion.is_some() || p.direct.is_some()
+    p.adhesion.is_some()
 }
 
 impl FastStepper {
@@ -72,14 +71,6 @@ impl FastStepper {
                 value: "on".into(),
                 allowed: "no [adhesion] table with --backend cpu-fast".into(),
                 reason: "the fast CPU backend has no junction adhesion (MODEL §7) yet; use --backend cpu (the reference) or a GPU backend for it".into(),
-            });
-        }
-        if p.direct.is_some() {
-            return Err(Error::Config {
-                key: "contact.alpha".into(),
-                value: p.direct.map_or(0.0, |d| d.alpha).to_string(),
-                allowed: "0 (no direct effect) with --backend cpu-fast".into(),
-                reason: "the fast CPU backend has no direct effect (MODEL §7) yet; use --backend cpu (the reference) or a GPU backend for it".into(),
             });
         }
         let (nx, ny) = (p.nx as usize, p.ny as usize);

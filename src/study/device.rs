@@ -97,7 +97,7 @@ impl Auto {
         }
         let fast = FastStepper::describe_level(Level::best());
         let reference = "the CPU reference (f64)";
-        let lacks = "junction adhesion ([adhesion]), which cpu-fast lacks, or the direct effect (contact.alpha)";
+        let lacks = "junction adhesion ([adhesion]), which cpu-fast lacks";
         let why = &self.why;
         let line = match adhesion {
             Some(0) => format!("using cpu-fast ({fast}): {why}"),
