@@ -550,7 +550,7 @@ unsafe fn direct_lanes<L: Lanes>(fbx: L, vx: L, alpha: f32, inv_v_ref: f32) -> L
     fbx.store(f.as_mut_ptr());
     vx.store(v.as_mut_ptr());
     for (f, v) in f.iter_mut().zip(&v).take(L::N) {
-        *f = *f * crate::cpu::laws::direct_factor(alpha, inv_v_ref, *v);
+        *f *= crate::cpu::laws::direct_factor(alpha, inv_v_ref, *v);
     }
     L::load(f.as_ptr())
 }
