@@ -16,13 +16,17 @@
 //! both schemes (MODEL §5, §8); the headline µ against −F_x^base/N and the
 //! dissipation rate over N v; the non-symplectic drift of the thesis's
 //! stepper on an undamped slider; the headline µ at dt and dt/2 to 3 %;
+//! each junction's break stretch in a slider pushed off the base after
+//! ageing against δ_b(τ) of MODEL §7 on both ageing clocks (`pull_off`);
 //! and in the full report a figure of each study against an expectation
 //! (µ flat in v in the stick–slip regime, Amontons' F0 = 0 and the two
 //! sweeps' common point, the energy route at every l0). Every tolerance is
 //! stated in the report with the noise that sets it.
 
 use super::run::{self as driver, RunOptions, RunOutcome};
-use crate::config::{resolve, Config, Params, PistonSchedule, Scheme, TopographyParams};
+use crate::config::{
+    resolve, AdhesionParams, AgeingClock, Config, Params, PistonSchedule, Scheme, TopographyParams,
+};
 use crate::cpu::CpuStepper;
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
@@ -154,8 +158,9 @@ pub fn validate(o: &ValidateOptions) -> Result<Vec<Check>> {
     reconciled(&mut r)?;
     drift(&mut r, o.quick)?;
     dt_convergence(&mut r, o.quick)?;
+    pull_off_check(&mut r)?;
     if o.quick {
-        r.md.push_str("## 6. Studies\n\nNot in the quick set: `validate` without `--quick` runs µ(v), µ(N) and the l0 resolution sweep.\n\n");
+        r.md.push_str("## 7. Studies\n\nNot in the quick set: `validate` without `--quick` runs µ(v), µ(N) and the l0 resolution sweep.\n\n");
     } else {
         studies(&mut r)?;
     }
@@ -1527,6 +1532,350 @@ fn dt_convergence(r: &mut Report, quick: bool) -> Result<()> {
     Ok(())
 }
 
+/// The pull-off slider (docs/VALIDATION.md §7): the stiff slider of
+/// `geometric-flat.toml` cut to 4 × 2, its bottom row in the gaps of the
+/// aligned flat base, with ageing junctions of a short break length (so
+/// that their pull stays small against the lattice and the piston).
+const PULL_OFF: [&str; 5] = [
+    "slider.x=4",
+    "slider.y=2",
+    "adhesion.break_length=0.002",
+    "adhesion.beta=0.5",
+    "adhesion.tau_c=1.0",
+];
+
+/// The compressed holds of the pull-off check, in τ_c.
+const PULL_OFF_HOLDS: [f64; 4] = [0.0, 1.0, 10.0, 100.0];
+
+/// The pull-off slider's parameters with the ageing clock `clock`
+/// (`"compressed"` or `"bonded"`).
+pub fn pull_off_params(clock: &str) -> Result<Params> {
+    let mut s = sets(&PULL_OFF);
+    s.push(format!("adhesion.ageing_clock=\"{clock}\""));
+    params(GEOMETRIC_FLAT, "geometric-flat", &s)
+}
+
+/// MODEL §7: δ_b(τ) = δ_b0 (1 + β ln(1 + τ/τ_c)), written from the model
+/// (not the stepper's code) in f64.
+pub fn break_length(a: &AdhesionParams, tau: f64) -> f64 {
+    a.break_length * (1.0 + a.beta * (tau / a.tau_c).ln_1p())
+}
+
+/// What a pull-off does: the slider rests under its weight for `hold` t0,
+/// the piston pushes it on at v; if `stretch_hold` > 0, the piston stops
+/// for that long once a junction is stretched by `stretch_at` l0, then
+/// pushes on until every bottom sphere has lost a junction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PullOffPlan {
+    pub hold: f64,
+    pub stretch_hold: f64,
+    pub stretch_at: f64,
+}
+
+/// One junction's break, read off the trajectory: its age on both clocks
+/// and its extension |r| − l0 at the last step it held and at the step it
+/// broke (MODEL §7: it breaks at the first step its extension exceeds
+/// δ_b(τ), so δ_b(τ) lies between the two).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PullOff {
+    /// The slider sphere and the base table index of the pair.
+    pub sphere: usize,
+    pub base: i32,
+    /// The time it spent compressed (|r| ≤ l0) since it formed [t0].
+    pub compressed_age: f64,
+    /// The time since it formed [t0].
+    pub bonded_age: f64,
+    /// Its extension at the last step it held, and at the step it broke [l0].
+    pub held: f64,
+    pub broke: f64,
+}
+
+impl PullOff {
+    /// Its age on `clock`.
+    pub fn age(&self, clock: AgeingClock) -> f64 {
+        match clock {
+            AgeingClock::Compressed => self.compressed_age,
+            AgeingClock::Bonded => self.bonded_age,
+        }
+    }
+
+    /// Whether δ_b = `law` lies within the step it broke in: held ≤ δ_b <
+    /// broke (to 10⁻¹² l0 of rounding).
+    pub fn brackets(&self, law: f64) -> bool {
+        self.held <= law + 1e-12 && law < self.broke + 1e-12
+    }
+}
+
+/// A junction being followed: the step it formed, its steps in
+/// compression, its extension at this step's state and the previous one's.
+struct Track {
+    key: (usize, i32),
+    formed: u64,
+    compressed: u64,
+    ext: f64,
+    prev: f64,
+}
+
+/// The junctions of the bottom row after a step.
+fn bottom_junctions(s: &CpuStepper<f64>, nx: usize) -> Vec<(usize, i32)> {
+    let j = s.junctions();
+    let per = j.slots_per_sphere;
+    (0..nx)
+        .flat_map(|i| {
+            j.slots[i * per..(i + 1) * per]
+                .iter()
+                .map(move |sl| (i, sl.b))
+        })
+        .filter(|k| k.1 >= 0)
+        .collect()
+}
+
+/// Runs `plan` on the CPU reference (f64) with parameters `p` (adhesion
+/// on, the flat base, the bottom row in the gaps) and returns every
+/// junction of the bottom row that broke, in order; stops when every
+/// bottom sphere has lost one, or after 0.3 l0 of the piston's travel.
+/// Each step, before it, the extension of every junction is computed from
+/// the state as MODEL §7 defines it; a junction counts a step as
+/// compressed where its extension is ≤ 0.
+pub fn pull_off(p: &Params, plan: &PullOffPlan) -> Result<Vec<PullOff>> {
+    let sys = System::new(p.clone())?;
+    let mut s = CpuStepper::<f64>::new(&sys, &driver::start_state(&sys));
+    let (nx, dt) = (p.nx as usize, p.dt);
+    let base = sys.base.table(|x| x);
+    let j_min = sys.base.j_min;
+    let ext_of = |st: &[[f64; 4]], (i, b): (usize, i32)| {
+        let me = st[i];
+        let [bdx, bz] = base[b as usize];
+        let dx = ((b as i64 + j_min) as f64 + bdx) - ((i % nx) as f64 + me[0]);
+        let dy = bz - me[1];
+        (dx * dx + dy * dy).sqrt() - 1.0
+    };
+    // The piston touches the trailing column without force.
+    let wall0 = p.offset.unwrap_or(0.0);
+    let hold_steps = (plan.hold / dt).round() as u64;
+    let stretch_steps = (plan.stretch_hold / dt).round() as u64;
+    let (mut push, mut stretch_until) = (0.0, None::<u64>);
+    let mut tracks: Vec<Track> = Vec::new();
+    let mut out = Vec::new();
+    let mut k = 0u64;
+    while out.len() < nx && push < 0.3 {
+        let before = s.state_raw().to_vec();
+        for t in &mut tracks {
+            t.prev = t.ext;
+            t.ext = ext_of(&before, t.key);
+        }
+        s.advance(&[wall0 + push], false)?;
+        let now = bottom_junctions(&s, nx);
+        tracks.retain(|t| {
+            let held = now.contains(&t.key);
+            if !held {
+                out.push(PullOff {
+                    sphere: t.key.0,
+                    base: t.key.1,
+                    compressed_age: t.compressed as f64 * dt,
+                    bonded_age: (k - t.formed) as f64 * dt,
+                    held: t.prev,
+                    broke: t.ext,
+                });
+            }
+            held
+        });
+        for t in &mut tracks {
+            t.compressed += u64::from(t.ext <= 0.0);
+        }
+        for &key in &now {
+            if !tracks.iter().any(|t| t.key == key) {
+                let ext = ext_of(&before, key);
+                tracks.push(Track {
+                    key,
+                    formed: k,
+                    compressed: u64::from(ext <= 0.0),
+                    ext,
+                    prev: f64::NAN,
+                });
+            }
+        }
+        k += 1;
+        let stretched = tracks.iter().any(|t| t.ext >= plan.stretch_at);
+        if stretch_steps > 0 && stretch_until.is_none() && stretched {
+            stretch_until = Some(k + stretch_steps);
+        }
+        if k > hold_steps && stretch_until.is_none_or(|u| k >= u) {
+            push += p.v * dt;
+        }
+    }
+    Ok(out)
+}
+
+/// One pull-off run of the check: its plan, and the breaks.
+struct PullOffRun {
+    clock: AgeingClock,
+    plan: PullOffPlan,
+    breaks: Vec<PullOff>,
+}
+
+impl PullOffRun {
+    /// Every bottom sphere lost a junction, and δ_b at each one's age on
+    /// `clock` lies within the step it broke in.
+    fn holds(&self, nx: usize, a: &AdhesionParams, clock: AgeingClock) -> bool {
+        self.breaks.len() >= nx
+            && self
+                .breaks
+                .iter()
+                .all(|b| b.brackets(break_length(a, b.age(clock))))
+    }
+
+    /// The report's row: the first break (the trailing column's, in the
+    /// quasi-static pull), and how many of all lie within their step.
+    fn row(&self, a: &AdhesionParams, v_dt: f64) -> String {
+        let name = match self.clock {
+            AgeingClock::Compressed => "compressed",
+            AgeingClock::Bonded => "bonded",
+        };
+        let (hold, stretch) = (self.plan.hold, self.plan.stretch_hold);
+        let Some(w) = self.breaks.first() else {
+            return format!("| {name} | {hold} | {stretch} | none broke | | | | | | |\n");
+        };
+        let law = break_length(a, w.age(self.clock));
+        let other = match self.clock {
+            AgeingClock::Compressed => w.bonded_age,
+            AgeingClock::Bonded => w.compressed_age,
+        };
+        let within = self
+            .breaks
+            .iter()
+            .filter(|b| b.brackets(break_length(a, b.age(self.clock))))
+            .count();
+        let widest = self
+            .breaks
+            .iter()
+            .map(|b| (b.broke - b.held) / v_dt)
+            .fold(0.0, f64::max);
+        format!(
+            "| {name} | {hold} | {stretch} | {:.4} ({:.4}) | {:.7} | {:.7} | {:+.2e} | {:.2e} ({:.2} v dt) | {:.7} | {within} of {} ({widest:.1} v dt) |\n",
+            w.age(self.clock),
+            other,
+            law,
+            w.broke,
+            w.broke - law,
+            w.broke - w.held,
+            (w.broke - w.held) / v_dt,
+            break_length(a, other),
+            self.breaks.len(),
+        )
+    }
+}
+
+/// The pull-off check (docs/VALIDATION.md §7): the runs of both clocks,
+/// their checks and the report's section.
+fn pull_off_check(r: &mut Report) -> Result<()> {
+    let mut runs = Vec::new();
+    let mut p0 = None;
+    for (clock, name) in [
+        (AgeingClock::Compressed, "compressed"),
+        (AgeingClock::Bonded, "bonded"),
+    ] {
+        let p = pull_off_params(name)?;
+        let a = p
+            .adhesion
+            .ok_or_else(|| Error::Validation("pull-off: the config has no adhesion".into()))?;
+        let mut plans: Vec<PullOffPlan> = PULL_OFF_HOLDS
+            .iter()
+            .map(|&h| PullOffPlan {
+                hold: h * a.tau_c,
+                stretch_hold: 0.0,
+                stretch_at: f64::INFINITY,
+            })
+            .collect();
+        plans.push(PullOffPlan {
+            hold: a.tau_c,
+            stretch_hold: 10.0 * a.tau_c,
+            stretch_at: 0.5 * a.break_length,
+        });
+        for plan in plans {
+            let breaks = pull_off(&p, &plan)?;
+            runs.push(PullOffRun {
+                clock,
+                plan,
+                breaks,
+            });
+        }
+        p0 = Some(p);
+    }
+    let Some(p) = p0 else { return Ok(()) };
+    let Some(a) = p.adhesion else { return Ok(()) };
+    let (nx, v_dt) = (p.nx as usize, p.v * p.dt);
+    let widest = runs
+        .iter()
+        .flat_map(|u| u.breaks.iter().map(|b| b.broke - b.held))
+        .fold(0.0, f64::max);
+    let tol = format!(
+        "δ_b(τ) within the step it broke in: held ≤ δ_b < broke, a step's stretch ≈ v dt = {v_dt:.1e} l0 (widest {widest:.1e})"
+    );
+    // The breaks of the runs `pick` selects, whether every run holds on
+    // `clock`, and the longest last step of a run's first break in v dt.
+    let held = |pick: &dyn Fn(&PullOffRun) -> bool, clock| {
+        let sel: Vec<&PullOffRun> = runs.iter().filter(|u| pick(u)).collect();
+        let n: usize = sel.iter().map(|u| u.breaks.len()).sum();
+        let ok = sel.iter().all(|u| u.holds(nx, &a, clock));
+        let first = sel
+            .iter()
+            .filter_map(|u| u.breaks.first())
+            .map(|b| (b.broke - b.held) / v_dt)
+            .fold(0.0, f64::max);
+        (n, ok, first)
+    };
+    for (id, clock, what) in [
+        (
+            "adhesion.pull_off.compressed",
+            AgeingClock::Compressed,
+            "compressed clock",
+        ),
+        (
+            "adhesion.pull_off.bonded",
+            AgeingClock::Bonded,
+            "bonded clock",
+        ),
+    ] {
+        let (n, ok, first) = held(&|u| u.clock == clock, clock);
+        r.check(
+            id,
+            &format!("{what}: each junction's break stretch against δ_b0 (1 + β ln(1 + τ/τ_c)), τ its age on that clock from the trajectory, holds {PULL_OFF_HOLDS:?} τ_c and a 10 τ_c hold in tension"),
+            format!(
+                "{n} breaks in 5 runs, {} (each run's first within a step of {first:.2} v dt)",
+                if ok { "all within their step" } else { "some outside their step" }
+            ),
+            &tol,
+            ok,
+        );
+    }
+    // In tension a junction does not age: its break matches the law at its
+    // time in compression, not at its time since it formed.
+    let tension = |u: &PullOffRun| u.clock == AgeingClock::Compressed && u.plan.stretch_hold > 0.0;
+    let (n, ok, _) = held(&tension, AgeingClock::Compressed);
+    let (_, bonded_ok, _) = held(&tension, AgeingClock::Bonded);
+    let miss = runs
+        .iter()
+        .filter(|u| tension(u))
+        .flat_map(|u| &u.breaks)
+        .map(|b| break_length(&a, b.bonded_age) - b.broke)
+        .fold(f64::INFINITY, f64::min);
+    r.check(
+        "adhesion.pull_off.tension",
+        "compressed clock, held 10 τ_c stretched by δ_b0/2: the break at δ_b of its time in compression, not of its time since it formed",
+        format!("{n} breaks within their step at the compressed age; δ_b at the age since formation {miss:.2e} l0 above the break stretch"),
+        &format!("{tol}; and outside it at the age since formation"),
+        ok && !bonded_ok,
+    );
+    let table: String = runs.iter().map(|u| u.row(&a, v_dt)).collect();
+    let _ = write!(
+        r.md,
+        "## 6. A junction's pull-off\n\n`configs/validation/geometric-flat.toml` cut to {} × {}, its bottom row in the gaps of the aligned flat base, with adhesion: δ_b0 = {} l0, β = {}, τ_c = {} t0 (k_sb = {}, dt = {:.3e} t0). The slider rests under its weight for the hold (every bottom sphere holding two junctions in compression), then the piston pushes it at v = {} l0/t0: each bottom sphere climbs the base sphere ahead and its junction with the one behind stretches until it breaks, at the first step whose extension |r| − l0 exceeds δ_b(τ) = δ_b0 (1 + β ln(1 + τ/τ_c)) (MODEL §7). The extensions and the ages are read off the trajectory, step by step (`validate::pull_off`, CPU reference f64 whatever the backend: cpu-fast has no adhesion, and the GPU's junctions are the reference's bit for bit, tests/gpu_adhesion.rs). Each row gives the run's first break (the trailing column's junction, in the quasi-static pull): its age τ on the run's clock (the other clock's in brackets), δ_b(τ), the extension at the step it broke and its excess over δ_b(τ), the stretch of that last step (the tolerance: δ_b(τ) must lie within it), and δ_b at the other clock's age; the last column, how many of the run's breaks (one per bottom sphere; those after the first follow its snap, with longer steps) lie within their step, and the longest step. The last row of each clock holds the slider for 10 τ_c with its junctions stretched by δ_b0/2: with the compressed clock they do not age meanwhile.\n\n| clock | hold [t0] | held in tension [t0] | τ [t0] (other clock) | δ_b(τ) [l0] | broke at [l0] | excess | step's stretch | δ_b at the other age | within their step |\n|---|---|---|---|---|---|---|---|---|---|\n{table}\n",
+        p.nx, p.ny, a.break_length, a.beta, a.tau_c, p.k_sb, p.dt, p.v
+    );
+    Ok(())
+}
+
 /// A shipped sweep with overrides, run on the CPU reference into a
 /// temporary folder; its sweep.json, and its plot `plot` copied into the
 /// report's figures as `name`.
@@ -1906,7 +2255,7 @@ fn studies_mu_v(r: &mut Report) -> Result<(Vec<serde_json::Value>, Params)> {
     );
     let _ = write!(
         r.md,
-        "## 6. Studies\n\n### µ(v), geometric friction\n\n`configs/sweep-velocity.toml` (16 × 4, default material, jitter 0.2), 7 velocities from 0.001 to 1, {MU_V_SEEDS} base seeds each; µ is the headline (the piston force over N), µ_d the displacement-weighted measure, each ± its standard error over the seeds. ε/v is the time the piston takes to cross the gap ε it opens (MODEL §8): where it is long against the period t_p = 2π √(M/k_p) = {t_p:.1} t0 of the slider on the piston spring the slider comes to rest between piston contacts and slides in slips, the thesis's §7.3 piston–slider oscillation; there µ is expected to be independent of v (docs/VALIDATION.md §5). The check (`studies.mu_v`) fits µ against ln v for each seed over the points with ε/v > {STICK_SLIP_PERIODS} t_p = {:.0} t0 (the slips, about t_p / 2 each, under 2.5 % of a cycle), on its own base (the bases' own µ, which differs from seed to seed by more than µ changes with v, drops out), against 0 within 3 se over the seeds plus what the slips allow (a slip, a fraction f = (t_p/2)/(ε/v) of its cycle, moves the cycle's mean force by at most f µ): {obtained}.\n\n| v [l0/t0] | µ ± se | µ_d ± se | ε [l0] | ε/v [t0] |\n|---|---|---|---|---|\n{table}\nThe sweep's own fit over all points (sweep.json, of the headline µ): a − b = {ab:.4} ± {ab_se:.4}.\n\n![µ(v)](figures/sweep_mu_v.png)\n\n",
+        "## 7. Studies\n\n### µ(v), geometric friction\n\n`configs/sweep-velocity.toml` (16 × 4, default material, jitter 0.2), 7 velocities from 0.001 to 1, {MU_V_SEEDS} base seeds each; µ is the headline (the piston force over N), µ_d the displacement-weighted measure, each ± its standard error over the seeds. ε/v is the time the piston takes to cross the gap ε it opens (MODEL §8): where it is long against the period t_p = 2π √(M/k_p) = {t_p:.1} t0 of the slider on the piston spring the slider comes to rest between piston contacts and slides in slips, the thesis's §7.3 piston–slider oscillation; there µ is expected to be independent of v (docs/VALIDATION.md §5). The check (`studies.mu_v`) fits µ against ln v for each seed over the points with ε/v > {STICK_SLIP_PERIODS} t_p = {:.0} t0 (the slips, about t_p / 2 each, under 2.5 % of a cycle), on its own base (the bases' own µ, which differs from seed to seed by more than µ changes with v, drops out), against 0 within 3 se over the seeds plus what the slips allow (a slip, a fraction f = (t_p/2)/(ε/v) of its cycle, moves the cycle's mean force by at most f µ): {obtained}.\n\n| v [l0/t0] | µ ± se | µ_d ± se | ε [l0] | ε/v [t0] |\n|---|---|---|---|---|\n{table}\nThe sweep's own fit over all points (sweep.json, of the headline µ): a − b = {ab:.4} ± {ab_se:.4}.\n\n![µ(v)](figures/sweep_mu_v.png)\n\n",
         STICK_SLIP_PERIODS * t_p
     );
     Ok((v_runs, pv))
