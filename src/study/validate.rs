@@ -1812,18 +1812,22 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
     let tol = format!(
         "δ_b(τ) within the step it broke in: held ≤ δ_b < broke, a step's stretch ≈ v dt = {v_dt:.1e} l0 (widest {widest:.1e})"
     );
-    // The breaks of the runs `pick` selects, whether every run holds on
-    // `clock`, and the longest last step of a run's first break in v dt.
+    // The runs `pick` selects: whether every one holds on `clock`, "k of n
+    // breaks within their step", and the longest last step of a run's
+    // first break in v dt.
     let held = |pick: &dyn Fn(&PullOffRun) -> bool, clock| {
         let sel: Vec<&PullOffRun> = runs.iter().filter(|u| pick(u)).collect();
-        let n: usize = sel.iter().map(|u| u.breaks.len()).sum();
+        let all = || sel.iter().flat_map(|u| &u.breaks);
+        let within = all()
+            .filter(|b| b.brackets(break_length(&a, b.age(clock))))
+            .count();
         let ok = sel.iter().all(|u| u.holds(nx, &a, clock));
         let first = sel
             .iter()
             .filter_map(|u| u.breaks.first())
             .map(|b| (b.broke - b.held) / v_dt)
             .fold(0.0, f64::max);
-        (n, ok, first)
+        (format!("{within} of {} breaks", all().count()), ok, first)
     };
     for (id, clock, what) in [
         (
@@ -1842,8 +1846,8 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
             id,
             &format!("{what}: each junction's break stretch against δ_b0 (1 + β ln(1 + τ/τ_c)), τ its age on that clock from the trajectory, holds {PULL_OFF_HOLDS:?} τ_c and a 10 τ_c hold in tension"),
             format!(
-                "{n} breaks in 5 runs, {} (each run's first within a step of {first:.2} v dt)",
-                if ok { "all within their step" } else { "some outside their step" }
+                "{n} in {} runs within their step (each run's first a step of {first:.2} v dt)",
+                runs.len() / 2
             ),
             &tol,
             ok,
@@ -1853,7 +1857,7 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
     // time in compression, not at its time since it formed.
     let tension = |u: &PullOffRun| u.clock == AgeingClock::Compressed && u.plan.stretch_hold > 0.0;
     let (n, ok, _) = held(&tension, AgeingClock::Compressed);
-    let (_, bonded_ok, _) = held(&tension, AgeingClock::Bonded);
+    let (m, bonded_ok, _) = held(&tension, AgeingClock::Bonded);
     let miss = runs
         .iter()
         .filter(|u| tension(u))
@@ -1863,7 +1867,7 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
     r.check(
         "adhesion.pull_off.tension",
         "compressed clock, held 10 τ_c stretched by δ_b0/2: the break at δ_b of its time in compression, not of its time since it formed",
-        format!("{n} breaks within their step at the compressed age; δ_b at the age since formation {miss:.2e} l0 above the break stretch"),
+        format!("{n} within their step at the time in compression, {m} at the time since formation (δ_b there minus the break stretch: at least {miss:+.2e} l0)"),
         &format!("{tol}; and outside it at the age since formation"),
         ok && !bonded_ok,
     );
