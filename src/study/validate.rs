@@ -1769,16 +1769,16 @@ impl PullOffRun {
 /// The pull-off check (docs/VALIDATION.md §7): the runs of both clocks,
 /// their checks and the report's section.
 fn pull_off_check(r: &mut Report) -> Result<()> {
+    let p = pull_off_params("compressed")?;
+    let a = p
+        .adhesion
+        .ok_or_else(|| Error::Validation("pull-off: the config has no adhesion".into()))?;
     let mut runs = Vec::new();
-    let mut p0 = None;
     for (clock, name) in [
         (AgeingClock::Compressed, "compressed"),
         (AgeingClock::Bonded, "bonded"),
     ] {
-        let p = pull_off_params(name)?;
-        let a = p
-            .adhesion
-            .ok_or_else(|| Error::Validation("pull-off: the config has no adhesion".into()))?;
+        let pc = pull_off_params(name)?;
         let mut plans: Vec<PullOffPlan> = PULL_OFF_HOLDS
             .iter()
             .map(|&h| PullOffPlan {
@@ -1793,17 +1793,14 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
             stretch_at: 0.5 * a.break_length,
         });
         for plan in plans {
-            let breaks = pull_off(&p, &plan)?;
+            let breaks = pull_off(&pc, &plan)?;
             runs.push(PullOffRun {
                 clock,
                 plan,
                 breaks,
             });
         }
-        p0 = Some(p);
     }
-    let Some(p) = p0 else { return Ok(()) };
-    let Some(a) = p.adhesion else { return Ok(()) };
     let (nx, v_dt) = (p.nx as usize, p.v * p.dt);
     let widest = runs
         .iter()
@@ -1813,8 +1810,8 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
         "δ_b(τ) within the step it broke in: held ≤ δ_b < broke, a step's stretch ≈ v dt = {v_dt:.1e} l0 (widest {widest:.1e})"
     );
     // The runs `pick` selects: whether every one holds on `clock`, "k of n
-    // breaks within their step", and the longest last step of a run's
-    // first break in v dt.
+    // breaks within their step" and k, and the longest last step of a
+    // run's first break in v dt.
     let held = |pick: &dyn Fn(&PullOffRun) -> bool, clock| {
         let sel: Vec<&PullOffRun> = runs.iter().filter(|u| pick(u)).collect();
         let all = || sel.iter().flat_map(|u| &u.breaks);
@@ -1827,7 +1824,8 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
             .filter_map(|u| u.breaks.first())
             .map(|b| (b.broke - b.held) / v_dt)
             .fold(0.0, f64::max);
-        (format!("{within} of {} breaks", all().count()), ok, first)
+        let text = format!("{within} of {} breaks", all().count());
+        (text, within, ok, first)
     };
     for (id, clock, what) in [
         (
@@ -1841,7 +1839,7 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
             "bonded clock",
         ),
     ] {
-        let (n, ok, first) = held(&|u| u.clock == clock, clock);
+        let (n, _, ok, first) = held(&|u| u.clock == clock, clock);
         r.check(
             id,
             &format!("{what}: each junction's break stretch against δ_b0 (1 + β ln(1 + τ/τ_c)), τ its age on that clock from the trajectory, holds {PULL_OFF_HOLDS:?} τ_c and a 10 τ_c hold in tension"),
@@ -1856,8 +1854,8 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
     // In tension a junction does not age: its break matches the law at its
     // time in compression, not at its time since it formed.
     let tension = |u: &PullOffRun| u.clock == AgeingClock::Compressed && u.plan.stretch_hold > 0.0;
-    let (n, ok, _) = held(&tension, AgeingClock::Compressed);
-    let (m, bonded_ok, _) = held(&tension, AgeingClock::Bonded);
+    let (n, _, ok, _) = held(&tension, AgeingClock::Compressed);
+    let (m, at_bonded, _, _) = held(&tension, AgeingClock::Bonded);
     let miss = runs
         .iter()
         .filter(|u| tension(u))
@@ -1868,8 +1866,8 @@ fn pull_off_check(r: &mut Report) -> Result<()> {
         "adhesion.pull_off.tension",
         "compressed clock, held 10 τ_c stretched by δ_b0/2: the break at δ_b of its time in compression, not of its time since it formed",
         format!("{n} within their step at the time in compression, {m} at the time since formation (δ_b there minus the break stretch: at least {miss:+.2e} l0)"),
-        &format!("{tol}; and outside it at the age since formation"),
-        ok && !bonded_ok,
+        &format!("{tol}; and none within it at the age since formation"),
+        ok && at_bonded == 0,
     );
     let table: String = runs.iter().map(|u| u.row(&a, v_dt)).collect();
     let _ = write!(
