@@ -695,12 +695,14 @@ fn print_protocol(r: &slidefric_gpu::observe::Results) {
         }) => {
             for h in holds {
                 println!(
-                    "hold              t_h = {:.4}: µ_s {} (Δµ {}); during it creep {} l0, µ relaxed by {}; peak {} t0 after the reload{}",
+                    "hold              t_h = {:.4}: µ_s {} (Δµ {}); during it creep {} l0, µ relaxed by {}, under load in {} of its samples; peak {} t0 after the reload{}",
                     h.hold,
                     opt(h.mu_peak),
                     opt(h.delta_mu),
                     opt(h.creep),
                     opt(h.relaxation),
+                    h.under_load
+                        .map_or("n/a".into(), |f| format!("{:.0} %", 100.0 * f)),
                     opt(h.reload_to_peak),
                     if h.in_fit { "" } else { " (not in the fit)" }
                 );

@@ -987,6 +987,25 @@ fn holds_report_creep_stress_relaxation_and_the_reload_to_the_peak() {
         );
         assert!(h.reload_to_peak.unwrap() > 0.0 && h.peak_slip.unwrap() > 0.0);
         assert!(h.in_fit);
+        // The quasi-static spring never goes slack: pressed throughout.
+        assert_eq!(h.under_load, Some(1.0), "t_h {}", h.hold);
+    }
+    // A trace whose spring goes slack halfway through each hold (µ = 0,
+    // the push-only piston losing touch) reports it.
+    let mut slack = tr.clone();
+    for h in &holds {
+        for (t, m) in slack.t.iter().zip(slack.mu.iter_mut()) {
+            if *t >= h.t + 0.5 * h.hold && *t < h.t + h.hold {
+                *m = 0.0;
+            }
+        }
+    }
+    let ProtocolResults::SlideHoldSlide { holds: got, .. } = analyse(&p, &slack, 0.0, end) else {
+        unreachable!()
+    };
+    for h in &got {
+        let f = h.under_load.unwrap();
+        assert!((f - 0.5).abs() < 0.02, "t_h {}: under load {f}", h.hold);
     }
 }
 

@@ -406,6 +406,13 @@ pub struct HoldResult {
     pub mu_hold_end: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub relaxation: Option<f64>,
+    /// The fraction of the hold's samples in which the load point still
+    /// pressed the slider forwards (µ = F_piston / N > 0): 1 for a hold
+    /// under load; less where the slider ran ahead of the stopped load
+    /// point (its inertia, or a slip) and the spring went slack or pulled
+    /// it back.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub under_load: Option<f64>,
     /// From the reload to the peak: the time, and the slider's slip.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reload_to_peak: Option<f64>,
@@ -656,6 +663,10 @@ fn hold_result(
         mu_hold_end: ends.map(|(a, b)| edge_mean(&tr.mu, b.saturating_sub(4).max(a), b)),
         relaxation: ends.map(|(a, b)| {
             edge_mean(&tr.mu, a, (a + 4).min(b)) - edge_mean(&tr.mu, b.saturating_sub(4).max(a), b)
+        }),
+        under_load: (!during.is_empty()).then(|| {
+            let n = during.len() as f64;
+            tr.mu[during.clone()].iter().filter(|&&m| m > 0.0).count() as f64 / n
         }),
         reload_to_peak: peak.map(|i| tr.t[i] - hold_end),
         peak_slip: peak.map(|i| tr.slip[i] - tr.slip[first]),
