@@ -92,6 +92,86 @@ fn modules_import_only_from_earlier_layers() {
     );
 }
 
+/// The sibling modules that `path` names through `super::` (its
+/// directory's other files; a directory's mod.rs, the parent, is not a
+/// sibling: its re-exports are the directory's surface).
+fn sibling_imports(path: &Path, siblings: &[String]) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut out: Vec<String> = Vec::new();
+    for line in text.lines() {
+        let code = line.split("//").next().unwrap_or("");
+        for part in code.split("super::").skip(1) {
+            // `super::{a, b::c}` names several.
+            let names: Vec<String> = match part.strip_prefix('{') {
+                Some(group) => group
+                    .split('}')
+                    .next()
+                    .unwrap_or("")
+                    .split(',')
+                    .map(|n| n.trim().split("::").next().unwrap_or("").to_string())
+                    .collect(),
+                None => vec![part
+                    .chars()
+                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                    .collect()],
+            };
+            for n in names {
+                if siblings.contains(&n) && !out.contains(&n) {
+                    out.push(n);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// No two modules of a directory import each other, directly or round a
+/// longer circle (issue 24: gpu/ensemble.rs and gpu/stepper.rs did, for
+/// `Mode` and `observation` one way and the ensemble the other).
+#[test]
+fn sibling_modules_form_no_import_circle() {
+    let mut dirs: Vec<PathBuf> = all_sources()
+        .iter()
+        .filter_map(|p| p.parent().map(Path::to_path_buf))
+        .collect();
+    dirs.sort();
+    dirs.dedup();
+    let mut bad = Vec::new();
+    for dir in dirs {
+        let files: Vec<PathBuf> = all_sources()
+            .into_iter()
+            .filter(|p| p.parent() == Some(dir.as_path()))
+            .filter(|p| !p.ends_with("mod.rs") && !p.ends_with("lib.rs") && !p.ends_with("main.rs"))
+            .collect();
+        let names: Vec<String> = files
+            .iter()
+            .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+            .collect();
+        let edges: Vec<Vec<String>> = files.iter().map(|p| sibling_imports(p, &names)).collect();
+        // Depth-first search from each module for a way back to it.
+        for (start, name) in names.iter().enumerate() {
+            let mut stack: Vec<(usize, Vec<String>)> = vec![(start, vec![name.clone()])];
+            let mut seen = vec![false; names.len()];
+            while let Some((at, trail)) = stack.pop() {
+                for next in &edges[at] {
+                    let k = names.iter().position(|n| n == next).unwrap();
+                    if k == start {
+                        bad.push(format!("{}: {} → {name}", dir.display(), trail.join(" → ")));
+                    } else if !seen[k] {
+                        seen[k] = true;
+                        let mut t = trail.clone();
+                        t.push(next.clone());
+                        stack.push((k, t));
+                    }
+                }
+            }
+        }
+    }
+    bad.sort();
+    bad.dedup();
+    assert!(bad.is_empty(), "import circles:\n{}", bad.join("\n"));
+}
+
 /// The stepper trait is the interface the backends implement: it names
 /// none of them (issue 24; it imported `cpu::Slot`).
 #[test]

@@ -13,9 +13,9 @@
 use super::context::GpuContext;
 use super::junctions::{self, JunctionBuffers};
 use super::layout::StepParams;
-use super::stepper::{observation, Mode};
+use super::reduce::observation;
 use super::{bind_group, bind_layout, check, compute_pipeline, init_buffer, shaders};
-use super::{staging_buffer, storage_entry, whole, Needs, BATCH_CAP, WORKGROUP_CAP};
+use super::{staging_buffer, storage_entry, whole, Mode, Needs, BATCH_CAP, WORKGROUP_CAP};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Observation;

@@ -21,7 +21,23 @@ pub use context::{
 };
 pub use ensemble::{EnsReq, Ensemble};
 pub use step::{acc_len, default_strip, DEFAULT_STRIP_ROWS, MAX_STRIP_ROWS};
-pub use stepper::{GpuOptions, GpuStepper, Mode};
+pub use stepper::{GpuOptions, GpuStepper};
+
+/// How the step loop runs on the device.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The whole batch inside one workgroup (sliders of ≤ 1024 spheres),
+    /// an invocation per sphere (step_ensemble.wgsl).
+    Loop { workgroup: u32 },
+    /// The whole batch inside one workgroup, an invocation per column
+    /// walking it upwards (step_ensemble_columns.wgsl; software adapters,
+    /// sliders whose state fits the workgroup memory three times over).
+    Columns { workgroup: u32 },
+    /// A dispatch per step for row 0 and one for the rows above it, one
+    /// invocation per strip of `strip` columns × `rows` rows (row 0's pass:
+    /// × 1 row).
+    PerStep { strip: u32, rows: u32 },
+}
 
 use crate::error::{Error, Result};
 

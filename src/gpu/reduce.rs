@@ -6,6 +6,7 @@
 use super::layout::ReduceParams;
 use super::{bind_group, bind_layout, compute_pipeline, grid, shaders, sized, storage_entry};
 use super::{init_buffer, uniform_entry, whole, GpuContext, Needs};
+use crate::stepper::{AccTerms, Observation, SampleTerms};
 
 /// One dispatch of the plan.
 #[derive(Debug, Clone, Copy)]
@@ -208,4 +209,38 @@ impl ReduceStage {
     pub fn bytes(&self) -> u64 {
         self.scratch[0].size() + self.scratch[1].size() + self.params.size()
     }
+}
+
+/// Bytes of the reduced segments obs0, obs1, obs2 and acc's two halves: a
+/// SampleTerms and an AccTerms.
+pub(crate) const SUMS_BYTES: u64 = 80;
+
+/// Bytes of one AccTerms (two vec4).
+pub(crate) const ACC_BYTES: u64 = 32;
+
+/// An observation from the device's bytes: `sums` the reduced segments
+/// ([`SUMS_BYTES`]), `row0` the bottom row's work terms (the first vec4 of
+/// its AccTerms: piston work, dissipation, base work, displacement),
+/// `trail` each row's (max, min) of x − wall.
+pub(crate) fn observation(
+    sums: &[u8],
+    row0: &[[f32; 4]],
+    trail: &[[f32; 2]],
+    with_sample: bool,
+) -> Observation {
+    let terms: SampleTerms<f32> = bytemuck::pod_read_unaligned(&sums[..48]);
+    let acc: AccTerms<f32> = bytemuck::pod_read_unaligned(&sums[48..80]);
+    Observation::from_sums(
+        with_sample.then(|| terms.map(f64::from)),
+        acc.map(f64::from),
+        row0.iter().map(|a| AccTerms {
+            piston_work: a[0] as f64,
+            dissipation: a[1] as f64,
+            bottom_work: a[2] as f64,
+            bottom_dx: a[3] as f64,
+            ..Default::default()
+        }),
+        trail.iter().map(|t| (t[0] as f64, t[1] as f64)),
+        Default::default(),
+    )
 }

@@ -10,30 +10,14 @@ use super::ensemble::{small_mode, EnsReq, Ensemble};
 use super::junctions::JunctionBuffers;
 use super::layout::{StepIndex, StepParams, Walls};
 use super::rebase::RebaseStage;
-use super::reduce::ReduceStage;
+use super::reduce::{observation, ReduceStage, ACC_BYTES, SUMS_BYTES};
 use super::step::{self, StepBindings, StepStage, DEFAULT_STRIP_ROWS, MAX_STRIP_ROWS};
-use super::{check, init_buffer, staging_buffer, Needs, BATCH_CAP};
+use super::{check, init_buffer, staging_buffer, Mode, Needs, BATCH_CAP};
 use crate::error::{Error, Result};
 use crate::model::{ParticleState, System};
 use crate::stepper::Slot;
-use crate::stepper::{AccTerms, Observation, SampleTerms, Snapshot, Stepper};
+use crate::stepper::{Observation, Snapshot, Stepper};
 use std::sync::Arc;
-
-/// How the step loop runs on the device.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// The whole batch inside one workgroup (sliders of ≤ 1024 spheres),
-    /// an invocation per sphere (step_ensemble.wgsl).
-    Loop { workgroup: u32 },
-    /// The whole batch inside one workgroup, an invocation per column
-    /// walking it upwards (step_ensemble_columns.wgsl; software adapters,
-    /// sliders whose state fits the workgroup memory three times over).
-    Columns { workgroup: u32 },
-    /// A dispatch per step for row 0 and one for the rows above it, one
-    /// invocation per strip of `strip` columns × `rows` rows (row 0's pass:
-    /// × 1 row).
-    PerStep { strip: u32, rows: u32 },
-}
 
 /// Options of the GPU stepper.
 #[derive(Debug, Clone, Copy, Default)]
@@ -48,40 +32,6 @@ pub struct GpuOptions {
     /// Keep small sliders on an invocation per sphere even on software
     /// adapters, which otherwise take [`Mode::Columns`].
     pub per_sphere_loop: bool,
-}
-
-/// Bytes of the reduced segments obs0, obs1, obs2 and acc's two halves: a
-/// SampleTerms and an AccTerms.
-pub(crate) const SUMS_BYTES: u64 = 80;
-
-/// Bytes of one AccTerms (two vec4).
-pub(crate) const ACC_BYTES: u64 = 32;
-
-/// An observation from the device's bytes: `sums` the reduced segments
-/// ([`SUMS_BYTES`]), `row0` the bottom row's work terms (the first vec4 of
-/// its AccTerms: piston work, dissipation, base work, displacement),
-/// `trail` each row's (max, min) of x − wall.
-pub(crate) fn observation(
-    sums: &[u8],
-    row0: &[[f32; 4]],
-    trail: &[[f32; 2]],
-    with_sample: bool,
-) -> Observation {
-    let terms: SampleTerms<f32> = bytemuck::pod_read_unaligned(&sums[..48]);
-    let acc: AccTerms<f32> = bytemuck::pod_read_unaligned(&sums[48..80]);
-    Observation::from_sums(
-        with_sample.then(|| terms.map(f64::from)),
-        acc.map(f64::from),
-        row0.iter().map(|a| AccTerms {
-            piston_work: a[0] as f64,
-            dissipation: a[1] as f64,
-            bottom_work: a[2] as f64,
-            bottom_dx: a[3] as f64,
-            ..Default::default()
-        }),
-        trail.iter().map(|t| (t[0] as f64, t[1] as f64)),
-        Default::default(),
-    )
 }
 
 /// The GPU stepper (f32).
