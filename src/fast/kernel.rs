@@ -406,7 +406,12 @@ pub unsafe fn fused_row<L: Lanes, const S: bool, const V: bool, const UP: bool>(
     mut a: RowArgs,
 ) -> f32 {
     bond_pass::<L, S, UP>(c, &mut a);
-    finish_pass::<L, V>(c, &mut a);
+    // The direct effect as a separate instance of the pass, so that a
+    // slider without it runs the loop it ran before.
+    match c.direct.filter(|_| a.contact) {
+        Some(d) => finish_pass::<L, V, true>(c, &mut a, (d.alpha, d.inv_v_ref)),
+        None => finish_pass::<L, V, false>(c, &mut a, (0.0, 0.0)),
+    }
     // x − wall of column 0, for the trailing-edge gap ε (MODEL §8).
     (0.0 + *a.cur[0]) - a.wall
 }
@@ -446,12 +451,17 @@ unsafe fn bond_pass<L: Lanes, const S: bool, const UP: bool>(c: &Coeffs<f32>, a:
 
 /// Contacts, piston, gravity and top load added to each sphere's bond sums
 /// (`a.sums`), its integration (V: velocity Verlet, else euler-trapezoid)
-/// and its accumulator terms.
+/// and its accumulator terms; D: the row's contacts feel the direct effect
+/// with (α, 1/v_ref).
 ///
 /// # Safety
 /// As `fused_row`.
 #[inline(always)]
-unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs) {
+unsafe fn finish_pass<L: Lanes, const V: bool, const D: bool>(
+    c: &Coeffs<f32>,
+    a: &mut RowArgs,
+    (alpha, inv_v_ref): (f32, f32),
+) {
     let (zero, half) = (L::splat(0.0), L::splat(0.5));
     let (dt, half_dt, k_p, g) = (
         L::splat(c.dt),
@@ -482,9 +492,10 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
         let (raw_fbx, fby) = (L::load(fx_p.add(cu)), L::load(fy_p.add(cu)));
         // The direct effect (MODEL §7 [ext]) scales the contacts'
         // tangential force by s(v_x), as the reference's finish_particle.
-        let fbx = match c.direct {
-            Some(d) if contact => direct_lanes(raw_fbx, s[2], d.alpha, d.inv_v_ref),
-            _ => raw_fbx,
+        let fbx = if D {
+            direct_lanes(raw_fbx, s[2], alpha, inv_v_ref)
+        } else {
+            raw_fbx
         };
         let x = L::load(col_p.add(cu)) + s[0];
         // MODEL §2: the piston pushes, never pulls; the attached load
@@ -529,7 +540,7 @@ unsafe fn finish_pass<L: Lanes, const V: bool>(c: &Coeffs<f32>, a: &mut RowArgs)
         let mut diss = (zero - f[2] * wx) - f[3] * wy;
         // The direct effect's part is not conservative: booked as
         // dissipation, in the reference's order.
-        if c.direct.is_some() && contact {
+        if D {
             diss = diss + (raw_fbx - fbx) * wx;
         }
         diss.and(valid).add_to_f64(diss_p.add(cu));
