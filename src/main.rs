@@ -44,17 +44,50 @@ struct Cli {
     cmd: Cmd,
 }
 
+/// The library's backends as the command line takes them, each with its
+/// line in `--help` (the library speaks no command line, issue 24).
+fn backend_arg() -> impl clap::builder::TypedValueParser<Value = Backend> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    let help = |b: Backend| {
+        match b {
+        Backend::Auto => Some(
+            "A hardware GPU, else the fast CPU stepper (ahead of software GPU adapters, which it outruns); says which it took and why",
+        ),
+        Backend::Cpu => Some("The CPU reference stepper"),
+        Backend::CpuFast => Some(
+            "The fast CPU stepper (f32, SIMD, --threads), checked against the reference; no junction adhesion",
+        ),
+        _ => None,
+    }
+    };
+    PossibleValuesParser::new(Backend::ALL.map(|b| {
+        let v = PossibleValue::new(b.name());
+        match help(b) {
+            Some(h) => v.help(h),
+            None => v,
+        }
+    }))
+    .map(|name| name.parse::<Backend>().expect("a listed backend"))
+}
+
+/// The CPU reference's precisions as the command line takes them.
+fn precision_arg() -> impl clap::builder::TypedValueParser<Value = Precision> {
+    use clap::builder::{PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(Precision::ALL.map(Precision::name))
+        .map(|name| name.parse::<Precision>().expect("a listed precision"))
+}
+
 #[derive(clap::Args)]
 struct DeviceArgs {
     /// Where to run: auto, cpu, cpu-fast, vulkan, metal, dx12, gl.
-    #[arg(long, value_enum, default_value = "auto")]
+    #[arg(long, value_parser = backend_arg(), default_value = "auto")]
     backend: Backend,
     /// Pick the GPU adapter whose name contains this (see `adapters`).
     #[arg(long)]
     adapter: Option<String>,
     /// Float precision of the CPU reference (default f64); the GPU path is
     /// always f32.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = precision_arg())]
     precision: Option<Precision>,
 }
 
@@ -75,7 +108,7 @@ impl DeviceArgs {
         } else if self.precision == Some(Precision::F64) {
             bail!(
                 "--precision f64 with --backend {}: the GPU path is f32 (and auto takes a GPU when there is one); use --backend cpu for the f64 reference, or drop --precision",
-                format!("{:?}", self.backend).to_lowercase()
+                self.backend.name()
             );
         }
         Ok(())
@@ -199,7 +232,7 @@ enum Cmd {
         out: PathBuf,
         /// The backend of the checks' runs (the tolerances are stated for
         /// the CPU reference; the f32 backends are checked against the same).
-        #[arg(long, value_enum, default_value = "cpu")]
+        #[arg(long, value_parser = backend_arg(), default_value = "cpu")]
         backend: Backend,
     },
     /// List every GPU adapter wgpu can see, with the limits that matter.

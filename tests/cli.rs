@@ -404,3 +404,22 @@ fn readme_first_screen_commands_run() {
         }
     }
 }
+
+/// The library names its backends and precisions itself (issue 24: no
+/// clap in it): every name parses back to its value, in any case, which
+/// the command line's parser and Python's `backend=` rely on; an unknown
+/// name comes back as the error, for the front end to word.
+#[test]
+fn backend_and_precision_names_parse_back() {
+    use slidefric_gpu::study::device::{Backend, Precision};
+    for b in Backend::ALL {
+        assert_eq!(b.name().parse::<Backend>(), Ok(b));
+        assert_eq!(b.name().to_uppercase().parse::<Backend>(), Ok(b));
+    }
+    assert_eq!(Backend::CpuFast.name(), "cpu-fast");
+    assert_eq!("cpu_fast".parse::<Backend>(), Err("cpu_fast".to_string()));
+    for p in Precision::ALL {
+        assert_eq!(p.name().parse::<Precision>(), Ok(p));
+    }
+    assert_eq!("f16".parse::<Precision>(), Err("f16".to_string()));
+}

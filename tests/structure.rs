@@ -172,6 +172,32 @@ fn sibling_modules_form_no_import_circle() {
     assert!(bad.is_empty(), "import circles:\n{}", bad.join("\n"));
 }
 
+/// The library speaks no command line (issue 24): clap is named only in
+/// the binary, src/main.rs, and not in the Python front end either.
+#[test]
+fn only_the_binary_names_clap() {
+    let mut files = all_sources();
+    let py = Path::new(SRC).join("../python/src");
+    sources(&py, &mut files);
+    let bad: Vec<String> = files
+        .iter()
+        .filter(|p| !p.ends_with("main.rs") || p.starts_with(&py))
+        .flat_map(|p| {
+            let text = std::fs::read_to_string(p).unwrap();
+            text.lines()
+                .enumerate()
+                .filter(|(_, l)| l.split("//").next().unwrap_or("").contains("clap"))
+                .map(|(n, l)| format!("{}:{}: {}", p.display(), n + 1, l.trim()))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "clap outside the binary:\n{}",
+        bad.join("\n")
+    );
+}
+
 /// The stepper trait is the interface the backends implement: it names
 /// none of them (issue 24; it imported `cpu::Slot`).
 #[test]

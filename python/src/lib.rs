@@ -148,7 +148,7 @@ fn to_python<'py>(py: Python<'py>, v: &impl serde::Serialize) -> PyResult<Bound<
 }
 
 fn parse_backend(name: &str) -> PyResult<Backend> {
-    <Backend as clap::ValueEnum>::from_str(name, true).map_err(|_| {
+    name.parse::<Backend>().map_err(|_| {
         error(format!(
             "backend={name:?}: not a backend; use \"cpu\" (the f64 reference), \"cpu-fast\", \"auto\", \"vulkan\", \"metal\", \"dx12\" or \"gl\""
         ))
@@ -157,7 +157,7 @@ fn parse_backend(name: &str) -> PyResult<Backend> {
 
 /// The name of `b` as a keyword takes it ("cpu-fast").
 fn name(b: Backend) -> String {
-    clap::ValueEnum::to_possible_value(&b).map_or_else(String::new, |v| v.get_name().to_string())
+    b.name().to_string()
 }
 
 /// `precision` of backend `b`: f64 for the reference unless given, f32

@@ -16,7 +16,9 @@ use crate::stepper::Stepper;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum, Debug)]
+/// Where a run steps. The front ends parse it from its name
+/// ([`Backend::name`], any case) and say what each is in their own words.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub enum Backend {
     /// A hardware GPU, else the fast CPU stepper (ahead of software GPU
     /// adapters, which it outruns); says which it took and why.
@@ -33,6 +35,30 @@ pub enum Backend {
 }
 
 impl Backend {
+    /// Every backend, in the order the front ends list them.
+    pub const ALL: [Backend; 7] = [
+        Backend::Auto,
+        Backend::Cpu,
+        Backend::CpuFast,
+        Backend::Vulkan,
+        Backend::Metal,
+        Backend::Dx12,
+        Backend::Gl,
+    ];
+
+    /// The name a front end takes it by ("cpu-fast").
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Cpu => "cpu",
+            Backend::CpuFast => "cpu-fast",
+            Backend::Vulkan => "vulkan",
+            Backend::Metal => "metal",
+            Backend::Dx12 => "dx12",
+            Backend::Gl => "gl",
+        }
+    }
+
     /// The graphics API of a GPU backend (any, for `auto`); `None` for the
     /// CPU ones.
     pub fn api(self) -> Option<Api> {
@@ -47,11 +73,47 @@ impl Backend {
     }
 }
 
+/// The backend named `name` ([`Backend::name`], any case); the error is
+/// the name back, for the front end to say what to use instead.
+impl std::str::FromStr for Backend {
+    type Err = String;
+    fn from_str(name: &str) -> std::result::Result<Self, String> {
+        Backend::ALL
+            .into_iter()
+            .find(|b| b.name().eq_ignore_ascii_case(name))
+            .ok_or_else(|| name.to_string())
+    }
+}
+
 /// Float precision of the CPU reference.
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum, Debug)]
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub enum Precision {
     F32,
     F64,
+}
+
+impl Precision {
+    /// Both, in the order the front ends list them.
+    pub const ALL: [Precision; 2] = [Precision::F32, Precision::F64];
+
+    /// The name a front end takes it by ("f64").
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
+
+/// The precision named `name` ("f32", "f64", any case).
+impl std::str::FromStr for Precision {
+    type Err = String;
+    fn from_str(name: &str) -> std::result::Result<Self, String> {
+        Precision::ALL
+            .into_iter()
+            .find(|p| p.name().eq_ignore_ascii_case(name))
+            .ok_or_else(|| name.to_string())
+    }
 }
 
 /// The cores this process may use.
