@@ -337,11 +337,12 @@ fn model_curve(
             .last()
             .map_or(f.v0, |s| s.2)
     };
+    // (A grid time on a step would put its velocity before the step's
+    // pair: the step's own two points stand for it.)
     let mut tv: Vec<(f64, f64)> = (0..=POINTS)
-        .map(|i| {
-            let t = f.from_t + (f.to_t - f.from_t) * i as f64 / POINTS as f64;
-            (t, v_at(t))
-        })
+        .map(|i| f.from_t + (f.to_t - f.from_t) * i as f64 / POINTS as f64)
+        .filter(|t| steps.iter().all(|s| s.0 != *t))
+        .map(|t| (t, v_at(t)))
         .collect();
     for &(t, before, after) in steps.iter().filter(|s| s.0 > f.from_t && s.0 < f.to_t) {
         tv.push((t, before));
