@@ -73,15 +73,24 @@ impl Backend {
     }
 }
 
-/// The backend named `name` ([`Backend::name`], any case); the error is
-/// the name back, for the front end to say what to use instead.
+/// The value of `all` whose `name_of` is `name`, in any case; the error
+/// is the name back, for the front end to say what to use instead.
+fn by_name<T: Copy>(
+    all: &[T],
+    name_of: fn(T) -> &'static str,
+    name: &str,
+) -> std::result::Result<T, String> {
+    all.iter()
+        .copied()
+        .find(|&v| name_of(v).eq_ignore_ascii_case(name))
+        .ok_or_else(|| name.to_string())
+}
+
+/// The backend named `name` ([`Backend::name`], any case).
 impl std::str::FromStr for Backend {
     type Err = String;
     fn from_str(name: &str) -> std::result::Result<Self, String> {
-        Backend::ALL
-            .into_iter()
-            .find(|b| b.name().eq_ignore_ascii_case(name))
-            .ok_or_else(|| name.to_string())
+        by_name(&Backend::ALL, Backend::name, name)
     }
 }
 
@@ -109,10 +118,7 @@ impl Precision {
 impl std::str::FromStr for Precision {
     type Err = String;
     fn from_str(name: &str) -> std::result::Result<Self, String> {
-        Precision::ALL
-            .into_iter()
-            .find(|p| p.name().eq_ignore_ascii_case(name))
-            .ok_or_else(|| name.to_string())
+        by_name(&Precision::ALL, Precision::name, name)
     }
 }
 
